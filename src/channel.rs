@@ -1,0 +1,225 @@
+//! Channel: the MIMO Rayleigh block-fading link of Sec. II-B and the real-valued
+//! information a reception carries about the real leader state (SPEC 4).
+//!
+//! ```text
+//! y = H F x_L + z,   H ∈ ℂ^{N_F×N_L} with i.i.d. CN(0,1) entries,   z ~ CN(0, σ_z² I)
+//! stacked real model: [Re y; Im y] = [Re G; Im G] x_L + v,   G = HF,   v ~ N(0, σ_z²/2 · I)
+//! J = (2/σ_z²) Re(GᴴG),   i = (2/σ_z²) Re(Gᴴ y)
+//! ```
+//!
+//! The state is real and the observation complex, so the information is `Re(GᴴG)` with the
+//! per-real-entry noise `σ_z²/2`, not `GᴴG/σ_z²`: the precoders are derived with the same
+//! effective noise `σ_z²/2` so that they and the filter agree (SPEC 4).
+//!
+//! The antenna counts are type-level dimensions: `U8 × U8` (the paper's arrays) runs with
+//! stack-allocated matrices, `Dyn × Dyn` serves every other size.
+
+use crate::estimation::Information;
+use crate::plant::{STATE_DIM, StateMatrix, StateVector};
+use nalgebra::allocator::Allocator;
+use nalgebra::{
+    Complex, Const, DefaultAllocator, Dim, DimDiff, DimMin, DimMinimum, DimSub, OMatrix, OVector,
+    U1,
+};
+use rand::Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+/// A complex number in double precision.
+pub type C64 = Complex<f64>;
+/// The state dimension as a type-level dimension.
+pub type StateDim = Const<STATE_DIM>;
+/// A channel matrix `H ∈ ℂ^{N_F×N_L}`.
+pub type ChannelMatrix<NF, NL> = OMatrix<C64, NF, NL>;
+/// A precoding matrix `F ∈ ℂ^{N_L×n}`.
+pub type PrecoderMatrix<NL> = OMatrix<C64, NL, StateDim>;
+/// The effective observation matrix `G = HF ∈ ℂ^{N_F×n}`.
+pub type EffectiveMatrix<NF> = OMatrix<C64, NF, StateDim>;
+/// A received vector `y ∈ ℂ^{N_F}`.
+pub type Received<NF> = OVector<C64, NF>;
+
+/// Every storage the link needs for `N_F × N_L` antennas, bundled so that generic code
+/// states one bound (`DefaultAllocator: LinkAllocator<NF, NL>`) instead of nine.
+pub trait LinkAllocator<NF: Dim, NL: Dim>:
+    Allocator<NF, NL>
+    + Allocator<NL, StateDim>
+    + Allocator<NF, StateDim>
+    + Allocator<NF>
+    + Allocator<NL>
+    + Allocator<DimMinimum<NF, NL>>
+    + Allocator<DimMinimum<NF, NL>, NL>
+    + Allocator<NF, DimMinimum<NF, NL>>
+    + Allocator<DimDiff<DimMinimum<NF, NL>, U1>>
+where
+    NF: DimMin<NL>,
+    DimMinimum<NF, NL>: DimSub<U1>,
+{
+}
+
+impl<NF: Dim, NL: Dim> LinkAllocator<NF, NL> for DefaultAllocator
+where
+    NF: DimMin<NL>,
+    DimMinimum<NF, NL>: DimSub<U1>,
+    DefaultAllocator: Allocator<NF, NL>
+        + Allocator<NL, StateDim>
+        + Allocator<NF, StateDim>
+        + Allocator<NF>
+        + Allocator<NL>
+        + Allocator<DimMinimum<NF, NL>>
+        + Allocator<DimMinimum<NF, NL>, NL>
+        + Allocator<NF, DimMinimum<NF, NL>>
+        + Allocator<DimDiff<DimMinimum<NF, NL>, U1>>,
+{
+}
+
+/// A source of channel matrices, one per transmission slot (block fading, SPEC 4).
+pub trait ChannelModel<NF: Dim, NL: Dim>
+where
+    DefaultAllocator: Allocator<NF, NL>,
+{
+    /// Overwrites `h` with this slot's channel.
+    fn draw<R: Rng + ?Sized>(&self, rng: &mut R, h: &mut ChannelMatrix<NF, NL>);
+}
+
+/// The paper's Rayleigh fading: i.i.d. `CN(0, 1)` entries, independent across slots.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RayleighFading;
+
+impl<NF: Dim, NL: Dim> ChannelModel<NF, NL> for RayleighFading
+where
+    DefaultAllocator: Allocator<NF, NL>,
+{
+    fn draw<R: Rng + ?Sized>(&self, rng: &mut R, h: &mut ChannelMatrix<NF, NL>) {
+        for entry in h.iter_mut() {
+            *entry = complex_gaussian(rng, 1.0);
+        }
+    }
+}
+
+/// One `CN(0, variance)` sample: real and imaginary parts independent with `variance/2` each.
+pub fn complex_gaussian<R: Rng + ?Sized>(rng: &mut R, variance: f64) -> C64 {
+    let scale = (variance / 2.0).sqrt();
+    let re: f64 = StandardNormal.sample(rng);
+    let im: f64 = StandardNormal.sample(rng);
+    C64::new(scale * re, scale * im)
+}
+
+/// The receiver noise variance `σ_z² = P_max / 10^{SNR/10}` (SPEC 4: SNR = P_max/σ_z²).
+pub fn noise_variance(snr_db: f64, max_power: f64) -> f64 {
+    max_power / 10f64.powf(snr_db / 10.0)
+}
+
+/// Forms `G = HF` and the reception `y = G x + z` with `z ~ CN(0, σ_z² I)` into the given
+/// buffers (the communication model of Sec. II-B).
+#[allow(clippy::too_many_arguments)]
+pub fn transmit<NF, NL, R>(
+    h: &ChannelMatrix<NF, NL>,
+    f: &PrecoderMatrix<NL>,
+    state: &StateVector,
+    noise_variance: f64,
+    rng: &mut R,
+    effective: &mut EffectiveMatrix<NF>,
+    received: &mut Received<NF>,
+) where
+    NF: Dim,
+    NL: Dim,
+    R: Rng + ?Sized,
+    DefaultAllocator:
+        Allocator<NF, NL> + Allocator<NL, StateDim> + Allocator<NF, StateDim> + Allocator<NF>,
+{
+    h.mul_to(f, effective);
+    for (r, row) in received.iter_mut().zip(effective.row_iter()) {
+        let mut signal = C64::new(0.0, 0.0);
+        for (g, x) in row.iter().zip(state.iter()) {
+            signal += g * *x;
+        }
+        *r = signal + complex_gaussian(rng, noise_variance);
+    }
+}
+
+/// The information `(J, i) = ((2/σ_z²) Re(GᴴG), (2/σ_z²) Re(Gᴴy))` that the complex reception
+/// `y = G x + z` carries about the real state `x` (SPEC 4; see the module docs).
+pub fn observation_information<NF>(
+    effective: &EffectiveMatrix<NF>,
+    received: &Received<NF>,
+    noise_variance: f64,
+) -> Information
+where
+    NF: Dim,
+    DefaultAllocator: Allocator<NF, StateDim> + Allocator<NF>,
+{
+    let scale = 2.0 / noise_variance;
+    let gram = effective.ad_mul(effective);
+    let projected = effective.ad_mul(received);
+    Information {
+        matrix: StateMatrix::from_fn(|i, j| scale * gram[(i, j)].re),
+        vector: StateVector::from_fn(|i, _| scale * projected[i].re),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, Dyn, SMatrix, U8};
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    /// The complex-to-real reduction against the explicit stacked real model
+    /// `[Re G; Im G]` with noise `σ²/2` per entry.
+    #[test]
+    fn information_equals_the_stacked_real_model() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let g: EffectiveMatrix<Dyn> =
+            OMatrix::from_fn_generic(Dyn(5), Const, |_, _| complex_gaussian(&mut rng, 1.0));
+        let y: Received<Dyn> =
+            OVector::from_fn_generic(Dyn(5), U1, |_, _| complex_gaussian(&mut rng, 1.0));
+        let sigma2 = 0.7;
+        let info = observation_information(&g, &y, sigma2);
+        let stacked = DMatrix::from_fn(10, STATE_DIM, |r, c| {
+            if r < 5 {
+                g[(r, c)].re
+            } else {
+                g[(r - 5, c)].im
+            }
+        });
+        let y_stacked =
+            nalgebra::DVector::from_fn(10, |r, _| if r < 5 { y[r].re } else { y[r - 5].im });
+        let j = stacked.transpose() * &stacked / (sigma2 / 2.0);
+        let i = stacked.transpose() * y_stacked / (sigma2 / 2.0);
+        for r in 0..STATE_DIM {
+            assert!((info.vector[r] - i[r]).abs() < 1e-12);
+            for c in 0..STATE_DIM {
+                assert!((info.matrix[(r, c)] - j[(r, c)]).abs() < 1e-12);
+            }
+        }
+    }
+
+    /// Monte Carlo check of the channel statistics: E|h|² = 1, E[h] = 0, E[h²] = 0 (circular).
+    #[test]
+    fn rayleigh_entries_are_circular_unit_variance() {
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let mut h = SMatrix::<C64, 8, 8>::zeros();
+        let (mut power, mut mean, mut pseudo) = (0.0, C64::new(0.0, 0.0), C64::new(0.0, 0.0));
+        let draws = 4000;
+        for _ in 0..draws {
+            ChannelModel::<U8, U8>::draw(&RayleighFading, &mut rng, &mut h);
+            for z in h.iter() {
+                power += z.norm_sqr();
+                mean += z;
+                pseudo += z * z;
+            }
+        }
+        let count = (draws * 64) as f64;
+        // Standard errors: 1/√count for the power (|h|² ~ Exp(1)), √(1/(2·count)) per part.
+        let se = 1.0 / count.sqrt();
+        assert!((power / count - 1.0).abs() < 5.0 * se);
+        assert!((mean / count).norm() < 5.0 * se);
+        assert!((pseudo / count).norm() < 5.0 * se);
+    }
+
+    #[test]
+    fn noise_variance_follows_the_snr_definition() {
+        assert!((noise_variance(10.0, 1.0) - 0.1).abs() < 1e-15);
+        assert!((noise_variance(10.0 * (1.0f64 / 3.0).log10(), 1.0) - 3.0).abs() < 1e-12);
+        assert!((noise_variance(0.0, 2.0) - 2.0).abs() < 1e-15);
+    }
+}

@@ -1,0 +1,31 @@
+//! # eventmimo
+//!
+//! The system of Karacora & Sezgin, "An Energy-Efficient Event-Based MIMO Communication
+//! Scheme for UAV Formation Control": a leader and a follower UAV (linearised 8-state model),
+//! an LQR formation controller, a Kalman filter with intermittent observations, a MIMO
+//! Rayleigh fading link, a precoder that minimises the expected Lyapunov drift, an event
+//! trigger, and the periodic water-filling baseline. Where the paper is open or wrong, the
+//! project's `SPEC.md` decides; each module names the section it implements.
+//!
+//! The modules follow the paper:
+//! [`plant`] (Sec. II-D) → [`model`] (Table I) → [`control`] (Sec. II-A) →
+//! [`estimation`] (Sec. II-C) → [`channel`] (Sec. II-B) → [`precoding`] (Sec. III-A, IV) →
+//! [`trigger`] (Sec. III-B, IV) → [`scenario`] and [`simulation`] (Sec. IV).
+//!
+//! ```
+//! use eventmimo::simulation::{simulate, Scheme, SimConfig};
+//! let config = SimConfig::paper(10.0);
+//! let run = simulate(&config, &Scheme::proposed(1.0), 7).unwrap();
+//! assert!(run.metrics.transmissions > 0);
+//! ```
+#![warn(missing_docs)]
+
+pub mod channel;
+pub mod control;
+pub mod estimation;
+pub mod model;
+pub mod plant;
+pub mod precoding;
+pub mod scenario;
+pub mod simulation;
+pub mod trigger;
