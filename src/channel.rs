@@ -17,10 +17,7 @@
 use crate::estimation::Information;
 use crate::plant::{STATE_DIM, StateMatrix, StateVector};
 use nalgebra::allocator::Allocator;
-use nalgebra::{
-    Complex, Const, DefaultAllocator, Dim, DimDiff, DimMin, DimMinimum, DimSub, OMatrix, OVector,
-    U1,
-};
+use nalgebra::{Complex, Const, DefaultAllocator, Dim, DimDiff, DimSub, OMatrix, OVector, U1};
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
 
@@ -38,36 +35,30 @@ pub type EffectiveMatrix<NF> = OMatrix<C64, NF, StateDim>;
 pub type Received<NF> = OVector<C64, NF>;
 
 /// Every storage the link needs for `N_F × N_L` antennas, bundled so that generic code
-/// states one bound (`DefaultAllocator: LinkAllocator<NF, NL>`) instead of nine.
+/// states one bound (`DefaultAllocator: LinkAllocator<NF, NL>`) instead of eight.
 pub trait LinkAllocator<NF: Dim, NL: Dim>:
     Allocator<NF, NL>
+    + Allocator<NL, NL>
     + Allocator<NL, StateDim>
     + Allocator<NF, StateDim>
     + Allocator<NF>
     + Allocator<NL>
-    + Allocator<DimMinimum<NF, NL>>
-    + Allocator<DimMinimum<NF, NL>, NL>
-    + Allocator<NF, DimMinimum<NF, NL>>
-    + Allocator<DimDiff<DimMinimum<NF, NL>, U1>>
+    + Allocator<DimDiff<NL, U1>>
 where
-    NF: DimMin<NL>,
-    DimMinimum<NF, NL>: DimSub<U1>,
+    NL: DimSub<U1>,
 {
 }
 
 impl<NF: Dim, NL: Dim> LinkAllocator<NF, NL> for DefaultAllocator
 where
-    NF: DimMin<NL>,
-    DimMinimum<NF, NL>: DimSub<U1>,
+    NL: DimSub<U1>,
     DefaultAllocator: Allocator<NF, NL>
+        + Allocator<NL, NL>
         + Allocator<NL, StateDim>
         + Allocator<NF, StateDim>
         + Allocator<NF>
         + Allocator<NL>
-        + Allocator<DimMinimum<NF, NL>>
-        + Allocator<DimMinimum<NF, NL>, NL>
-        + Allocator<NF, DimMinimum<NF, NL>>
-        + Allocator<DimDiff<DimMinimum<NF, NL>, U1>>,
+        + Allocator<DimDiff<NL, U1>>,
 {
 }
 

@@ -15,15 +15,19 @@
 //! Both water levels are found exactly by [`water_fill`], not by bisection.
 //!
 //! `σ²` is the effective noise per real dimension, `σ_z²/2`, the one the filter sees (SPEC 4).
+//!
+//! `V` and `Π` come from the Hermitian eigenproblem `HᴴH = V Π² Vᴴ` rather than from an SVD of
+//! `H`: the two are the same decomposition, but nalgebra's SVD with singular vectors returns
+//! wrong singular values for some inputs (dimforge/nalgebra#1172; 130 of 20 000 random
+//! rank-deficient channels here), while its Hermitian eigensolver passed 200 000 such cases
+//! with reconstruction error below 10⁻¹⁴. Every decomposition is also checked at run time
+//! against the trace identity `Σλᵢ = tr(M)`, so a silent failure becomes an error.
 
 use crate::channel::{C64, ChannelMatrix, LinkAllocator, PrecoderMatrix};
 use crate::estimation::EIGEN_MAX_ITERATIONS;
 use crate::plant::{STATE_DIM, StateMatrix};
-use nalgebra::{DefaultAllocator, Dim, DimMin, DimMinimum, DimSub, U1};
+use nalgebra::{DefaultAllocator, Dim, DimSub, U1};
 use thiserror::Error;
-
-/// Iteration limit of the channel SVD: nalgebra's unbounded SVD never returns on a NaN input.
-pub const SVD_MAX_ITERATIONS: usize = 1000;
 
 /// Why no precoder was produced.
 #[derive(Debug, Error, Clone, Copy, PartialEq)]
@@ -31,12 +35,12 @@ pub enum PrecodingError {
     /// The channel, covariance, noise or power is not finite, or noise/power not positive.
     #[error("the precoder received a non-finite or non-positive input")]
     InvalidInput,
-    /// The SVD of the channel did not converge within its iteration limit.
-    #[error("the channel SVD did not converge")]
-    SvdNoConvergence,
-    /// The eigendecomposition of the prior covariance did not converge.
-    #[error("the eigendecomposition of the prior covariance did not converge")]
-    EigenNoConvergence,
+    /// The eigendecomposition of `HᴴH` or of the prior covariance did not converge.
+    #[error("the eigendecomposition of the {0} did not converge")]
+    NoConvergence(&'static str),
+    /// An eigendecomposition converged but violates the trace identity `Σλᵢ = tr(M)`.
+    #[error("the eigendecomposition of the {0} is inaccurate (trace identity violated)")]
+    Inaccurate(&'static str),
 }
 
 /// What a precoder did: the streams it powered and its water level.
@@ -54,8 +58,7 @@ pub struct Allocation {
 /// that meets the power budget (SPEC 6, 8).
 pub trait Precoder<NF: Dim, NL: Dim>
 where
-    NF: DimMin<NL>,
-    DimMinimum<NF, NL>: DimSub<U1>,
+    NL: DimSub<U1>,
     DefaultAllocator: LinkAllocator<NF, NL>,
 {
     /// Writes `F` into `f` for channel `h`, prior covariance `prior`, effective noise
@@ -82,8 +85,7 @@ pub struct WaterFilling;
 
 impl<NF: Dim, NL: Dim> Precoder<NF, NL> for LyapunovDrift
 where
-    NF: DimMin<NL>,
-    DimMinimum<NF, NL>: DimSub<U1>,
+    NL: DimSub<U1>,
     DefaultAllocator: LinkAllocator<NF, NL>,
 {
     fn precode(
@@ -95,19 +97,16 @@ where
         f: &mut PrecoderMatrix<NL>,
     ) -> Result<Allocation, PrecodingError> {
         check_inputs(h, prior, noise_variance, power)?;
-        let eigen = prior
-            .try_symmetric_eigen(f64::EPSILON, EIGEN_MAX_ITERATIONS)
-            .ok_or(PrecodingError::EigenNoConvergence)?;
-        let order = descending_order(eigen.eigenvalues.as_slice());
-        let (svd, streams) = channel_svd(h)?;
+        let (eigenvalues, eigenvectors) = covariance_modes(prior)?;
+        let modes = channel_modes(h)?;
+        let streams = modes.streams;
         let mut gains = [0.0; STATE_DIM];
         let mut floors = [f64::INFINITY; STATE_DIM];
         for i in 0..streams {
-            let pi = svd.singular_values[i];
-            let lambda = eigen.eigenvalues[order[i]];
-            if usable(pi, svd.singular_values[0]) && lambda > 0.0 {
-                gains[i] = 1.0 / pi;
-                floors[i] = noise_variance / (lambda * pi * pi);
+            let (pi2, lambda) = (modes.squared_gains[i], eigenvalues[i]);
+            if modes.usable(i) && lambda > 0.0 {
+                gains[i] = 1.0 / pi2.sqrt();
+                floors[i] = noise_variance / (lambda * pi2);
             }
         }
         let mut powers = [0.0; STATE_DIM];
@@ -117,18 +116,15 @@ where
             power,
             &mut powers[..streams],
         );
-        let v_adjoint = svd.v_t.as_ref().expect("V was requested");
         f.fill(C64::new(0.0, 0.0));
         for (i, &p) in powers[..streams].iter().enumerate() {
             if p > 0.0 {
-                let amplitude = p.sqrt();
-                let s = eigen.eigenvectors.column(order[i]);
-                // F += √pᵢ vᵢ sᵢᵀ, with vᵢ the conjugate of row i of Vᴴ.
-                for (row, v) in v_adjoint.row(i).iter().enumerate() {
-                    let v = v.conj() * amplitude;
-                    for col in 0..STATE_DIM {
-                        f[(row, col)] += v * s[col];
-                    }
+                // F += √pᵢ vᵢ sᵢᵀ.
+                let v = modes.vectors.column(i);
+                let s = eigenvectors.column(i);
+                for col in 0..STATE_DIM {
+                    let weight = C64::new(p.sqrt() * s[col], 0.0);
+                    f.column_mut(col).axpy(weight, &v, C64::new(1.0, 0.0));
                 }
             }
         }
@@ -138,8 +134,7 @@ where
 
 impl<NF: Dim, NL: Dim> Precoder<NF, NL> for WaterFilling
 where
-    NF: DimMin<NL>,
-    DimMinimum<NF, NL>: DimSub<U1>,
+    NL: DimSub<U1>,
     DefaultAllocator: LinkAllocator<NF, NL>,
 {
     fn precode(
@@ -151,13 +146,13 @@ where
         f: &mut PrecoderMatrix<NL>,
     ) -> Result<Allocation, PrecodingError> {
         check_inputs(h, prior, noise_variance, power)?;
-        let (svd, streams) = channel_svd(h)?;
+        let modes = channel_modes(h)?;
+        let streams = modes.streams;
         let gains = [1.0; STATE_DIM];
         let mut floors = [f64::INFINITY; STATE_DIM];
         for (i, floor) in floors.iter_mut().enumerate().take(streams) {
-            let pi = svd.singular_values[i];
-            if usable(pi, svd.singular_values[0]) {
-                *floor = noise_variance / (pi * pi);
+            if modes.usable(i) {
+                *floor = noise_variance / modes.squared_gains[i];
             }
         }
         let mut powers = [0.0; STATE_DIM];
@@ -167,14 +162,12 @@ where
             power,
             &mut powers[..streams],
         );
-        let v_adjoint = svd.v_t.as_ref().expect("V was requested");
         f.fill(C64::new(0.0, 0.0));
         for (i, &p) in powers[..streams].iter().enumerate() {
             if p > 0.0 {
-                let amplitude = p.sqrt();
-                for (row, v) in v_adjoint.row(i).iter().enumerate() {
-                    f[(row, i)] = v.conj() * amplitude;
-                }
+                // Stream i carries state component i: column i of F is √pᵢ vᵢ.
+                f.column_mut(i).copy_from(&modes.vectors.column(i));
+                f.column_mut(i).scale_mut(p.sqrt());
             }
         }
         Ok(allocation(level, powers))
@@ -229,29 +222,116 @@ pub fn water_fill(gains: &[f64], floors: &[f64], power: f64, powers: &mut [f64])
     nu
 }
 
-type ChannelSvd<NF, NL> = nalgebra::SVD<C64, NF, NL>;
-
-/// The SVD `H = UΠVᴴ` with descending singular values (only `Vᴴ` is formed) and the stream
-/// count `r = min(N_L, N_F, n)`.
-fn channel_svd<NF: DimMin<NL>, NL: Dim>(
-    h: &ChannelMatrix<NF, NL>,
-) -> Result<(ChannelSvd<NF, NL>, usize), PrecodingError>
+/// The channel's strongest `r` eigenmodes: `HᴴH = V Π² Vᴴ` with `π₁² ≥ π₂² ≥ …` (module docs).
+#[derive(Debug, Clone)]
+pub struct ChannelModes<NL: Dim>
 where
-    DimMinimum<NF, NL>: DimSub<U1>,
-    DefaultAllocator: LinkAllocator<NF, NL>,
+    DefaultAllocator: nalgebra::allocator::Allocator<NL, crate::channel::StateDim>,
 {
-    let streams = h.nrows().min(h.ncols()).min(STATE_DIM);
-    let svd = h
-        .clone_owned()
-        .try_svd(false, true, f64::EPSILON, SVD_MAX_ITERATIONS)
-        .ok_or(PrecodingError::SvdNoConvergence)?;
-    Ok((svd, streams))
+    /// `πᵢ²` for the first `streams` modes, descending (zero beyond).
+    pub squared_gains: [f64; STATE_DIM],
+    /// `r = min(N_L, N_F, n)`: the streams a precoder can use.
+    pub streams: usize,
+    /// Column i is the right singular vector `vᵢ` for `i < r` (zero beyond).
+    pub vectors: PrecoderMatrix<NL>,
 }
 
-/// A singular value counts as zero below `n·ε·π₁`, the SVD's own rounding level, so that a
-/// rank-deficient channel's null directions get no power.
-fn usable(pi: f64, largest: f64) -> bool {
-    pi > (STATE_DIM as f64) * f64::EPSILON * largest && pi > 0.0
+impl<NL: Dim> ChannelModes<NL>
+where
+    DefaultAllocator: nalgebra::allocator::Allocator<NL, crate::channel::StateDim>,
+{
+    /// Whether mode i carries signal: `πᵢ²` above the eigensolver's rounding level
+    /// `N_L·ε·π₁²`, so that a rank-deficient channel's null modes get no power.
+    pub fn usable(&self, i: usize) -> bool {
+        let n = self.vectors.nrows() as f64;
+        let pi2 = self.squared_gains[i];
+        pi2 > 0.0 && pi2 > n * f64::EPSILON * self.squared_gains[0]
+    }
+}
+
+/// The right singular vectors and squared singular values of `h`, strongest first, from the
+/// Hermitian eigenproblem of `HᴴH` (module docs); `r = min(N_L, N_F, n)` modes are kept.
+pub fn channel_modes<NF: Dim, NL: DimSub<U1>>(
+    h: &ChannelMatrix<NF, NL>,
+) -> Result<ChannelModes<NL>, PrecodingError>
+where
+    DefaultAllocator: LinkAllocator<NF, NL>,
+{
+    const WHAT: &str = "channel Gram matrix HᴴH";
+    let gram = h.ad_mul(h);
+    let trace = gram.trace().re;
+    let eigen = gram
+        .try_symmetric_eigen(f64::EPSILON, EIGEN_MAX_ITERATIONS)
+        .ok_or(PrecodingError::NoConvergence(WHAT))?;
+    check_trace(eigen.eigenvalues.iter().sum(), trace, WHAT)?;
+    let streams = h.nrows().min(h.ncols()).min(STATE_DIM);
+    let order = largest(eigen.eigenvalues.as_slice(), streams);
+    let mut squared_gains = [0.0; STATE_DIM];
+    let mut vectors = PrecoderMatrix::<NL>::from_element_generic(
+        h.shape_generic().1,
+        nalgebra::Const,
+        C64::new(0.0, 0.0),
+    );
+    for (i, &k) in order[..streams].iter().enumerate() {
+        squared_gains[i] = eigen.eigenvalues[k].max(0.0);
+        vectors
+            .column_mut(i)
+            .copy_from(&eigen.eigenvectors.column(k));
+    }
+    Ok(ChannelModes {
+        squared_gains,
+        streams,
+        vectors,
+    })
+}
+
+/// The eigendecomposition `Σ = S Λ Sᵀ` of the prior covariance with `λ₁ ≥ λ₂ ≥ …` (rounding
+/// below zero clamped to zero), as eigenvalues and matching eigenvector columns.
+pub fn covariance_modes(
+    prior: &StateMatrix,
+) -> Result<([f64; STATE_DIM], StateMatrix), PrecodingError> {
+    const WHAT: &str = "prior covariance";
+    let eigen = prior
+        .try_symmetric_eigen(f64::EPSILON, EIGEN_MAX_ITERATIONS)
+        .ok_or(PrecodingError::NoConvergence(WHAT))?;
+    check_trace(eigen.eigenvalues.sum(), prior.trace(), WHAT)?;
+    let order = largest(eigen.eigenvalues.as_slice(), STATE_DIM);
+    let mut values = [0.0; STATE_DIM];
+    let mut vectors = StateMatrix::zeros();
+    for (i, &k) in order.iter().enumerate() {
+        values[i] = eigen.eigenvalues[k].max(0.0);
+        vectors.set_column(i, &eigen.eigenvectors.column(k));
+    }
+    Ok((values, vectors))
+}
+
+/// `Σλᵢ = tr(M)` up to rounding of the `n` eigenvalues of a PSD matrix: the cheap check that
+/// catches a decomposition that converged to wrong values.
+fn check_trace(eigen_sum: f64, trace: f64, what: &'static str) -> Result<(), PrecodingError> {
+    if (eigen_sum - trace).abs() <= 1e-10 * trace.abs().max(f64::MIN_POSITIVE) {
+        Ok(())
+    } else {
+        Err(PrecodingError::Inaccurate(what))
+    }
+}
+
+/// Indices of the `count` largest of `values` (at most n), largest first, by repeated
+/// selection: no sorting buffer, O(count·len).
+fn largest(values: &[f64], count: usize) -> [usize; STATE_DIM] {
+    let mut order = [0usize; STATE_DIM];
+    for i in 0..count.min(STATE_DIM) {
+        let mut best = None;
+        for (k, &v) in values.iter().enumerate() {
+            if order[..i].contains(&k) {
+                continue;
+            }
+            if best.is_none_or(|b: usize| v > values[b]) {
+                best = Some(k);
+            }
+        }
+        order[i] = best.expect("count ≤ len");
+    }
+    order
 }
 
 fn check_inputs<NF: Dim, NL: Dim>(
@@ -275,19 +355,6 @@ where
     } else {
         Err(PrecodingError::InvalidInput)
     }
-}
-
-/// Indices of `values` in descending order (insertion sort: n = 8, no allocation).
-fn descending_order(values: &[f64]) -> [usize; STATE_DIM] {
-    let mut order: [usize; STATE_DIM] = core::array::from_fn(|i| i);
-    for i in 1..STATE_DIM {
-        let mut j = i;
-        while j > 0 && values[order[j - 1]] < values[order[j]] {
-            order.swap(j - 1, j);
-            j -= 1;
-        }
-    }
-    order
 }
 
 fn allocation(level: f64, powers: [f64; STATE_DIM]) -> Allocation {
@@ -345,11 +412,11 @@ mod tests {
     }
 
     #[test]
-    fn descending_order_sorts() {
-        let v = [3.0, -1.0, 7.0, 7.0, 0.0, 2.0, 9.0, 1.0];
-        let order = descending_order(&v);
-        for w in order.windows(2) {
-            assert!(v[w[0]] >= v[w[1]]);
-        }
+    fn largest_selects_in_descending_order() {
+        let v = [3.0, -1.0, 7.0, 7.0, 0.0, 2.0, 9.0, 1.0, 8.0];
+        let order = largest(&v, 8);
+        let picked: Vec<f64> = order.iter().map(|&i| v[i]).collect();
+        assert_eq!(picked, vec![9.0, 8.0, 7.0, 7.0, 3.0, 2.0, 1.0, 0.0]);
+        assert_eq!(&largest(&v, 2)[..2], &[6, 8]);
     }
 }

@@ -26,7 +26,7 @@ use crate::plant::{STATE_DIM, StateMatrix, StateVector};
 use crate::precoding::{Allocation, LyapunovDrift, Precoder, PrecodingError, WaterFilling};
 use crate::scenario::{Scenario, ScenarioError};
 use crate::trigger::{DriftForm, EventTrigger, PeriodicSchedule, SlotState, Trigger};
-use nalgebra::{DefaultAllocator, Dim, DimMin, DimMinimum, DimSub, Dyn, OMatrix, U1, U8};
+use nalgebra::{DefaultAllocator, Dim, DimSub, Dyn, OMatrix, U1, U8};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -267,8 +267,7 @@ impl Trigger for AnyTrigger {
 
 impl<NF: Dim, NL: Dim> Precoder<NF, NL> for PrecoderKind
 where
-    NF: DimMin<NL>,
-    DimMinimum<NF, NL>: DimSub<U1>,
+    NL: DimSub<U1>,
     DefaultAllocator: LinkAllocator<NF, NL>,
 {
     fn precode(
@@ -479,7 +478,7 @@ fn dispatch(
 }
 
 /// The slot loop of the module docs, for `N_F × N_L` antennas.
-fn run<NF: DimMin<NL>, NL: Dim>(
+fn run<NF: Dim, NL: DimSub<U1>>(
     config: &SimConfig,
     scheme: &Scheme,
     seed: RealizationSeed,
@@ -488,7 +487,6 @@ fn run<NF: DimMin<NL>, NL: Dim>(
     recorder: &mut impl Recorder,
 ) -> Result<RunMetrics, SimError>
 where
-    DimMinimum<NF, NL>: DimSub<U1>,
     DefaultAllocator: LinkAllocator<NF, NL>,
 {
     config.link.validate()?;

@@ -1,0 +1,243 @@
+//! Property tests of both precoders over random channels (square, non-square, rank-deficient)
+//! and random prior covariances: the power constraint, the KKT conditions of the convex
+//! problem (opt4), the realised information structure, and optimality of the proposed
+//! precoder for the objective of (opt2) against random and perturbed feasible precoders.
+
+use eventmimo::channel::{C64, ChannelMatrix, PrecoderMatrix};
+use eventmimo::plant::{STATE_DIM, StateMatrix};
+use eventmimo::precoding::{LyapunovDrift, Precoder, WaterFilling};
+use nalgebra::{Const, DMatrix, Dyn, OMatrix, U8};
+use proptest::prelude::*;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+fn cn(rng: &mut ChaCha8Rng) -> C64 {
+    let re: f64 = StandardNormal.sample(rng);
+    let im: f64 = StandardNormal.sample(rng);
+    C64::new(re, im) * std::f64::consts::FRAC_1_SQRT_2
+}
+
+/// A random `nf × nl` channel of rank at most `rank` (product of CN(0,1) factors).
+fn channel(rng: &mut ChaCha8Rng, nf: usize, nl: usize, rank: usize) -> ChannelMatrix<Dyn, Dyn> {
+    let left = DMatrix::from_fn(nf, rank, |_, _| cn(rng));
+    let right = DMatrix::from_fn(rank, nl, |_, _| cn(rng));
+    left * right
+}
+
+/// A random SPD covariance with eigenvalues spread over `decades` orders of magnitude.
+fn covariance(rng: &mut ChaCha8Rng, decades: f64) -> StateMatrix {
+    let q = StateMatrix::from_fn(|_, _| StandardNormal.sample(rng))
+        .qr()
+        .q();
+    let d = StateMatrix::from_diagonal(&nalgebra::SVector::<f64, STATE_DIM>::from_fn(|i, _| {
+        10f64.powf(-decades * i as f64 / (STATE_DIM - 1) as f64)
+    }));
+    let s = q * d * q.transpose();
+    (s + s.transpose()) * 0.5
+}
+
+/// The objective of (opt2), `tr((Σ⁻¹ + FᴴHᴴHF/σ²)⁻¹)`, in complex arithmetic with explicit
+/// inverses: independent of the precoder's eigen/SVD construction.
+fn opt2_objective(h: &DMatrix<C64>, f: &DMatrix<C64>, prior: &StateMatrix, sigma2: f64) -> f64 {
+    let prior_inv = prior.try_inverse().unwrap().map(|v| C64::new(v, 0.0));
+    let g = h * f;
+    let information = g.adjoint() * &g / C64::new(sigma2, 0.0);
+    let normal = DMatrix::from_fn(STATE_DIM, STATE_DIM, |i, j| {
+        prior_inv[(i, j)] + information[(i, j)]
+    });
+    normal.try_inverse().unwrap().trace().re
+}
+
+fn power(f: &DMatrix<C64>) -> f64 {
+    f.iter().map(|z| z.norm_sqr()).sum()
+}
+
+fn to_dynamic(f: &PrecoderMatrix<Dyn>) -> DMatrix<C64> {
+    DMatrix::from_fn(f.nrows(), f.ncols(), |i, j| f[(i, j)])
+}
+
+struct Case {
+    h: ChannelMatrix<Dyn, Dyn>,
+    prior: StateMatrix,
+    sigma2: f64,
+    budget: f64,
+}
+
+fn case(seed: u64, nf: usize, nl: usize, rank: usize, snr_db: f64, decades: f64) -> Case {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    Case {
+        h: channel(&mut rng, nf, nl, rank.min(nf).min(nl)),
+        prior: covariance(&mut rng, decades),
+        sigma2: 10f64.powf(-snr_db / 10.0),
+        budget: 1.0 / 3.0,
+    }
+}
+
+fn dims() -> impl Strategy<Value = (usize, usize, usize)> {
+    (1usize..=10, 1usize..=10).prop_flat_map(|(nf, nl)| (Just(nf), Just(nl), 1..=nf.min(nl)))
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+
+    /// tr(FᴴF) = P exactly; FᴴHᴴHF = S Y Sᵀ (the streams it claims, in the prior's
+    /// eigenbasis); and the KKT conditions of (opt4): for active streams
+    /// μ = πᵢ²/(σ²(1/λᵢ + yᵢ/σ²)²) is one common value, for inactive ones πᵢ²λᵢ²/σ² ≤ μ.
+    #[test]
+    fn proposed_meets_power_and_kkt(seed in any::<u64>(), (nf, nl, rank) in dims(), snr_db in -10.0f64..40.0, decades in 0.0f64..6.0) {
+        let c = case(seed, nf, nl, rank, snr_db, decades);
+        let mut f = OMatrix::<C64, Dyn, Const<STATE_DIM>>::zeros(nl);
+        let alloc = LyapunovDrift.precode(&c.h, &c.prior, c.sigma2, c.budget, &mut f).unwrap();
+        let fd = to_dynamic(&f);
+        prop_assert!((power(&fd) - c.budget).abs() <= 1e-12 * c.budget, "power {}", power(&fd));
+
+        let svd = DMatrix::from_fn(nf, nl, |i, j| c.h[(i, j)]).svd(false, false);
+        let pis = svd.singular_values;
+        let eig = c.prior.symmetric_eigen();
+        let mut order: Vec<usize> = (0..STATE_DIM).collect();
+        order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+        let streams = nf.min(nl).min(STATE_DIM);
+
+        // Realised information structure: GᴴG = Σᵢ yᵢ sᵢsᵢᵀ with yᵢ = πᵢ² pᵢ.
+        let g = DMatrix::from_fn(nf, nl, |i, j| c.h[(i, j)]) * &fd;
+        let gram = g.adjoint() * &g;
+        let mut expected = StateMatrix::zeros();
+        for i in 0..streams {
+            let s = eig.eigenvectors.column(order[i]);
+            expected += s * s.transpose() * (pis[i] * pis[i] * alloc.powers[i]);
+        }
+        let scale = gram.iter().map(|z| z.norm()).fold(0.0, f64::max).max(1e-300);
+        for i in 0..STATE_DIM {
+            for j in 0..STATE_DIM {
+                prop_assert!((gram[(i, j)] - C64::new(expected[(i, j)], 0.0)).norm() <= 1e-9 * scale);
+            }
+        }
+
+        let tiny = STATE_DIM as f64 * f64::EPSILON * pis[0];
+        let mut mu: Option<f64> = None;
+        for i in 0..streams {
+            let (pi, lambda) = (pis[i], eig.eigenvalues[order[i]]);
+            let y = pi * pi * alloc.powers[i];
+            if alloc.powers[i] > 0.0 {
+                let m = pi * pi / (c.sigma2 * (1.0 / lambda + y / c.sigma2).powi(2));
+                if let Some(mu) = mu {
+                    prop_assert!((m - mu).abs() <= 1e-8 * mu, "stationarity: {m} vs {mu}");
+                }
+                mu = Some(m);
+            }
+        }
+        let mu = mu.expect("a positive budget activates at least one stream");
+        for i in 0..streams {
+            let (pi, lambda) = (pis[i], eig.eigenvalues[order[i]]);
+            if alloc.powers[i] == 0.0 && pi > tiny {
+                prop_assert!(pi * pi * lambda * lambda / c.sigma2 <= mu * (1.0 + 1e-9), "dual feasibility of stream {i}");
+            }
+        }
+    }
+
+    /// The proposed precoder's value of (opt2) is no larger than that of random feasible
+    /// precoders of the same power, nor of small feasible perturbations of itself
+    /// (local optimality), nor of the baseline.
+    #[test]
+    fn proposed_minimises_the_opt2_objective(seed in any::<u64>(), (nf, nl, rank) in dims(), snr_db in -10.0f64..30.0) {
+        let c = case(seed, nf, nl, rank, snr_db, 2.0);
+        let mut f = OMatrix::<C64, Dyn, Const<STATE_DIM>>::zeros(nl);
+        LyapunovDrift.precode(&c.h, &c.prior, c.sigma2, c.budget, &mut f).unwrap();
+        let h = DMatrix::from_fn(nf, nl, |i, j| c.h[(i, j)]);
+        let best = opt2_objective(&h, &to_dynamic(&f), &c.prior, c.sigma2);
+        let tolerance = 1e-10 * best;
+
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xabcdef);
+        let normalise = |m: DMatrix<C64>| { let p = power(&m); m * C64::new((c.budget / p).sqrt(), 0.0) };
+        for _ in 0..20 {
+            let random = normalise(DMatrix::from_fn(nl, STATE_DIM, |_, _| cn(&mut rng)));
+            prop_assert!(best <= opt2_objective(&h, &random, &c.prior, c.sigma2) + tolerance);
+            let direction = DMatrix::from_fn(nl, STATE_DIM, |_, _| cn(&mut rng));
+            let perturbed = normalise(to_dynamic(&f) + direction * C64::new(1e-3, 0.0));
+            prop_assert!(best <= opt2_objective(&h, &perturbed, &c.prior, c.sigma2) + tolerance);
+        }
+        let mut baseline = OMatrix::<C64, Dyn, Const<STATE_DIM>>::zeros(nl);
+        WaterFilling.precode(&c.h, &c.prior, c.sigma2, c.budget, &mut baseline).unwrap();
+        prop_assert!(best <= opt2_objective(&h, &to_dynamic(&baseline), &c.prior, c.sigma2) + tolerance);
+    }
+
+    /// The baseline meets the budget, uses stream i for state component i, and satisfies
+    /// the water-filling optimality conditions of capacity: pᵢ + σ²/πᵢ² = w when active,
+    /// σ²/πᵢ² ≥ w when not.
+    #[test]
+    fn baseline_is_capacity_water_filling(seed in any::<u64>(), (nf, nl, rank) in dims(), snr_db in -10.0f64..40.0) {
+        let c = case(seed, nf, nl, rank, snr_db, 1.0);
+        let mut f = OMatrix::<C64, Dyn, Const<STATE_DIM>>::zeros(nl);
+        let alloc = WaterFilling.precode(&c.h, &c.prior, c.sigma2, c.budget, &mut f).unwrap();
+        let fd = to_dynamic(&f);
+        prop_assert!((power(&fd) - c.budget).abs() <= 1e-12 * c.budget);
+        let pis = DMatrix::from_fn(nf, nl, |i, j| c.h[(i, j)]).svd(false, false).singular_values;
+        let w = alloc.water_level;
+        let streams = nf.min(nl).min(STATE_DIM);
+        for i in 0..streams {
+            let floor = c.sigma2 / (pis[i] * pis[i]);
+            let column_power: f64 = fd.column(i).iter().map(|z| z.norm_sqr()).sum();
+            prop_assert!((column_power - alloc.powers[i]).abs() <= 1e-12);
+            if alloc.powers[i] > 0.0 {
+                prop_assert!((alloc.powers[i] + floor - w).abs() <= 1e-10 * w);
+            } else if pis[i] > STATE_DIM as f64 * f64::EPSILON * pis[0] {
+                prop_assert!(floor >= w * (1.0 - 1e-12));
+            }
+        }
+        for j in streams..STATE_DIM {
+            prop_assert!(fd.column(j).iter().all(|z| z.norm() == 0.0));
+        }
+    }
+}
+
+/// The fixed-size 8×8 path gives the same precoder as the dynamic path.
+#[test]
+fn fixed_and_dynamic_paths_agree() {
+    let c = case(42, 8, 8, 8, 10.0, 3.0);
+    let h8 = ChannelMatrix::<U8, U8>::from_fn(|i, j| c.h[(i, j)]);
+    let mut f8 = PrecoderMatrix::<U8>::zeros();
+    let mut fd = OMatrix::<C64, Dyn, Const<STATE_DIM>>::zeros(8);
+    for (fixed, dynamic) in [
+        (
+            LyapunovDrift
+                .precode(&h8, &c.prior, c.sigma2, c.budget, &mut f8)
+                .unwrap(),
+            LyapunovDrift
+                .precode(&c.h, &c.prior, c.sigma2, c.budget, &mut fd)
+                .unwrap(),
+        ),
+        (
+            WaterFilling
+                .precode(&h8, &c.prior, c.sigma2, c.budget, &mut f8)
+                .unwrap(),
+            WaterFilling
+                .precode(&c.h, &c.prior, c.sigma2, c.budget, &mut fd)
+                .unwrap(),
+        ),
+    ] {
+        assert_eq!(fixed.active_streams, dynamic.active_streams);
+        for (a, b) in f8.iter().zip(fd.iter()) {
+            assert!((a - b).norm() < 1e-12);
+        }
+    }
+}
+
+/// A channel with NaN entries is an error, not a hang (nalgebra's unbounded SVD never
+/// returns on NaN).
+#[test]
+fn non_finite_channel_is_an_error() {
+    let mut c = case(1, 8, 8, 8, 10.0, 1.0);
+    c.h[(3, 2)] = C64::new(f64::NAN, 0.0);
+    let mut f = OMatrix::<C64, Dyn, Const<STATE_DIM>>::zeros(8);
+    assert!(
+        LyapunovDrift
+            .precode(&c.h, &c.prior, c.sigma2, c.budget, &mut f)
+            .is_err()
+    );
+    assert!(
+        WaterFilling
+            .precode(&c.h, &c.prior, c.sigma2, c.budget, &mut f)
+            .is_err()
+    );
+}
