@@ -642,3 +642,25 @@ impl NoiseShaper {
         self.root * xi
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The fixed-size 8×8 path and the dynamic path compute the same realization: the same
+    /// decisions, and metrics equal up to the rounding of a different summation order.
+    #[test]
+    fn fixed_and_dynamic_paths_agree() {
+        let config = SimConfig::paper(5.0);
+        for scheme in [Scheme::proposed(1.0), Scheme::baseline(6.5)] {
+            let seed = RealizationSeed::from(3);
+            let fixed = run::<U8, U8>(&config, &scheme, seed, U8, U8, &mut ()).unwrap();
+            let dynamic = run::<Dyn, Dyn>(&config, &scheme, seed, Dyn(8), Dyn(8), &mut ()).unwrap();
+            assert_eq!(fixed.transmissions, dynamic.transmissions);
+            let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs());
+            assert!(close(fixed.mean_deviation, dynamic.mean_deviation));
+            assert!(close(fixed.mean_input_power, dynamic.mean_input_power));
+            assert!(close(fixed.energy, dynamic.energy));
+        }
+    }
+}

@@ -1,0 +1,63 @@
+//! The slot loop allocates nothing (a count, not a time, so reliable on noisy machines): a
+//! counting global allocator sees zero allocations in whole realizations of both schemes
+//! on the paper's 8×8 arrays.
+
+use eventmimo::scenario::Scenario;
+use eventmimo::simulation::{LinkParams, Scheme, SimConfig, simulate, simulate_with_trace};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations_during(f: impl FnOnce()) -> u64 {
+    let before = ALLOCATIONS.with(Cell::get);
+    f();
+    ALLOCATIONS.with(Cell::get) - before
+}
+
+#[test]
+fn realizations_allocate_nothing() {
+    // 10⁴ slots per realization, transmitting often (low threshold, short interval).
+    let scenario = Scenario {
+        horizon: 1000.0,
+        ..Scenario::default()
+    };
+    let link = LinkParams {
+        snr_db: 0.0,
+        ..LinkParams::default()
+    };
+    let config = SimConfig::new(eventmimo::model::Model::paper(), link, scenario).unwrap();
+    for scheme in [Scheme::proposed(0.5), Scheme::baseline(3.0)] {
+        let mut metrics = None;
+        let count =
+            allocations_during(|| metrics = Some(simulate(&config, &scheme, 1).unwrap().metrics));
+        let m = metrics.unwrap();
+        assert_eq!(m.slots, 10_000);
+        assert!(m.transmissions > 1000, "transmissions {}", m.transmissions);
+        assert_eq!(count, 0, "{scheme:?} allocated");
+        // With a trace, exactly one allocation: the trace itself, reserved up front.
+        let count = allocations_during(|| drop(simulate_with_trace(&config, &scheme, 1).unwrap()));
+        assert_eq!(count, 1);
+    }
+}

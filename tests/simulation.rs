@@ -1,0 +1,128 @@
+//! One realization (SPEC 9): reproducibility, paired randomness across schemes, agreement of
+//! trace and metrics, and other antenna arrays than the paper's.
+
+use eventmimo::simulation::{
+    LinkParams, RealizationSeed, Scheme, SimConfig, SimError, simulate, simulate_with_trace,
+};
+use eventmimo::{model::Model, scenario::Scenario};
+
+fn config(snr_db: f64, leader_antennas: usize, follower_antennas: usize) -> SimConfig {
+    let link = LinkParams {
+        snr_db,
+        leader_antennas,
+        follower_antennas,
+        ..LinkParams::default()
+    };
+    SimConfig::new(Model::paper(), link, Scenario::default()).unwrap()
+}
+
+#[test]
+fn same_seed_is_bit_identical_and_other_seeds_differ() {
+    let c = SimConfig::paper(10.0);
+    for scheme in [Scheme::proposed(1.0), Scheme::baseline(9.5)] {
+        let a = simulate_with_trace(&c, &scheme, 5).unwrap();
+        let b = simulate_with_trace(&c, &scheme, 5).unwrap();
+        assert_eq!(a, b);
+        let other = simulate(&c, &scheme, 6).unwrap();
+        assert_ne!(a.metrics.mean_deviation, other.metrics.mean_deviation);
+        let other_point = simulate(
+            &c,
+            &scheme,
+            RealizationSeed {
+                seed: 5,
+                point: 1,
+                realization: 0,
+            },
+        )
+        .unwrap();
+        assert_ne!(a.metrics.mean_deviation, other_point.metrics.mean_deviation);
+    }
+}
+
+/// The leader flies on its own controller and plant noise, so in one realization both
+/// schemes must see exactly the same leader trajectory (the paired comparison).
+#[test]
+fn schemes_share_the_plant_noise_of_a_realization() {
+    let c = SimConfig::paper(0.0);
+    let proposed = simulate_with_trace(&c, &Scheme::proposed(1.0), 11).unwrap();
+    let interval = proposed.metrics.interval_slots().unwrap();
+    let baseline = simulate_with_trace(&c, &Scheme::baseline(interval), 11).unwrap();
+    let (p, b) = (proposed.trace.unwrap(), baseline.trace.unwrap());
+    assert_eq!(p.len(), b.len());
+    assert!(p.iter().zip(&b).all(|(x, y)| x.leader == y.leader));
+    assert!(p.iter().zip(&b).any(|(x, y)| x.follower != y.follower));
+}
+
+#[test]
+fn trace_agrees_with_the_metrics() {
+    let c = SimConfig::paper(3.0);
+    let run = simulate_with_trace(&c, &Scheme::proposed(1.0), 3).unwrap();
+    let trace = run.trace.unwrap();
+    let m = run.metrics;
+    assert_eq!(trace.len() as u64, m.slots);
+    assert_eq!(m.slots, 500);
+    assert_eq!(
+        trace.iter().filter(|r| r.transmitted).count() as u64,
+        m.transmissions
+    );
+    let mean: f64 = trace.iter().map(|r| r.lyapunov).sum::<f64>() / m.slots as f64;
+    assert_eq!(mean, m.mean_deviation);
+    let input: f64 = trace.iter().map(|r| r.input_power).sum::<f64>() / m.slots as f64;
+    assert_eq!(input, m.mean_input_power);
+    assert!(
+        trace
+            .windows(2)
+            .all(|w| (w[1].time - w[0].time - 0.1).abs() < 1e-12)
+    );
+    // Radiated energy never exceeds the budget P_max/q·‖x_L‖² per transmission.
+    let bound: f64 = trace
+        .iter()
+        .filter(|r| r.transmitted)
+        .map(|r| r.leader.norm_squared() / 3.0)
+        .sum();
+    assert!(m.energy > 0.0 && m.energy <= bound * (1.0 + 1e-12));
+    // The schemes' defining property: the proposed scheme sends only when E[L] > L_max;
+    // the periodic baseline sends at round(j·ΔT/Ts).
+    let baseline = simulate_with_trace(&c, &Scheme::baseline(4.5), 3).unwrap();
+    let sent: Vec<u64> = baseline
+        .trace
+        .unwrap()
+        .iter()
+        .filter(|r| r.transmitted)
+        .map(|r| r.slot)
+        .collect();
+    let expected: Vec<u64> = (0..)
+        .map(|j| (j as f64 * 4.5f64).round() as u64)
+        .take_while(|&k| k < 500)
+        .collect();
+    assert_eq!(sent, expected);
+}
+
+/// Other arrays: non-square, more receive than transmit antennas, a single antenna, and a
+/// single receive antenna (rank 1). All run to finite metrics on the dynamic-size path.
+#[test]
+fn other_antenna_arrays_run() {
+    for (nl, nf) in [(4, 6), (6, 4), (1, 1), (8, 1), (2, 8), (12, 12)] {
+        let c = config(10.0, nl, nf);
+        for scheme in [Scheme::proposed(1.0), Scheme::baseline(5.0)] {
+            let m = simulate(&c, &scheme, 1).unwrap().metrics;
+            assert!(
+                m.mean_deviation.is_finite() && m.mean_input_power.is_finite(),
+                "{nl}×{nf}"
+            );
+            assert!(m.transmissions > 0);
+        }
+    }
+}
+
+#[test]
+fn invalid_schemes_are_rejected() {
+    let c = SimConfig::paper(10.0);
+    for scheme in [
+        Scheme::proposed(-1.0),
+        Scheme::proposed(f64::NAN),
+        Scheme::baseline(0.5),
+    ] {
+        assert!(matches!(simulate(&c, &scheme, 1), Err(SimError::Config(_))));
+    }
+}
