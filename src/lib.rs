@@ -23,6 +23,7 @@
 pub mod channel;
 pub mod control;
 pub mod estimation;
+pub mod experiments;
 pub mod model;
 pub mod plant;
 pub mod precoding;

@@ -15,8 +15,8 @@ use crate::plant::{STATE_DIM, StateMatrix, StateVector, index};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-/// The leader's path and the filter's start (SPEC 3), with the defaults documented in
-/// `docs/scenario.md`.
+/// The leader's path and the filter's start (SPEC 3). The defaults are the calibrated
+/// scenario of `docs/scenario.md` (also in `experiments/paper.toml`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Scenario {
@@ -39,11 +39,11 @@ pub struct Scenario {
 impl Default for Scenario {
     fn default() -> Self {
         Self {
-            cruise_speed: 1.5,
-            ramp_duration: 4.0,
-            swerve_offset: 1.5,
-            swerve_start: 20.0,
-            swerve_end: 35.0,
+            cruise_speed: 1.0,
+            ramp_duration: 2.0,
+            swerve_offset: 1.0,
+            swerve_start: 10.0,
+            swerve_end: 40.0,
             horizon: 50.0,
             initial_covariance: 1e-3,
         }
@@ -166,7 +166,7 @@ mod tests {
         let s = Scenario::default();
         let g = 9.81;
         let h = 1e-4;
-        for &t in &[1.0, 2.5, 10.0, 22.0, 27.5, 31.0, 45.0] {
+        for &t in &[0.5, 1.5, 5.0, 12.0, 22.0, 27.5, 31.0, 45.0] {
             let (minus, mid, plus) = (
                 s.leader_reference(t - h, g),
                 s.leader_reference(t, g),
@@ -196,12 +196,14 @@ mod tests {
         let s = Scenario::default();
         let g = 9.81;
         // Cruise reached after the ramp: no speed deviation, the ramp's lag T_r·v_c/2 remains.
-        let cruise = s.leader_reference(10.0, g);
+        let cruise = s.leader_reference(s.ramp_duration + 1.0, g);
         assert_eq!(cruise[index::V_X], 0.0);
-        assert!((cruise[index::S_X] + 3.0).abs() < 1e-12);
+        assert!((cruise[index::S_X] + s.ramp_duration * s.cruise_speed / 2.0).abs() < 1e-12);
         // Peak of the swerve halfway, toward the follower, and back on the line afterwards.
-        assert!((s.leader_reference(27.5, g)[index::S_Y] - 1.5).abs() < 1e-12);
-        assert_eq!(s.leader_reference(40.0, g)[index::S_Y], 0.0);
+        let middle = (s.swerve_start + s.swerve_end) / 2.0;
+        assert!((s.leader_reference(middle, g)[index::S_Y] - s.swerve_offset).abs() < 1e-12);
+        assert_eq!(s.leader_reference(s.swerve_end + 1.0, g)[index::S_Y], 0.0);
+        assert_eq!(s.leader_reference(s.swerve_start - 1.0, g)[index::S_Y], 0.0);
         assert_eq!(s.slots(0.1), 500);
     }
 

@@ -244,7 +244,7 @@ impl Scheme {
                 .map(AnyTrigger::Periodic)
                 .ok_or_else(|| ConfigError::Scheme {
                     field: "interval",
-                    message: format!("must be a finite number ≥ 1 slot, got {interval}"),
+                    message: format!("must be ≥ 1 slot (or infinite: never), got {interval}"),
                 }),
         }
     }

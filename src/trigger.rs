@@ -92,9 +92,10 @@ pub struct PeriodicSchedule {
 
 impl PeriodicSchedule {
     /// A schedule with average interval `interval = ΔT/T_s` slots; `None` unless
-    /// `interval ≥ 1` and finite (at most one transmission per slot).
+    /// `interval ≥ 1` (at most one transmission per slot). An infinite interval never
+    /// transmits: the periodic match of a scheme that never transmitted.
     pub fn new(interval: f64) -> Option<Self> {
-        (interval.is_finite() && interval >= 1.0).then_some(Self {
+        (interval >= 1.0).then_some(Self {
             interval,
             next_index: 0,
         })
@@ -112,6 +113,9 @@ impl PeriodicSchedule {
 
 impl Trigger for PeriodicSchedule {
     fn decide(&mut self, _model: &Model, state: &SlotState<'_>) -> bool {
+        if self.interval.is_infinite() {
+            return false;
+        }
         // Slots are visited in order; skip indices whose slot already passed (a schedule
         // first consulted mid-run), then send if this slot is the next one due.
         while self.slot_of(self.next_index) < state.slot {
@@ -213,6 +217,8 @@ mod tests {
         assert!((0..50).all(|k| every.decide(&model, &state(k, &e, &x, &s))));
         assert!(PeriodicSchedule::new(0.5).is_none());
         assert!(PeriodicSchedule::new(f64::NAN).is_none());
+        let mut never = PeriodicSchedule::new(f64::INFINITY).unwrap();
+        assert!((0..50).all(|k| !never.decide(&model, &state(k, &e, &x, &s))));
     }
 
     #[test]

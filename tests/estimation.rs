@@ -30,7 +30,7 @@ fn filter_covariance_matches_the_empirical_error_covariance() {
     let complex_noise = channel::noise_variance(snr_db, 1.0);
     let budget = 1.0 / 3.0;
     let slots = 60;
-    let sent = |k: usize| k % 4 == 0 && k < 50; // a final gap of 10 slots without observations
+    let sent = |k: usize| k.is_multiple_of(4) && k < 50; // a final gap of 10 slots without observations
     let sigma0 = StateMatrix::identity() * 1e-3;
 
     // The fixed channel sequence.

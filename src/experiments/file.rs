@@ -1,0 +1,694 @@
+//! The experiment file: TOML as the user writes it, and its resolution into a validated
+//! [`Experiment`]. Every field is documented in `docs/experiment-format.md`.
+//!
+//! Parsing is strict (`deny_unknown_fields`: a misspelt key is an error, not a silent
+//! default); every missing field takes the paper's value. Resolution checks every value
+//! once and names the offending field in its error.
+
+use super::{
+    Experiment, FigureSpec, IntervalSpec, Point, SchemeSpec, Sweep, TrajectorySpec, TriggerSpec,
+};
+use super::{FigureX, FigureY};
+use crate::model::{Model, ModelError, ModelParams};
+use crate::plant::{INPUT_DIM, STATE_DIM};
+use crate::scenario::Scenario;
+use crate::simulation::{ConfigError, LinkParams, PrecoderKind};
+use crate::trigger::DriftForm;
+use nalgebra::{SMatrix, SVector};
+use serde::de::{self, Deserializer, SeqAccess, Visitor};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use thiserror::Error;
+
+/// Why an experiment file was rejected.
+#[derive(Debug, Error)]
+pub enum ExperimentError {
+    /// Not valid TOML, an unknown key or a value of the wrong type (with line and column).
+    #[error("{0}")]
+    Parse(String),
+    /// A value out of range or of the wrong shape; names the field.
+    #[error("{field}: {message}")]
+    Field {
+        /// The offending field, as a TOML path.
+        field: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// The model is invalid (names its field).
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    /// The link, scenario or a scheme is invalid (names its field).
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+}
+
+fn field_error(field: impl Into<String>, message: impl Into<String>) -> ExperimentError {
+    ExperimentError::Field {
+        field: field.into(),
+        message: message.into(),
+    }
+}
+
+/// The top level of an experiment file.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentFile {
+    /// A name for the experiment (recorded in the outputs).
+    pub name: String,
+    /// Seed of all random streams.
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    /// Realizations per sweep point.
+    #[serde(default = "default_runs")]
+    pub runs: u64,
+    /// Table I.
+    #[serde(default)]
+    pub model: ModelSection,
+    /// The wireless link (the SNR comes from the sweeps).
+    #[serde(default)]
+    pub link: LinkSection,
+    /// The leader's path and initial states.
+    #[serde(default)]
+    pub scenario: Scenario,
+    /// The schemes compared at every point, in order.
+    #[serde(rename = "scheme")]
+    pub schemes: Vec<SchemeSection>,
+    /// The sweeps, each written to `NAME.csv`.
+    #[serde(rename = "sweep")]
+    pub sweeps: Vec<SweepSection>,
+    /// One traced realization (Fig. 2).
+    pub trajectory: Option<TrajectorySection>,
+    /// The figures; absent means one figure per sweep and metric.
+    #[serde(rename = "figure")]
+    pub figures: Option<Vec<FigureSection>>,
+}
+
+fn default_seed() -> u64 {
+    1
+}
+fn default_runs() -> u64 {
+    50
+}
+
+/// A matrix as written: a number `s` (meaning `s·I`), a list of `n` numbers (a diagonal), or a
+/// list of rows.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum MatrixValue {
+    /// `s·I`.
+    Scalar(f64),
+    /// `diag(d)`.
+    Diagonal(Vec<f64>),
+    /// Full matrix, row by row.
+    Rows(Vec<Vec<f64>>),
+}
+
+impl<'de> Deserialize<'de> for MatrixValue {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        struct MatrixVisitor;
+        impl<'de> Visitor<'de> for MatrixVisitor {
+            type Value = MatrixValue;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a number (a multiple of the identity), a list of numbers (a diagonal) or a list of rows")
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> Result<MatrixValue, E> {
+                Ok(MatrixValue::Scalar(v))
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<MatrixValue, E> {
+                Ok(MatrixValue::Scalar(v as f64))
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<MatrixValue, E> {
+                Ok(MatrixValue::Scalar(v as f64))
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<MatrixValue, A::Error> {
+                #[derive(Deserialize)]
+                #[serde(untagged)]
+                enum Entry {
+                    Number(f64),
+                    Row(Vec<f64>),
+                }
+                let mut numbers = Vec::new();
+                let mut rows = Vec::new();
+                while let Some(entry) = seq.next_element::<Entry>()? {
+                    match entry {
+                        Entry::Number(x) => numbers.push(x),
+                        Entry::Row(r) => rows.push(r),
+                    }
+                }
+                match (numbers.is_empty(), rows.is_empty()) {
+                    (_, true) => Ok(MatrixValue::Diagonal(numbers)),
+                    (true, false) => Ok(MatrixValue::Rows(rows)),
+                    (false, false) => Err(de::Error::custom("mixes numbers and rows")),
+                }
+            }
+        }
+        deserializer.deserialize_any(MatrixVisitor)
+    }
+}
+
+impl MatrixValue {
+    fn resolve<const R: usize, const C: usize>(
+        &self,
+        field: &str,
+    ) -> Result<SMatrix<f64, R, C>, ExperimentError> {
+        let shape = format!("{R}×{C}");
+        let m = match self {
+            MatrixValue::Scalar(s) if R == C => SMatrix::<f64, R, C>::identity() * *s,
+            MatrixValue::Diagonal(d) if R == C && d.len() == R => {
+                let mut m = SMatrix::<f64, R, C>::zeros();
+                for (i, v) in d.iter().enumerate() {
+                    m[(i, i)] = *v;
+                }
+                m
+            }
+            MatrixValue::Rows(rows) if rows.len() == R && rows.iter().all(|r| r.len() == C) => {
+                SMatrix::<f64, R, C>::from_fn(|i, j| rows[i][j])
+            }
+            MatrixValue::Scalar(_) => {
+                return Err(field_error(
+                    field,
+                    format!("must be a {shape} matrix given as rows"),
+                ));
+            }
+            MatrixValue::Diagonal(d) => {
+                return Err(field_error(
+                    field,
+                    format!(
+                        "a diagonal of {} numbers does not fit a {shape} matrix",
+                        d.len()
+                    ),
+                ));
+            }
+            MatrixValue::Rows(rows) => {
+                let cols: Vec<usize> = rows.iter().map(Vec::len).collect();
+                return Err(field_error(
+                    field,
+                    format!(
+                        "{} rows of lengths {cols:?} do not fit a {shape} matrix",
+                        rows.len()
+                    ),
+                ));
+            }
+        };
+        if m.iter().any(|v| !v.is_finite()) {
+            return Err(field_error(field, "contains a non-finite number"));
+        }
+        Ok(m)
+    }
+}
+
+/// Table I as written; every field defaults to the paper's value.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModelSection {
+    /// `T_s` in seconds.
+    pub sample_time: f64,
+    /// `g` in m/s².
+    pub gravity: f64,
+    /// `Ã` (8×8 rows); absent: the UAV model.
+    pub continuous_a: Option<MatrixValue>,
+    /// `B̃` (8×2 rows); absent: the UAV model.
+    pub continuous_b: Option<MatrixValue>,
+    /// `C` (8×8).
+    pub formation_selector: MatrixValue,
+    /// `s̄` (8 numbers).
+    pub formation_offset: Vec<f64>,
+    /// `P` (8×8).
+    pub lyapunov_weight: MatrixValue,
+    /// `Q` (8×8).
+    pub state_weight: MatrixValue,
+    /// `R` (2×2).
+    pub input_weight: MatrixValue,
+    /// `W_L` (8×8).
+    pub leader_noise: MatrixValue,
+    /// `W_F` (8×8).
+    pub follower_noise: MatrixValue,
+    /// `Q_u` (2×2).
+    pub leader_input_covariance: MatrixValue,
+}
+
+impl Default for ModelSection {
+    fn default() -> Self {
+        let p = ModelParams::default();
+        let diag = |m: &nalgebra::SMatrix<f64, STATE_DIM, STATE_DIM>| {
+            MatrixValue::Diagonal(m.diagonal().iter().copied().collect())
+        };
+        Self {
+            sample_time: p.sample_time,
+            gravity: p.gravity,
+            continuous_a: None,
+            continuous_b: None,
+            formation_selector: diag(&p.formation_selector),
+            formation_offset: p.formation_offset.iter().copied().collect(),
+            lyapunov_weight: diag(&p.lyapunov_weight),
+            state_weight: MatrixValue::Scalar(p.state_weight[(0, 0)]),
+            input_weight: MatrixValue::Scalar(p.input_weight[(0, 0)]),
+            leader_noise: MatrixValue::Scalar(p.leader_noise[(0, 0)]),
+            follower_noise: MatrixValue::Scalar(p.follower_noise[(0, 0)]),
+            leader_input_covariance: MatrixValue::Scalar(p.leader_input_covariance[(0, 0)]),
+        }
+    }
+}
+
+impl ModelSection {
+    fn resolve(&self) -> Result<Model, ExperimentError> {
+        let f = |name: &str| format!("model.{name}");
+        if self.formation_offset.len() != STATE_DIM {
+            return Err(field_error(
+                f("formation_offset"),
+                format!(
+                    "must have {STATE_DIM} entries, has {}",
+                    self.formation_offset.len()
+                ),
+            ));
+        }
+        let params = ModelParams {
+            sample_time: self.sample_time,
+            gravity: self.gravity,
+            continuous_a: self
+                .continuous_a
+                .as_ref()
+                .map(|m| m.resolve(&f("continuous_a")))
+                .transpose()?,
+            continuous_b: self
+                .continuous_b
+                .as_ref()
+                .map(|m| m.resolve::<STATE_DIM, INPUT_DIM>(&f("continuous_b")))
+                .transpose()?,
+            formation_selector: self.formation_selector.resolve(&f("formation_selector"))?,
+            formation_offset: SVector::from_column_slice(&self.formation_offset),
+            lyapunov_weight: self.lyapunov_weight.resolve(&f("lyapunov_weight"))?,
+            state_weight: self.state_weight.resolve(&f("state_weight"))?,
+            input_weight: self.input_weight.resolve(&f("input_weight"))?,
+            leader_noise: self.leader_noise.resolve(&f("leader_noise"))?,
+            follower_noise: self.follower_noise.resolve(&f("follower_noise"))?,
+            leader_input_covariance: self
+                .leader_input_covariance
+                .resolve(&f("leader_input_covariance"))?,
+        };
+        Ok(Model::new(params)?)
+    }
+}
+
+/// The link as written (the SNR is swept).
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LinkSection {
+    /// `N_L`.
+    pub leader_antennas: usize,
+    /// `N_F`.
+    pub follower_antennas: usize,
+    /// `P_max`.
+    pub max_power: f64,
+    /// `q`.
+    pub state_bound: f64,
+}
+
+impl Default for LinkSection {
+    fn default() -> Self {
+        let l = LinkParams::default();
+        Self {
+            leader_antennas: l.leader_antennas,
+            follower_antennas: l.follower_antennas,
+            max_power: l.max_power,
+            state_bound: l.state_bound,
+        }
+    }
+}
+
+/// Which trigger a scheme uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TriggerKind {
+    /// The event trigger with the sweep point's `L_max`.
+    Event,
+    /// Periodic transmission.
+    Periodic,
+}
+
+/// A periodic interval as written: a number of slots, or the name of an earlier scheme.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(untagged)]
+pub enum IntervalValue {
+    /// A fixed average interval in slots.
+    Slots(f64),
+    /// The average interval of the named scheme at the same point.
+    Scheme(String),
+}
+
+/// A scheme as written.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SchemeSection {
+    /// The scheme's name in outputs (`scheme` column).
+    pub name: String,
+    /// `event` or `periodic`.
+    pub trigger: TriggerKind,
+    /// `lyapunov_drift` or `water_filling`.
+    pub precoder: PrecoderKind,
+    /// Event trigger only: `exact` (default) or `paper`.
+    pub drift: Option<DriftForm>,
+    /// Periodic trigger only: slots, or the name of an earlier scheme to match.
+    pub interval: Option<IntervalValue>,
+}
+
+/// A number or a list of numbers.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(untagged)]
+pub enum Values {
+    /// One value.
+    One(f64),
+    /// Several values.
+    Many(Vec<f64>),
+}
+
+impl Values {
+    fn to_vec(&self) -> Vec<f64> {
+        match self {
+            Values::One(v) => vec![*v],
+            Values::Many(v) => v.clone(),
+        }
+    }
+}
+
+/// A sweep as written: every combination of its `snr_db` and `l_max` values.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepSection {
+    /// Name; results go to `NAME.csv`.
+    pub name: String,
+    /// SNR values in dB.
+    pub snr_db: Values,
+    /// Event-trigger thresholds `L_max`.
+    pub l_max: Values,
+}
+
+/// The traced realization of Fig. 2 as written.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrajectorySection {
+    /// SNR in dB.
+    pub snr_db: f64,
+    /// `L_max` of event-triggered schemes.
+    pub l_max: f64,
+    /// Which realization to trace.
+    #[serde(default)]
+    pub realization: u64,
+}
+
+/// A figure as written.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct FigureSection {
+    /// File stem of the figure (`NAME.svg`, `.png`, `.tex`).
+    pub name: String,
+    /// The sweep it plots.
+    pub sweep: String,
+    /// `snr_db`, `l_max` or `interval_slots`.
+    pub x: FigureX,
+    /// `deviation`, `input_power`, `interval_slots` or `energy`.
+    pub y: FigureY,
+    /// Key of the paper's values to draw beside ours.
+    pub reference: Option<String>,
+}
+
+impl ExperimentFile {
+    /// Parses TOML text strictly.
+    pub fn parse(text: &str) -> Result<Self, ExperimentError> {
+        toml::from_str(text).map_err(|e| ExperimentError::Parse(e.to_string()))
+    }
+
+    /// Validates every field and builds the [`Experiment`].
+    pub fn resolve(&self) -> Result<Experiment, ExperimentError> {
+        if self.runs == 0 {
+            return Err(field_error("runs", "must be at least 1"));
+        }
+        check_name("name", &self.name)?;
+        let model = self.model.resolve()?;
+        let link = LinkParams {
+            leader_antennas: self.link.leader_antennas,
+            follower_antennas: self.link.follower_antennas,
+            max_power: self.link.max_power,
+            state_bound: self.link.state_bound,
+            snr_db: 0.0,
+        };
+        link.validate()?;
+        self.scenario.validate().map_err(ConfigError::from)?;
+        if self.scenario.slots(model.params().sample_time) == 0 {
+            return Err(field_error(
+                "scenario.horizon",
+                "is shorter than one sample time",
+            ));
+        }
+        let schemes = self.resolve_schemes()?;
+        let sweeps = self.resolve_sweeps()?;
+        let trajectory = self
+            .trajectory
+            .as_ref()
+            .map(|t| {
+                check_point("trajectory", t.snr_db, t.l_max)?;
+                if t.realization >= self.runs {
+                    return Err(field_error(
+                        "trajectory.realization",
+                        "must be smaller than runs",
+                    ));
+                }
+                Ok(TrajectorySpec {
+                    point: Point {
+                        snr_db: t.snr_db,
+                        l_max: t.l_max,
+                    },
+                    realization: t.realization,
+                })
+            })
+            .transpose()?;
+        let figures = match &self.figures {
+            Some(list) => self.resolve_figures(list, &sweeps)?,
+            None => default_figures(&sweeps),
+        };
+        Ok(Experiment {
+            name: self.name.clone(),
+            seed: self.seed,
+            runs: self.runs,
+            model,
+            link,
+            scenario: self.scenario,
+            schemes,
+            sweeps,
+            trajectory,
+            figures,
+        })
+    }
+
+    fn resolve_schemes(&self) -> Result<Vec<SchemeSpec>, ExperimentError> {
+        if self.schemes.is_empty() {
+            return Err(field_error("scheme", "at least one scheme is needed"));
+        }
+        let mut out: Vec<SchemeSpec> = Vec::new();
+        for (i, s) in self.schemes.iter().enumerate() {
+            let at = |f: &str| format!("scheme[{i}].{f}");
+            check_name(&at("name"), &s.name)?;
+            if out.iter().any(|o| o.name == s.name) {
+                return Err(field_error(
+                    at("name"),
+                    format!("\"{}\" is used twice", s.name),
+                ));
+            }
+            let trigger = match s.trigger {
+                TriggerKind::Event => {
+                    if s.interval.is_some() {
+                        return Err(field_error(
+                            at("interval"),
+                            "only periodic schemes have an interval",
+                        ));
+                    }
+                    TriggerSpec::Event {
+                        drift: s.drift.unwrap_or_default(),
+                    }
+                }
+                TriggerKind::Periodic => {
+                    if s.drift.is_some() {
+                        return Err(field_error(
+                            at("drift"),
+                            "only event-triggered schemes have a drift form",
+                        ));
+                    }
+                    match &s.interval {
+                        None => {
+                            return Err(field_error(
+                                at("interval"),
+                                "a periodic scheme needs an interval",
+                            ));
+                        }
+                        Some(IntervalValue::Slots(v)) => {
+                            if !(v.is_finite() && *v >= 1.0) {
+                                return Err(field_error(
+                                    at("interval"),
+                                    format!("must be a finite number ≥ 1 slot, got {v}"),
+                                ));
+                            }
+                            TriggerSpec::Periodic(IntervalSpec::Slots(*v))
+                        }
+                        Some(IntervalValue::Scheme(name)) => match out
+                            .iter()
+                            .position(|o| &o.name == name)
+                        {
+                            Some(index) => TriggerSpec::Periodic(IntervalSpec::MatchedTo(index)),
+                            None => {
+                                return Err(field_error(
+                                    at("interval"),
+                                    format!("\"{name}\" is not the name of an earlier scheme"),
+                                ));
+                            }
+                        },
+                    }
+                }
+            };
+            out.push(SchemeSpec {
+                name: s.name.clone(),
+                trigger,
+                precoder: s.precoder,
+            });
+        }
+        Ok(out)
+    }
+
+    fn resolve_sweeps(&self) -> Result<Vec<Sweep>, ExperimentError> {
+        if self.sweeps.is_empty() {
+            return Err(field_error("sweep", "at least one sweep is needed"));
+        }
+        let mut out: Vec<Sweep> = Vec::new();
+        for (i, s) in self.sweeps.iter().enumerate() {
+            let at = |f: &str| format!("sweep[{i}].{f}");
+            check_name(&at("name"), &s.name)?;
+            if out.iter().any(|o| o.name == s.name) {
+                return Err(field_error(
+                    at("name"),
+                    format!("\"{}\" is used twice", s.name),
+                ));
+            }
+            let (snrs, lmaxs) = (s.snr_db.to_vec(), s.l_max.to_vec());
+            if snrs.is_empty() {
+                return Err(field_error(at("snr_db"), "is an empty list"));
+            }
+            if lmaxs.is_empty() {
+                return Err(field_error(at("l_max"), "is an empty list"));
+            }
+            let mut points = Vec::with_capacity(snrs.len() * lmaxs.len());
+            for &snr_db in &snrs {
+                for &l_max in &lmaxs {
+                    check_point(&format!("sweep[{i}]"), snr_db, l_max)?;
+                    points.push(Point { snr_db, l_max });
+                }
+            }
+            out.push(Sweep {
+                name: s.name.clone(),
+                points,
+            });
+        }
+        Ok(out)
+    }
+
+    fn resolve_figures(
+        &self,
+        list: &[FigureSection],
+        sweeps: &[Sweep],
+    ) -> Result<Vec<FigureSpec>, ExperimentError> {
+        let mut out: Vec<FigureSpec> = Vec::new();
+        for (i, f) in list.iter().enumerate() {
+            let at = |x: &str| format!("figure[{i}].{x}");
+            check_name(&at("name"), &f.name)?;
+            if out.iter().any(|o| o.name == f.name) || f.name == super::TRAJECTORY_FIGURE {
+                return Err(field_error(
+                    at("name"),
+                    format!("\"{}\" is used twice or reserved", f.name),
+                ));
+            }
+            let Some(sweep) = sweeps.iter().position(|s| s.name == f.sweep) else {
+                return Err(field_error(
+                    at("sweep"),
+                    format!("no sweep is named \"{}\"", f.sweep),
+                ));
+            };
+            if let Some(key) = &f.reference
+                && super::reference::lookup(key).is_none()
+            {
+                return Err(field_error(
+                    at("reference"),
+                    format!(
+                        "no paper values are named \"{key}\" (known: {})",
+                        super::reference::keys().join(", ")
+                    ),
+                ));
+            }
+            out.push(FigureSpec {
+                name: f.name.clone(),
+                sweep,
+                x: f.x,
+                y: f.y,
+                reference: f.reference.clone(),
+            });
+        }
+        Ok(out)
+    }
+}
+
+/// One figure per sweep and metric, against the swept axis (SNR if it varies, else `L_max`).
+fn default_figures(sweeps: &[Sweep]) -> Vec<FigureSpec> {
+    let mut out = Vec::new();
+    for (i, s) in sweeps.iter().enumerate() {
+        let snr_varies = s.points.iter().any(|p| p.snr_db != s.points[0].snr_db);
+        let x = if snr_varies {
+            FigureX::SnrDb
+        } else {
+            FigureX::LMax
+        };
+        for y in [
+            FigureY::Deviation,
+            FigureY::InputPower,
+            FigureY::IntervalSlots,
+        ] {
+            out.push(FigureSpec {
+                name: format!("{}_{}", s.name, y.key()),
+                sweep: i,
+                x,
+                y,
+                reference: None,
+            });
+        }
+    }
+    out
+}
+
+fn check_point(at: &str, snr_db: f64, l_max: f64) -> Result<(), ExperimentError> {
+    if !snr_db.is_finite() {
+        return Err(field_error(
+            format!("{at}.snr_db"),
+            format!("must be a finite number, got {snr_db}"),
+        ));
+    }
+    if !(l_max.is_finite() && l_max >= 0.0) {
+        return Err(field_error(
+            format!("{at}.l_max"),
+            format!("must be a finite number ≥ 0, got {l_max}"),
+        ));
+    }
+    Ok(())
+}
+
+/// Names become file names: letters, digits, `_` and `-` only.
+fn check_name(field: &str, name: &str) -> Result<(), ExperimentError> {
+    let ok = !name.is_empty()
+        && name.len() <= 64
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+    if ok {
+        Ok(())
+    } else {
+        Err(field_error(
+            field,
+            format!("\"{name}\" must be 1–64 letters, digits, '_' or '-'"),
+        ))
+    }
+}
