@@ -25,6 +25,7 @@ pub mod control;
 pub mod estimation;
 pub mod experiments;
 pub mod model;
+pub mod output;
 pub mod plant;
 pub mod precoding;
 pub mod scenario;

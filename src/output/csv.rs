@@ -1,0 +1,73 @@
+//! CSV tables of the sweeps and of the traced realization (column lists below).
+//!
+//! Numbers are written in Rust's shortest round-trip form, so equal results give equal
+//! bytes; a quantity that does not exist (an interval without transmissions, a confidence
+//! interval of one realization) is an empty field, never NaN.
+
+use crate::experiments::{SweepResult, Trace};
+use crate::plant::index;
+use std::fmt::Write;
+
+/// The header of a sweep table (`snr_sweep.csv`, `lmax_sweep.csv`, …).
+pub const SWEEP_HEADER: &str = "scheme,snr_db,l_max,runs,slots,deviation_mean,deviation_ci95,deviation_median,\
+input_power_mean,input_power_ci95,input_power_median,interval_slots,transmissions,energy";
+
+/// The header of `trajectory.csv`.
+pub const TRAJECTORY_HEADER: &str = "scheme,slot,time_s,leader_sy,follower_sy,transmitted";
+
+fn opt(v: Option<f64>) -> String {
+    v.map(|x| x.to_string()).unwrap_or_default()
+}
+
+/// One row per (point, scheme): the statistics of SPEC 9. `energy` is the mean radiated
+/// energy per realization.
+pub fn sweep_table(sweep: &SweepResult) -> String {
+    let mut out = String::from(SWEEP_HEADER);
+    out.push('\n');
+    for point in &sweep.points {
+        for s in &point.schemes {
+            writeln!(
+                out,
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                s.scheme,
+                point.point.snr_db,
+                point.point.l_max,
+                s.runs,
+                s.slots,
+                s.deviation.mean,
+                opt(s.deviation.ci95),
+                s.deviation.median,
+                s.input_power.mean,
+                opt(s.input_power.ci95),
+                s.input_power.median,
+                opt(s.interval_slots()),
+                s.transmissions,
+                s.energy.mean,
+            )
+            .expect("writing to a String");
+        }
+    }
+    out
+}
+
+/// The traced realization: lateral position `s_y` of leader and follower per slot (Fig. 2).
+pub fn trajectory_table(traces: &[Trace]) -> String {
+    let mut out = String::from(TRAJECTORY_HEADER);
+    out.push('\n');
+    for trace in traces {
+        for r in &trace.records {
+            writeln!(
+                out,
+                "{},{},{},{},{},{}",
+                trace.scheme,
+                r.slot,
+                r.time,
+                r.leader[index::S_Y],
+                r.follower[index::S_Y],
+                u8::from(r.transmitted)
+            )
+            .expect("writing to a String");
+        }
+    }
+    out
+}

@@ -1,0 +1,504 @@
+//! Figures: one data model per figure, drawn three ways — SVG and PNG (plotters, with the
+//! DejaVu font embedded so PNG text renders on a machine without font packages) and a
+//! pgfplots `.tex` file in the style of the paper's own figure files.
+//!
+//! Ours are solid lines with markers and 95% confidence bars, our medians thin dotted
+//! lines, the paper's values dashed and labelled "paper". A vertical axis whose values span
+//! more than a factor of 50 (the heavy-tailed baseline at low SNR) is logarithmic.
+
+use super::{OutputError, commit, temporary_path, write_atomic};
+use crate::experiments::reference::lookup;
+use crate::experiments::{FigureSpec, FigureX, FigureY, SchemeResult, SweepResult, Trace};
+use crate::plant::index;
+use plotters::coord::Shift;
+use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
+use plotters::prelude::*;
+use std::fmt::Write as _;
+use std::path::Path;
+use std::sync::Once;
+
+/// What a series shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SeriesKind {
+    /// Our means (with confidence bars where known).
+    Mean,
+    /// Our medians.
+    Median,
+    /// The paper's values.
+    Paper,
+}
+
+/// One curve of a figure.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Series {
+    /// Legend entry.
+    pub label: String,
+    /// Index into the palette (scheme order: red, blue, …, as in the paper).
+    pub color: usize,
+    /// What it shows.
+    pub kind: SeriesKind,
+    /// `(x, y, 95% half-width)`.
+    pub points: Vec<(f64, f64, Option<f64>)>,
+}
+
+/// A figure, independent of its file format.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Figure {
+    /// File stem.
+    pub name: String,
+    /// Horizontal-axis label (plain text).
+    pub x_label: &'static str,
+    /// Vertical-axis label (plain text).
+    pub y_label: &'static str,
+    /// Horizontal-axis label (LaTeX).
+    pub x_label_tex: &'static str,
+    /// Vertical-axis label (LaTeX).
+    pub y_label_tex: &'static str,
+    /// The curves.
+    pub series: Vec<Series>,
+}
+
+const PALETTE: [RGBColor; 6] = [
+    RGBColor(220, 20, 20),
+    RGBColor(20, 60, 220),
+    RGBColor(20, 150, 60),
+    RGBColor(230, 130, 0),
+    RGBColor(130, 40, 160),
+    RGBColor(0, 0, 0),
+];
+const TEX_COLORS: [&str; 6] = ["red", "blue", "green!60!black", "orange", "violet", "black"];
+
+/// The value of a metric for one scheme at one point, with its confidence half-width.
+fn metric(s: &SchemeResult, y: FigureY) -> Option<(f64, Option<f64>, Option<f64>)> {
+    match y {
+        FigureY::Deviation => Some((s.deviation.mean, s.deviation.ci95, Some(s.deviation.median))),
+        FigureY::InputPower => Some((
+            s.input_power.mean,
+            s.input_power.ci95,
+            Some(s.input_power.median),
+        )),
+        FigureY::IntervalSlots => s.interval_slots().map(|v| (v, None, None)),
+        FigureY::Energy => Some((s.energy.mean, s.energy.ci95, Some(s.energy.median))),
+    }
+}
+
+fn labels(x: FigureX, y: FigureY) -> [&'static str; 4] {
+    let (xl, xt) = match x {
+        FigureX::SnrDb => ("SNR (dB)", "SNR (dB)"),
+        FigureX::LMax => ("L_max", "$L_\\mathrm{max}$"),
+        FigureX::IntervalSlots => ("ΔT/Ts", "$\\Delta T/T_\\mathrm{s}$"),
+    };
+    let (yl, yt) = match y {
+        FigureY::Deviation => ("eᵀPe", "$\\mathbf{e}^T \\mathbf{P} \\mathbf{e}$"),
+        FigureY::InputPower => ("‖u_F‖²", "$\\| \\mathbf{u}_\\mathrm{F} \\|^2$"),
+        FigureY::IntervalSlots => ("ΔT/Ts", "$\\Delta T/T_\\mathrm{s}$"),
+        FigureY::Energy => ("radiated energy", "radiated energy"),
+    };
+    [xl, yl, xt, yt]
+}
+
+/// The figure `spec` from its sweep's results, with the paper's values if it names them.
+pub fn sweep_figure(spec: &FigureSpec, sweep: &SweepResult) -> Figure {
+    let [x_label, y_label, x_label_tex, y_label_tex] = labels(spec.x, spec.y);
+    let scheme_names: Vec<&str> = sweep
+        .points
+        .first()
+        .map(|p| p.schemes.iter().map(|s| s.scheme.as_str()).collect())
+        .unwrap_or_default();
+    let mut series = Vec::new();
+    for (k, name) in scheme_names.iter().enumerate() {
+        let mut mean = Vec::new();
+        let mut median = Vec::new();
+        for point in &sweep.points {
+            let s = &point.schemes[k];
+            let x = match spec.x {
+                FigureX::SnrDb => Some(point.point.snr_db),
+                FigureX::LMax => Some(point.point.l_max),
+                FigureX::IntervalSlots => s.interval_slots(),
+            };
+            if let (Some(x), Some((y, ci, med))) = (x, metric(s, spec.y)) {
+                mean.push((x, y, ci));
+                if let Some(m) = med {
+                    median.push((x, m, None));
+                }
+            }
+        }
+        series.push(Series {
+            label: format!("{name} (mean)"),
+            color: k,
+            kind: SeriesKind::Mean,
+            points: mean,
+        });
+        if !median.is_empty() {
+            series.push(Series {
+                label: format!("{name} (median)"),
+                color: k,
+                kind: SeriesKind::Median,
+                points: median,
+            });
+        }
+        if let Some(reference) = spec.reference.as_deref().and_then(lookup)
+            && let Some(points) = reference.series(name)
+        {
+            series.push(Series {
+                label: format!("paper: {name}"),
+                color: k,
+                kind: SeriesKind::Paper,
+                points: points.iter().map(|&[x, y]| (x, y, None)).collect(),
+            });
+        }
+    }
+    Figure {
+        name: spec.name.clone(),
+        x_label,
+        y_label,
+        x_label_tex,
+        y_label_tex,
+        series,
+    }
+}
+
+/// Fig. 2: `s_y` of the leader and of the follower under each scheme over time.
+pub fn trajectory_figure(name: &str, traces: &[Trace]) -> Figure {
+    let mut series = Vec::new();
+    if let Some(first) = traces.first() {
+        series.push(Series {
+            label: "leader".into(),
+            color: PALETTE.len() - 1,
+            kind: SeriesKind::Mean,
+            points: first
+                .records
+                .iter()
+                .map(|r| (r.time, r.leader[index::S_Y], None))
+                .collect(),
+        });
+    }
+    for (k, t) in traces.iter().enumerate() {
+        series.push(Series {
+            label: format!("follower, {}", t.scheme),
+            color: k,
+            kind: SeriesKind::Mean,
+            points: t
+                .records
+                .iter()
+                .map(|r| (r.time, r.follower[index::S_Y], None))
+                .collect(),
+        });
+    }
+    Figure {
+        name: name.into(),
+        x_label: "time (s)",
+        y_label: "s_y (m)",
+        x_label_tex: "time (s)",
+        y_label_tex: "$s_y$ (m)",
+        series,
+    }
+}
+
+struct Bounds {
+    x: (f64, f64),
+    y: (f64, f64),
+    log_y: bool,
+}
+
+fn bounds(fig: &Figure) -> Bounds {
+    let mut xs = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut ys = (f64::INFINITY, f64::NEG_INFINITY);
+    for &(x, y, ci) in fig.series.iter().flat_map(|s| &s.points) {
+        let c = ci.unwrap_or(0.0);
+        xs = (xs.0.min(x), xs.1.max(x));
+        ys = (ys.0.min(y - c), ys.1.max(y + c));
+    }
+    if !xs.0.is_finite() {
+        return Bounds {
+            x: (0.0, 1.0),
+            y: (0.0, 1.0),
+            log_y: false,
+        };
+    }
+    let values = || fig.series.iter().flat_map(|s| &s.points).map(|p| p.1);
+    let positive_min = values().filter(|&y| y > 0.0).fold(f64::INFINITY, f64::min);
+    let log_y = values().all(|y| y > 0.0) && ys.1 / positive_min > 50.0;
+    let pad = |(lo, hi): (f64, f64)| {
+        let span = (hi - lo).abs().max(1e-9);
+        (lo - 0.04 * span, hi + 0.04 * span)
+    };
+    let y = if log_y {
+        (positive_min / 1.5, ys.1 * 1.5)
+    } else {
+        let (lo, hi) = pad(ys);
+        (
+            if ys.0 >= 0.0 {
+                0.0f64.max(lo).min(ys.0)
+            } else {
+                lo
+            },
+            hi,
+        )
+    };
+    Bounds {
+        x: pad(xs),
+        y,
+        log_y,
+    }
+}
+
+fn register_font() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        // The only font: text renders identically everywhere, with no system libraries.
+        let _ = plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            dejavu::sans::regular(),
+        );
+    });
+}
+
+const SIZE: (u32, u32) = (900, 560);
+
+fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure) -> Result<(), String> {
+    register_font();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let b = bounds(fig);
+    if b.log_y {
+        plot(&root, fig, &b, (b.y.0..b.y.1).log_scale())
+    } else {
+        plot(&root, fig, &b, b.y.0..b.y.1)
+    }?;
+    root.present().map_err(|e| e.to_string())
+}
+
+/// The legend corner that covers the fewest data points (the upper corners first).
+fn legend_corner(fig: &Figure, b: &Bounds) -> SeriesLabelPosition {
+    let scale_y = |y: f64| {
+        if b.log_y {
+            (y.max(b.y.0).ln() - b.y.0.ln()) / (b.y.1.ln() - b.y.0.ln())
+        } else {
+            (y - b.y.0) / (b.y.1 - b.y.0)
+        }
+    };
+    let corners = [
+        (SeriesLabelPosition::UpperRight, true, true),
+        (SeriesLabelPosition::UpperLeft, false, true),
+        (SeriesLabelPosition::LowerRight, true, false),
+        (SeriesLabelPosition::LowerLeft, false, false),
+    ];
+    let covered = |right: bool, upper: bool| {
+        fig.series
+            .iter()
+            .flat_map(|s| &s.points)
+            .filter(|p| {
+                let x = (p.0 - b.x.0) / (b.x.1 - b.x.0);
+                let y = scale_y(p.1);
+                (if right { x > 0.55 } else { x < 0.45 })
+                    && (if upper { y > 0.55 } else { y < 0.45 })
+            })
+            .count()
+    };
+    corners
+        .into_iter()
+        .min_by_key(|&(_, right, upper)| covered(right, upper))
+        .map(|c| c.0)
+        .unwrap_or(SeriesLabelPosition::UpperRight)
+}
+
+fn plot<DB, Y>(root: &DrawingArea<DB, Shift>, fig: &Figure, b: &Bounds, y: Y) -> Result<(), String>
+where
+    DB: DrawingBackend,
+    Y: AsRangedCoord<Value = f64>,
+    Y::CoordDescType: ValueFormatter<f64>,
+{
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    let mut chart = ChartBuilder::on(root)
+        .margin(16)
+        .x_label_area_size(50)
+        .y_label_area_size(70)
+        .build_cartesian_2d(b.x.0..b.x.1, y)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc(fig.x_label)
+        .y_desc(fig.y_label)
+        .label_style(("sans-serif", 17))
+        .axis_desc_style(("sans-serif", 19))
+        .light_line_style(WHITE.mix(0.0))
+        .draw()
+        .map_err(err)?;
+    for s in &fig.series {
+        let color = PALETTE[s.color % PALETTE.len()];
+        let xy: Vec<(f64, f64)> = s.points.iter().map(|p| (p.0, p.1)).collect();
+        let legend_style = move |width: u32| ShapeStyle {
+            color: color.to_rgba(),
+            filled: false,
+            stroke_width: width,
+        };
+        match s.kind {
+            SeriesKind::Mean => {
+                chart
+                    .draw_series(LineSeries::new(xy.clone(), legend_style(2)))
+                    .map_err(err)?
+                    .label(&s.label)
+                    .legend(move |(lx, ly)| {
+                        PathElement::new(vec![(lx, ly), (lx + 24, ly)], legend_style(2))
+                    });
+                if fig
+                    .series
+                    .iter()
+                    .filter(|o| o.kind == SeriesKind::Mean)
+                    .count()
+                    <= 4
+                    && xy.len() <= 60
+                {
+                    chart
+                        .draw_series(xy.iter().map(|&p| Circle::new(p, 4, legend_style(2))))
+                        .map_err(err)?;
+                }
+                let bars = s.points.iter().filter_map(|&(px, py, ci)| {
+                    // Bars stop at the axis floor (a log axis has no zero).
+                    ci.map(|c| {
+                        PathElement::new(
+                            vec![(px, (py - c).max(b.y.0)), (px, py + c)],
+                            legend_style(2),
+                        )
+                    })
+                });
+                chart.draw_series(bars).map_err(err)?;
+            }
+            SeriesKind::Median => {
+                chart
+                    .draw_series(DashedLineSeries::new(xy, 2, 4, legend_style(1)))
+                    .map_err(err)?
+                    .label(&s.label)
+                    .legend(move |(lx, ly)| {
+                        PathElement::new(vec![(lx, ly), (lx + 24, ly)], legend_style(1))
+                    });
+            }
+            SeriesKind::Paper => {
+                chart
+                    .draw_series(DashedLineSeries::new(xy.clone(), 10, 6, legend_style(2)))
+                    .map_err(err)?
+                    .label(&s.label)
+                    .legend(move |(lx, ly)| {
+                        PathElement::new(vec![(lx, ly), (lx + 10, ly)], legend_style(2))
+                    });
+                chart
+                    .draw_series(xy.iter().map(|&p| Cross::new(p, 5, legend_style(1))))
+                    .map_err(err)?;
+            }
+        }
+    }
+    chart
+        .configure_series_labels()
+        .position(legend_corner(fig, b))
+        .label_font(("sans-serif", 15))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(err)?;
+    Ok(())
+}
+
+/// The figure as an SVG document.
+pub fn svg(fig: &Figure) -> Result<String, String> {
+    let mut text = String::new();
+    draw(
+        SVGBackend::with_string(&mut text, SIZE).into_drawing_area(),
+        fig,
+    )?;
+    Ok(text)
+}
+
+/// The figure as a pgfplots picture in the style of the paper's figure files.
+pub fn pgfplots(fig: &Figure) -> String {
+    let b = bounds(fig);
+    let mut t = String::new();
+    let _ = writeln!(
+        t,
+        "% {}: written by eventmimo {}.",
+        fig.name,
+        env!("CARGO_PKG_VERSION")
+    );
+    let _ = writeln!(
+        t,
+        "% Ours: means with 95% confidence bars (solid) and medians (dotted); the paper's values dashed."
+    );
+    t.push_str("\\begin{tikzpicture}\n\\begin{axis}[%\nwidth=0.36\\textwidth,\nheight=0.16\\textwidth,\nscale only axis,\n");
+    let _ = writeln!(
+        t,
+        "xmin={},\nxmax={},\nymin={},\nymax={},",
+        b.x.0, b.x.1, b.y.0, b.y.1
+    );
+    if b.log_y {
+        t.push_str("ymode=log,\n");
+    }
+    let _ = writeln!(
+        t,
+        "xlabel={{{}}},\nylabel={{{}}},",
+        fig.x_label_tex, fig.y_label_tex
+    );
+    t.push_str("axis background/.style={fill=white},\naxis x line*=bottom,\naxis y line*=left,\nxmajorgrids,\nymajorgrids,\n");
+    t.push_str("legend style={legend pos=north east, legend cell align=left, align=left, draw=black, font=\\scriptsize}\n]\n");
+    for s in &fig.series {
+        let color = TEX_COLORS[s.color % TEX_COLORS.len()];
+        let has_ci = s.points.iter().any(|p| p.2.is_some());
+        let style = match s.kind {
+            SeriesKind::Mean if has_ci => format!(
+                "color={color}, line width=0.8pt, mark=o, mark options={{solid, {color}}}, error bars/.cd, y dir=both, y explicit"
+            ),
+            SeriesKind::Mean => {
+                format!("color={color}, line width=0.8pt, mark=o, mark options={{solid, {color}}}")
+            }
+            SeriesKind::Median => format!("color={color}, densely dotted, line width=0.5pt"),
+            SeriesKind::Paper => format!(
+                "color={color}, dashed, line width=0.8pt, mark=x, mark options={{solid, {color}}}"
+            ),
+        };
+        let _ = writeln!(t, "\\addplot [{style}]");
+        if has_ci {
+            t.push_str("  table[row sep=crcr, x index=0, y index=1, y error index=2]{%\n");
+        } else {
+            t.push_str("  table[row sep=crcr]{%\n");
+        }
+        for &(x, y, ci) in &s.points {
+            if has_ci {
+                let _ = writeln!(t, "{x}\t{y}\t{}\\\\", ci.unwrap_or(0.0));
+            } else {
+                let _ = writeln!(t, "{x}\t{y}\\\\");
+            }
+        }
+        let _ = writeln!(
+            t,
+            "}};\n\\addlegendentry{{{}}}\n",
+            s.label.replace('_', "\\_")
+        );
+    }
+    t.push_str("\\end{axis}\n\\end{tikzpicture}%\n");
+    t
+}
+
+/// Writes `NAME.svg`, `NAME.png` and `NAME.tex` into `dir`, each atomically.
+pub fn write_figure(dir: &Path, fig: &Figure) -> Result<(), OutputError> {
+    let drawing_error = |path: &Path, message: String| OutputError {
+        path: path.to_path_buf(),
+        source: std::io::Error::other(message),
+    };
+    let svg_path = dir.join(format!("{}.svg", fig.name));
+    let text = svg(fig).map_err(|m| drawing_error(&svg_path, m))?;
+    write_atomic(&svg_path, text.as_bytes())?;
+
+    // The bitmap backend encodes into a file named by its extension: draw into a
+    // temporary `.png` beside the target, then rename it into place.
+    let png_path = dir.join(format!("{}.png", fig.name));
+    let tmp = temporary_path(&png_path);
+    if let Err(m) = draw(BitMapBackend::new(&tmp, SIZE).into_drawing_area(), fig) {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(drawing_error(&png_path, m));
+    }
+    commit(&tmp, &png_path)?;
+
+    write_atomic(
+        &dir.join(format!("{}.tex", fig.name)),
+        pgfplots(fig).as_bytes(),
+    )
+}

@@ -1,0 +1,297 @@
+//! `report.md`: our results beside the paper's, point by point, and verdicts on its claims,
+//! all computed from the data. The report holds no timings, so it is reproducible byte for
+//! byte.
+
+use crate::experiments::claims::{self, Claim};
+use crate::experiments::reference::lookup;
+use crate::experiments::{Experiment, FigureX, FigureY, SchemeResult, SweepResult};
+use std::fmt::Write as _;
+
+/// The calibration targets of the reproduction (issue "Reproduce the paper"): the proposed
+/// scheme's `ΔT/T_s` within 25% and its mean `eᵀPe` within a factor 2 of the paper's at every
+/// point of Fig. 3.
+pub const INTERVAL_TOLERANCE: f64 = 0.25;
+/// See [`INTERVAL_TOLERANCE`].
+pub const DEVIATION_FACTOR: f64 = 2.0;
+
+/// The worst ratios ours/paper of the proposed scheme over the SNR sweep.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Calibration {
+    /// The `ΔT/T_s` ratio farthest from 1, and its SNR.
+    pub interval: (f64, f64),
+    /// The mean-`eᵀPe` ratio farthest from 1 (in log terms), and its SNR.
+    pub deviation: (f64, f64),
+}
+
+impl Calibration {
+    /// Whether both targets are met.
+    pub fn within_targets(&self) -> bool {
+        (self.interval.0 - 1.0).abs() <= INTERVAL_TOLERANCE
+            && self.deviation.0 <= DEVIATION_FACTOR
+            && self.deviation.0 >= 1.0 / DEVIATION_FACTOR
+    }
+}
+
+/// The calibration of the proposed scheme against Fig. 3a and 3c; `None` without an SNR
+/// sweep with a `proposed` scheme.
+pub fn calibration(results: &[SweepResult]) -> Option<Calibration> {
+    let (snr, _) = claims::paper_sweeps(results);
+    let snr = snr?;
+    let (dev_ref, int_ref) = (
+        lookup("fig3a_snr_deviation")?,
+        lookup("fig3c_snr_interval")?,
+    );
+    let mut interval: Option<(f64, f64)> = None;
+    let mut deviation: Option<(f64, f64)> = None;
+    for p in &snr.points {
+        let s = p.schemes.iter().find(|s| s.scheme == "proposed")?;
+        let x = p.point.snr_db;
+        if let (Some(ours), Some(paper)) = (s.interval_slots(), int_ref.value_at("proposed", x)) {
+            let r = ours / paper;
+            if interval.is_none_or(|(w, _)| (r - 1.0).abs() > (w - 1.0).abs()) {
+                interval = Some((r, x));
+            }
+        }
+        if let Some(paper) = dev_ref.value_at("proposed", x) {
+            let r = s.deviation.mean / paper;
+            if deviation.is_none_or(|(w, _)| r.ln().abs() > w.ln().abs()) {
+                deviation = Some((r, x));
+            }
+        }
+    }
+    Some(Calibration {
+        interval: interval?,
+        deviation: deviation?,
+    })
+}
+
+fn value(s: &SchemeResult, y: FigureY) -> Option<(f64, Option<f64>, Option<f64>)> {
+    match y {
+        FigureY::Deviation => Some((s.deviation.mean, s.deviation.ci95, Some(s.deviation.median))),
+        FigureY::InputPower => Some((
+            s.input_power.mean,
+            s.input_power.ci95,
+            Some(s.input_power.median),
+        )),
+        FigureY::IntervalSlots => s.interval_slots().map(|v| (v, None, None)),
+        FigureY::Energy => Some((s.energy.mean, s.energy.ci95, Some(s.energy.median))),
+    }
+}
+
+fn num(v: f64) -> String {
+    if v == 0.0 || (1e-3..1e5).contains(&v.abs()) {
+        format!("{v:.4}")
+    } else {
+        format!("{v:.3e}")
+    }
+}
+
+/// The full report.
+pub fn report(experiment: &Experiment, results: &[SweepResult]) -> String {
+    let mut t = String::new();
+    let _ = writeln!(
+        t,
+        "# Reproduction: *An Energy-Efficient Event-Based MIMO Communication Scheme for UAV Formation Control*, Sec. IV\n"
+    );
+    let _ = writeln!(
+        t,
+        "Experiment `{}`, seed {}, {} realizations per point, eventmimo {}. Means carry 95% Student-t \
+         confidence half-widths; `ours/paper` compares means. The paper's values are its pgfplots \
+         tables (interpolated linearly where our horizontal coordinate differs from its own).\n",
+        experiment.name,
+        experiment.seed,
+        experiment.runs,
+        env!("CARGO_PKG_VERSION")
+    );
+
+    match claims::evaluate(results) {
+        Some(claims) => write_claims(&mut t, &claims),
+        None => {
+            let _ = writeln!(
+                t,
+                "## The paper's claims\n\nNot evaluated: this experiment lacks an SNR sweep and an L_max sweep with schemes named `proposed` and `baseline`.\n"
+            );
+        }
+    }
+    if let Some(c) = calibration(results) {
+        let _ = writeln!(t, "## Calibration of the scenario\n");
+        let _ = writeln!(
+            t,
+            "The paper does not give the leader's path; ours was chosen once so that the proposed scheme \
+             lands at the paper's operating point (docs/scenario.md). Worst ratios over Fig. 3, ours/paper:\n\n\
+             - ΔT/Ts: {:.3} at {:.2} dB (target: within ±{:.0}%)\n\
+             - mean eᵀPe: {:.3} at {:.2} dB (target: within a factor {})\n\n\
+             Both targets {}.\n",
+            c.interval.0,
+            c.interval.1,
+            INTERVAL_TOLERANCE * 100.0,
+            c.deviation.0,
+            c.deviation.1,
+            DEVIATION_FACTOR,
+            if c.within_targets() {
+                "are met"
+            } else {
+                "are **not** met"
+            }
+        );
+    }
+
+    let _ = writeln!(t, "## Figures\n");
+    for fig in &experiment.figures {
+        write_figure_table(&mut t, experiment, fig, &results[fig.sweep]);
+    }
+    write_differences(&mut t, experiment, results);
+    t
+}
+
+fn write_claims(t: &mut String, claims: &[Claim]) {
+    let _ = writeln!(t, "## The paper's claims\n");
+    let _ = writeln!(
+        t,
+        "Each claim is a set of margins, positive when it is true, tested with paired realizations \
+         (both schemes of a realization share its plant noise and channels): a margin is *supported* \
+         when its 95% interval lies above zero, *contradicted* below zero, *unresolved* otherwise. The \
+         tests are exactly those the paper's own figure values pass (`src/experiments/claims.rs`).\n"
+    );
+    let _ = writeln!(t, "| # | claim | test | verdict |\n|---|---|---|---|");
+    for c in claims {
+        let verdict = match c.verdict {
+            claims::Verdict::Holds => "holds".to_string(),
+            v => format!("**{}**", v.describe()),
+        };
+        let _ = writeln!(
+            t,
+            "| {} | {} | {} | {verdict} |",
+            c.number, c.statement, c.test
+        );
+    }
+    t.push('\n');
+    for c in claims {
+        let _ = writeln!(t, "**Claim {}** ({}):\n", c.number, c.verdict.describe());
+        for k in &c.checks {
+            let outcome = match k.outcome {
+                claims::Outcome::Supported => "supported",
+                claims::Outcome::Unresolved => "unresolved",
+                claims::Outcome::Contradicted => "**contradicted**",
+            };
+            let ci = k.ci95.map(|c| format!(" ± {}", num(c))).unwrap_or_default();
+            let _ = writeln!(
+                t,
+                "- {}: margin {}{ci}, {outcome} ({})",
+                k.at,
+                num(k.margin),
+                k.detail
+            );
+        }
+        t.push('\n');
+    }
+}
+
+fn write_figure_table(
+    t: &mut String,
+    experiment: &Experiment,
+    fig: &crate::experiments::FigureSpec,
+    sweep: &SweepResult,
+) {
+    let reference = fig.reference.as_deref().and_then(lookup);
+    let x_name = match fig.x {
+        FigureX::SnrDb => "SNR (dB)",
+        FigureX::LMax => "L_max",
+        FigureX::IntervalSlots => "ΔT/Ts",
+    };
+    let _ = writeln!(
+        t,
+        "### {} — {} against {} (sweep `{}`)\n",
+        fig.name,
+        fig.y.key(),
+        x_name,
+        experiment.sweeps[fig.sweep].name
+    );
+    let _ = writeln!(t, "![{}]({}.svg)\n", fig.name, fig.name);
+    let _ = writeln!(
+        t,
+        "| {x_name} | scheme | paper | ours mean ± 95% CI | ours median | ours/paper |\n|---|---|---|---|---|---|"
+    );
+    for p in &sweep.points {
+        for s in &p.schemes {
+            let x = match fig.x {
+                FigureX::SnrDb => Some(p.point.snr_db),
+                FigureX::LMax => Some(p.point.l_max),
+                FigureX::IntervalSlots => s.interval_slots(),
+            };
+            let Some((mean, ci, median)) = value(s, fig.y) else {
+                continue;
+            };
+            let paper = x.and_then(|x| reference.and_then(|r| r.value_at(&s.scheme, x)));
+            let _ = writeln!(
+                t,
+                "| {} | {} | {} | {}{} | {} | {} |",
+                x.map(|x| format!("{x:.2}")).unwrap_or_else(|| "—".into()),
+                s.scheme,
+                paper.map(num).unwrap_or_else(|| "—".into()),
+                num(mean),
+                ci.map(|c| format!(" ± {}", num(c))).unwrap_or_default(),
+                median.map(num).unwrap_or_else(|| "—".into()),
+                paper
+                    .map(|p| format!("{:.2}", mean / p))
+                    .unwrap_or_else(|| "—".into()),
+            );
+        }
+    }
+    t.push('\n');
+}
+
+fn write_differences(t: &mut String, experiment: &Experiment, results: &[SweepResult]) {
+    let _ = writeln!(t, "## Where ours differ from the paper, and why\n");
+    let s = &experiment.scenario;
+    let _ = writeln!(
+        t,
+        "- **The leader's path is ours.** The paper says only that the leader accelerates along s_x and \
+         swerves toward the follower around an obstacle. Ours: cruise {} m/s reached by a linear ramp \
+         over {} s, a raised-cosine swerve of {} m between {} s and {} s, horizon {} s. Deviations and \
+         intervals depend on this path, so agreement is expected in shape and scale, not digit by digit.",
+        s.cruise_speed, s.ramp_duration, s.swerve_offset, s.swerve_start, s.swerve_end, s.horizon
+    );
+    let mut heavy = Vec::new();
+    for sweep in results {
+        for p in &sweep.points {
+            for sr in &p.schemes {
+                let d = &sr.deviation;
+                if d.median > 0.0 && d.mean > 3.0 * d.median {
+                    heavy.push(format!(
+                        "{} at SNR {:.2} dB, L_max {}: mean {} vs median {}",
+                        sr.scheme,
+                        p.point.snr_db,
+                        p.point.l_max,
+                        num(d.mean),
+                        num(d.median)
+                    ));
+                }
+            }
+        }
+    }
+    if heavy.is_empty() {
+        let _ = writeln!(
+            t,
+            "- No point has a mean deviation above three times its median."
+        );
+    } else {
+        let _ = writeln!(
+            t,
+            "- **Heavy tails.** With periodic water-filling the follower's estimate of weakly served states \
+             can wander off in a few realizations (the filter's prior after a long gap is wide, and a weak \
+             stream then pulls the estimate toward a noisy measurement); a handful of such runs dominate the \
+             mean. Points whose mean deviation exceeds three times the median:"
+        );
+        for h in heavy {
+            let _ = writeln!(t, "  - {h}");
+        }
+    }
+    let _ = writeln!(
+        t,
+        "- **Corrections of the paper's formulas** (SPEC.md): the trigger uses the exact expected drift \
+         (with the commutator term `(AC − CA)x̂_L`) and sends when it is not negative; the filter and the \
+         precoders use the real-valued observation of a real state, with noise σ_z²/2 per real dimension. \
+         The paper's own results may rest on its printed forms.\n"
+    );
+}
