@@ -99,8 +99,9 @@ pub fn noise_variance(snr_db: f64, max_power: f64) -> f64 {
     max_power / 10f64.powf(snr_db / 10.0)
 }
 
-/// Forms `G = HF` and the reception `y = G x + z` with `z ~ CN(0, σ_z² I)` into the given
-/// buffers (the communication model of Sec. II-B).
+/// Transmits the real state `x` through precoder `F` and channel `H`: writes `Fx` into
+/// `precoded` and the reception `y = H(Fx) + z`, `z ~ CN(0, σ_z² I)`, into `received` (the
+/// communication model of Sec. II-B). Matrix-vector products only: `G = HF` is never formed.
 #[allow(clippy::too_many_arguments)]
 pub fn transmit<NF, NL, R>(
     h: &ChannelMatrix<NF, NL>,
@@ -108,23 +109,47 @@ pub fn transmit<NF, NL, R>(
     state: &StateVector,
     noise_variance: f64,
     rng: &mut R,
-    effective: &mut EffectiveMatrix<NF>,
+    precoded: &mut OVector<C64, NL>,
     received: &mut Received<NF>,
 ) where
     NF: Dim,
     NL: Dim,
     R: Rng + ?Sized,
-    DefaultAllocator:
-        Allocator<NF, NL> + Allocator<NL, StateDim> + Allocator<NF, StateDim> + Allocator<NF>,
+    DefaultAllocator: Allocator<NF, NL> + Allocator<NL, StateDim> + Allocator<NL> + Allocator<NF>,
 {
-    h.mul_to(f, effective);
-    for (r, row) in received.iter_mut().zip(effective.row_iter()) {
-        let mut signal = C64::new(0.0, 0.0);
-        for (g, x) in row.iter().zip(state.iter()) {
-            signal += g * *x;
-        }
-        *r = signal + complex_gaussian(rng, noise_variance);
+    for (p, row) in precoded.iter_mut().zip(f.row_iter()) {
+        *p = row.iter().zip(state.iter()).map(|(fi, x)| fi * *x).sum();
     }
+    h.mul_to(precoded, received);
+    for r in received.iter_mut() {
+        *r += complex_gaussian(rng, noise_variance);
+    }
+}
+
+/// The information vector `i = (2/σ_z²) Re(Fᴴ Hᴴ y)` of a reception `y` (see
+/// [`observation_information`]), from two matrix-vector products; `back` is scratch for `Hᴴy`.
+pub fn information_vector<NF, NL>(
+    h: &ChannelMatrix<NF, NL>,
+    f: &PrecoderMatrix<NL>,
+    received: &Received<NF>,
+    noise_variance: f64,
+    back: &mut OVector<C64, NL>,
+) -> StateVector
+where
+    NF: Dim,
+    NL: Dim,
+    DefaultAllocator: Allocator<NF, NL> + Allocator<NL, StateDim> + Allocator<NL> + Allocator<NF>,
+{
+    h.ad_mul_to(received, back);
+    let scale = 2.0 / noise_variance;
+    StateVector::from_fn(|k, _| {
+        scale
+            * f.column(k)
+                .iter()
+                .zip(back.iter())
+                .map(|(fk, b)| (fk.conj() * b).re)
+                .sum::<f64>()
+    })
 }
 
 /// The information `(J, i) = ((2/σ_z²) Re(GᴴG), (2/σ_z²) Re(Gᴴy))` that the complex reception
@@ -141,15 +166,16 @@ where
     let scale = 2.0 / noise_variance;
     let gram = effective.ad_mul(effective);
     let projected = effective.ad_mul(received);
-    Information {
-        matrix: StateMatrix::from_fn(|i, j| scale * gram[(i, j)].re),
-        vector: StateVector::from_fn(|i, _| scale * projected[i].re),
-    }
+    Information::full(
+        StateMatrix::from_fn(|i, j| scale * gram[(i, j)].re),
+        StateVector::from_fn(|i, _| scale * projected[i].re),
+    )
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::estimation::InformationMatrix;
     use nalgebra::{DMatrix, Dyn, SMatrix, U8};
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
@@ -176,10 +202,13 @@ mod tests {
             nalgebra::DVector::from_fn(10, |r, _| if r < 5 { y[r].re } else { y[r - 5].im });
         let j = stacked.transpose() * &stacked / (sigma2 / 2.0);
         let i = stacked.transpose() * y_stacked / (sigma2 / 2.0);
+        let InformationMatrix::Full(matrix) = info.matrix else {
+            panic!("a general observation")
+        };
         for r in 0..STATE_DIM {
             assert!((info.vector[r] - i[r]).abs() < 1e-12);
             for c in 0..STATE_DIM {
-                assert!((info.matrix[(r, c)] - j[(r, c)]).abs() < 1e-12);
+                assert!((matrix[(r, c)] - j[(r, c)]).abs() < 1e-12);
             }
         }
     }
@@ -205,6 +234,38 @@ mod tests {
         assert!((power / count - 1.0).abs() < 5.0 * se);
         assert!((mean / count).norm() < 5.0 * se);
         assert!((pseudo / count).norm() < 5.0 * se);
+    }
+
+    /// The matrix-vector path (`y = H(Fx) + z`, `i = Re(FᴴHᴴy)`) equals the reference through
+    /// `G = HF` on the same noise.
+    #[test]
+    fn matrix_vector_reception_equals_the_reference() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let h: ChannelMatrix<Dyn, Dyn> =
+            OMatrix::from_fn_generic(Dyn(5), Dyn(3), |_, _| complex_gaussian(&mut rng, 1.0));
+        let f: PrecoderMatrix<Dyn> =
+            OMatrix::from_fn_generic(Dyn(3), Const, |_, _| complex_gaussian(&mut rng, 1.0));
+        let x = StateVector::from_fn(|i, _| i as f64 - 3.5);
+        let sigma2 = 0.3;
+        let mut precoded = OVector::<C64, Dyn>::zeros(3);
+        let mut y = Received::<Dyn>::zeros(5);
+        let mut noise_rng = ChaCha8Rng::seed_from_u64(4);
+        transmit(&h, &f, &x, sigma2, &mut noise_rng, &mut precoded, &mut y);
+        let g = &h * &f;
+        let mut noise_rng = ChaCha8Rng::seed_from_u64(4);
+        let reference: Vec<C64> = (0..5)
+            .map(|r| {
+                (0..STATE_DIM).map(|c| g[(r, c)] * x[c]).sum::<C64>()
+                    + complex_gaussian(&mut noise_rng, sigma2)
+            })
+            .collect();
+        for (a, b) in y.iter().zip(&reference) {
+            assert!((a - b).norm() < 1e-12);
+        }
+        let mut back = OVector::<C64, Dyn>::zeros(3);
+        let i = information_vector(&h, &f, &y, sigma2, &mut back);
+        let expected = observation_information(&g, &y, sigma2).vector;
+        assert!((i - expected).norm() < 1e-12 * expected.norm());
     }
 
     #[test]

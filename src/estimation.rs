@@ -9,7 +9,10 @@
 //! The update takes the observation in information form — `J = HᵀR⁻¹H` and `i = HᵀR⁻¹y` of
 //! a real linear-Gaussian measurement `y = Hx + v` — so the filter knows nothing about the
 //! complex channel; [`crate::channel::observation_information`] turns a complex reception
-//! into `(J, i)` (SPEC 4).
+//! into `(J, i)` (SPEC 4). `J` may come with its structure: diagonal in the prior's
+//! eigenbasis (the proposed precoder, whose streams are the prior's eigenvectors) or in the
+//! state components (the baseline, stream i carrying state i); each structure has an exact
+//! update that skips work the general one does.
 //!
 //! Without observations the covariance of the integrator chains grows like k⁷ and reaches
 //! 10¹⁰ and more, so `Σ⁻⁻¹` is never formed. The update is computed from a square root of the
@@ -20,9 +23,14 @@
 //! ```
 //!
 //! which equals `(Σ⁻⁻¹ + J)⁻¹` when `Σ⁻` is invertible, is its limit when not, and is
-//! symmetric positive semidefinite by construction.
+//! symmetric positive semidefinite by construction. When `J = S D Sᵀ` in the prior's own
+//! eigenbasis, `M` is diagonal and `Σ⁺ = S diag(λᵢ/(1 + λᵢdᵢ)) Sᵀ` in closed form.
 
+use crate::linalg::{SparseMatrix, tridiagonal_eigen};
 use crate::plant::{STATE_DIM, StateMatrix, StateVector};
+use nalgebra::allocator::Allocator;
+use nalgebra::linalg::SymmetricTridiagonal;
+use nalgebra::{Const, DefaultAllocator, DimDiff, DimSub, OMatrix, U1};
 use thiserror::Error;
 
 /// Iteration limit for the symmetric eigensolver: a non-finite input then fails instead of
@@ -40,29 +48,185 @@ pub enum EstimationError {
     NoConvergence,
 }
 
-/// One observation in information form: `matrix = HᵀR⁻¹H`, `vector = HᵀR⁻¹y`.
+/// The Fisher information `J = HᵀR⁻¹H` of an observation, with its structure when known.
+#[derive(Debug, Clone, Copy, PartialEq)]
+// Boxing the dense variant would allocate in the slot loop; the enum lives on the stack.
+#[allow(clippy::large_enum_variant)]
+pub enum InformationMatrix {
+    /// `J = S diag(d) Sᵀ` with `S` the eigenvectors of the prior covariance, strongest first
+    /// (as in [`PriorModes`]): what the proposed precoder delivers (eq. F_opt).
+    PriorEigenbasis([f64; STATE_DIM]),
+    /// `J = diag(d)`: state component i observed alone (the baseline's `F = VΓ`).
+    Diagonal([f64; STATE_DIM]),
+    /// Any symmetric positive semidefinite `J`.
+    Full(StateMatrix),
+}
+
+impl InformationMatrix {
+    /// `J` as a dense matrix (the prior's eigenvectors resolve [`Self::PriorEigenbasis`]).
+    pub fn dense(&self, prior: &PriorModes) -> StateMatrix {
+        match self {
+            InformationMatrix::PriorEigenbasis(d) => {
+                let mut scaled = prior.vectors;
+                for (mut column, &di) in scaled.column_iter_mut().zip(d.iter()) {
+                    column *= di;
+                }
+                scaled * prior.vectors.transpose()
+            }
+            InformationMatrix::Diagonal(d) => StateMatrix::from_diagonal(&StateVector::from(*d)),
+            InformationMatrix::Full(j) => *j,
+        }
+    }
+}
+
+/// One observation in information form: `J = HᵀR⁻¹H` and `i = HᵀR⁻¹y`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Information {
-    /// The Fisher information `J = HᵀR⁻¹H` of the observation (symmetric PSD).
-    pub matrix: StateMatrix,
+    /// The Fisher information `J` of the observation (symmetric PSD).
+    pub matrix: InformationMatrix,
     /// The information vector `i = HᵀR⁻¹y`.
     pub vector: StateVector,
 }
 
 impl Information {
+    /// An observation with a general (dense) information matrix.
+    pub fn full(matrix: StateMatrix, vector: StateVector) -> Self {
+        Self {
+            matrix: InformationMatrix::Full(matrix),
+            vector,
+        }
+    }
+
     /// No information: what a slot without transmission contributes.
     pub fn zero() -> Self {
-        Self {
-            matrix: StateMatrix::zeros(),
-            vector: StateVector::zeros(),
+        Self::full(StateMatrix::zeros(), StateVector::zeros())
+    }
+}
+
+/// The eigendecomposition `Σ = S Λ Sᵀ` of a covariance, eigenvalues descending (rounding
+/// below zero clamped to zero): the square root the update needs and the basis the proposed
+/// precoder transmits in, computed once per transmission and shared by both.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PriorModes {
+    /// `λ₁ ≥ λ₂ ≥ … ≥ 0`.
+    pub values: [f64; STATE_DIM],
+    /// Column i is the eigenvector of `λᵢ`.
+    pub vectors: StateMatrix,
+}
+
+impl PriorModes {
+    /// Decomposes `covariance` (symmetric PSD), checking the trace identity `Σλᵢ = tr(Σ)` so
+    /// that a decomposition that converged to wrong values is an error.
+    ///
+    /// A covariance whose states split into groups with exactly zero cross-covariance (the
+    /// two axes of the UAV, which nothing couples) is decomposed group by group: each block
+    /// is smaller, so cheaper, and its eigenvectors stay inside it, so the groups stay
+    /// uncoupled after an update in this basis.
+    pub fn new(covariance: &StateMatrix) -> Result<Self, EstimationError> {
+        if !covariance.iter().all(|v| v.is_finite()) {
+            return Err(EstimationError::NonFinite);
         }
+        let mut values = [0.0; STATE_DIM];
+        let mut vectors = StateMatrix::zeros();
+        let mut filled = 0;
+        let groups = uncoupled_groups(covariance);
+        for group in groups.iter().take_while(|g| g.len > 0) {
+            let states = &group.states[..group.len];
+            match states.len() {
+                1 => {
+                    values[filled] = covariance[(states[0], states[0])];
+                    vectors[(states[0], filled)] = 1.0;
+                }
+                2 => block_modes::<2>(
+                    covariance,
+                    states,
+                    &mut values[filled..],
+                    &mut vectors,
+                    filled,
+                )?,
+                3 => block_modes::<3>(
+                    covariance,
+                    states,
+                    &mut values[filled..],
+                    &mut vectors,
+                    filled,
+                )?,
+                4 => block_modes::<4>(
+                    covariance,
+                    states,
+                    &mut values[filled..],
+                    &mut vectors,
+                    filled,
+                )?,
+                5 => block_modes::<5>(
+                    covariance,
+                    states,
+                    &mut values[filled..],
+                    &mut vectors,
+                    filled,
+                )?,
+                6 => block_modes::<6>(
+                    covariance,
+                    states,
+                    &mut values[filled..],
+                    &mut vectors,
+                    filled,
+                )?,
+                7 => block_modes::<7>(
+                    covariance,
+                    states,
+                    &mut values[filled..],
+                    &mut vectors,
+                    filled,
+                )?,
+                _ => block_modes::<STATE_DIM>(
+                    covariance,
+                    states,
+                    &mut values[filled..],
+                    &mut vectors,
+                    filled,
+                )?,
+            }
+            filled += states.len();
+        }
+        let trace = covariance.trace();
+        if (values.iter().sum::<f64>() - trace).abs() > 1e-10 * trace.abs().max(f64::MIN_POSITIVE) {
+            return Err(EstimationError::NoConvergence);
+        }
+        let mut order: [usize; STATE_DIM] = core::array::from_fn(|i| i);
+        // Insertion sort, descending and stable: n = 8, no allocation.
+        for i in 1..STATE_DIM {
+            let mut j = i;
+            while j > 0 && values[order[j - 1]] < values[order[j]] {
+                order.swap(j - 1, j);
+                j -= 1;
+            }
+        }
+        let mut sorted = Self {
+            values: [0.0; STATE_DIM],
+            vectors: StateMatrix::zeros(),
+        };
+        for (i, &k) in order.iter().enumerate() {
+            sorted.values[i] = values[k].max(0.0);
+            sorted.vectors.set_column(i, &vectors.column(k));
+        }
+        Ok(sorted)
+    }
+
+    /// The square root `W = S Λ^{1/2}` with `W Wᵀ = Σ`.
+    pub fn root(&self) -> StateMatrix {
+        let mut root = self.vectors;
+        for (mut column, &lambda) in root.column_iter_mut().zip(self.values.iter()) {
+            column *= lambda.sqrt();
+        }
+        root
     }
 }
 
 /// The Kalman filter of Sec. II-C with intermittent observations (Sinopoli et al. 2004).
 #[derive(Debug, Clone)]
 pub struct KalmanFilter {
-    dynamics: StateMatrix,
+    dynamics: SparseMatrix,
     process_noise: StateMatrix,
     estimate: StateVector,
     covariance: StateMatrix,
@@ -78,7 +242,7 @@ impl KalmanFilter {
         sigma0: StateMatrix,
     ) -> Self {
         Self {
-            dynamics,
+            dynamics: SparseMatrix::new(&dynamics),
             process_noise,
             estimate: x0,
             covariance: sigma0,
@@ -98,58 +262,156 @@ impl KalmanFilter {
 
     /// The time update `x̂ ← A x̂`, `Σ ← A Σ Aᵀ + W` (eq. sigma_apri), kept exactly symmetric.
     pub fn predict(&mut self) {
-        self.estimate = self.dynamics * self.estimate;
-        let mut next = self.dynamics * self.covariance * self.dynamics.transpose();
+        self.estimate = self.dynamics.mul_vector(&self.estimate);
+        let mut next = self.dynamics.congruence(&self.covariance);
         next += self.process_noise;
         self.covariance = symmetric_part(&next);
     }
 
-    /// The measurement update with one observation in information form, in the
-    /// square-root form of the module docs (eqs. sigma_apost and kalman_gain).
-    pub fn update(&mut self, observation: &Information) -> Result<(), EstimationError> {
-        let posterior_root = posterior_root(&self.covariance, &observation.matrix)?;
-        if !observation.vector.iter().all(|v| v.is_finite()) {
+    /// The eigendecomposition of the current covariance, for [`update`](Self::update).
+    pub fn prior_modes(&self) -> Result<PriorModes, EstimationError> {
+        PriorModes::new(&self.covariance)
+    }
+
+    /// The measurement update with one observation in information form (eqs. sigma_apost
+    /// and kalman_gain), given the decomposition `prior` of the current covariance (from
+    /// [`prior_modes`](Self::prior_modes)): the closed form for information in the prior's
+    /// eigenbasis, the square-root form of the module docs otherwise.
+    pub fn update(
+        &mut self,
+        observation: &Information,
+        prior: &PriorModes,
+    ) -> Result<(), EstimationError> {
+        let finite = observation.vector.iter().all(|v| v.is_finite())
+            && match &observation.matrix {
+                InformationMatrix::PriorEigenbasis(d) | InformationMatrix::Diagonal(d) => {
+                    d.iter().all(|v| v.is_finite())
+                }
+                InformationMatrix::Full(j) => j.iter().all(|v| v.is_finite()),
+            };
+        if !finite {
             return Err(EstimationError::NonFinite);
         }
-        let innovation = observation.vector - observation.matrix * self.estimate;
-        self.estimate += posterior_root * (posterior_root.tr_mul(&innovation));
+        let posterior_root = match &observation.matrix {
+            InformationMatrix::PriorEigenbasis(d) => {
+                // M = I + Λ^{1/2} D Λ^{1/2} is diagonal: T = S diag(√(λᵢ/(1 + λᵢdᵢ))).
+                let mut root = prior.vectors;
+                for ((mut column, &lambda), &di) in root
+                    .column_iter_mut()
+                    .zip(prior.values.iter())
+                    .zip(d.iter())
+                {
+                    column *= (lambda / (1.0 + lambda * di)).sqrt();
+                }
+                root
+            }
+            general => square_root_update(&prior.root(), &general.dense(prior))?,
+        };
+        let j = observation.matrix.dense(prior);
+        let innovation = observation.vector - j * self.estimate;
+        self.estimate += posterior_root * posterior_root.tr_mul(&innovation);
         self.covariance = symmetric_part(&(posterior_root * posterior_root.transpose()));
         Ok(())
     }
 }
 
-/// The factor `T` with `T Tᵀ = (Σ⁻¹ + J)⁻¹`, computed without inverting `Σ` (module docs).
-fn posterior_root(
-    prior: &StateMatrix,
+/// The factor `T = W L⁻ᵀ` with `T Tᵀ = (Σ⁻¹ + J)⁻¹` for a prior root `W Wᵀ = Σ`, without
+/// inverting `Σ` (module docs).
+fn square_root_update(
+    root: &StateMatrix,
     information: &StateMatrix,
 ) -> Result<StateMatrix, EstimationError> {
-    if !prior
-        .iter()
-        .chain(information.iter())
-        .all(|v| v.is_finite())
-    {
-        return Err(EstimationError::NonFinite);
-    }
-    let eigen = prior
-        .try_symmetric_eigen(f64::EPSILON, EIGEN_MAX_ITERATIONS)
-        .ok_or(EstimationError::NoConvergence)?;
-    let mut root = eigen.eigenvectors;
-    for (mut column, &lambda) in root.column_iter_mut().zip(eigen.eigenvalues.iter()) {
-        // Rounding can push a zero eigenvalue slightly negative; it is zero.
-        column *= lambda.max(0.0).sqrt();
-    }
     let mut m = root.tr_mul(&(information * root));
     for i in 0..STATE_DIM {
         m[(i, i)] += 1.0;
     }
-    let m = symmetric_part(&m);
-    let chol = m.cholesky().ok_or(EstimationError::NonFinite)?;
+    let chol = symmetric_part(&m)
+        .cholesky()
+        .ok_or(EstimationError::NonFinite)?;
     // T = W L⁻ᵀ  ⇔  L Tᵀ = Wᵀ.
     let t_transposed = chol
         .l_dirty()
         .solve_lower_triangular(&root.transpose())
         .ok_or(EstimationError::NonFinite)?;
     Ok(t_transposed.transpose())
+}
+
+/// A set of states whose covariance with every other state is exactly zero.
+#[derive(Debug, Clone, Copy)]
+struct Group {
+    states: [usize; STATE_DIM],
+    len: usize,
+}
+
+/// The connected components of the graph "state i and j covary" (`Σᵢⱼ ≠ 0`), each listed
+/// in increasing state order, in order of their first state; unused entries have `len = 0`.
+fn uncoupled_groups(covariance: &StateMatrix) -> [Group; STATE_DIM] {
+    let mut label: [usize; STATE_DIM] = core::array::from_fn(|i| i);
+    fn root(label: &mut [usize; STATE_DIM], mut i: usize) -> usize {
+        while label[i] != i {
+            label[i] = label[label[i]];
+            i = label[i];
+        }
+        i
+    }
+    for j in 0..STATE_DIM {
+        for i in (j + 1)..STATE_DIM {
+            if covariance[(i, j)] != 0.0 || covariance[(j, i)] != 0.0 {
+                let (a, b) = (root(&mut label, i), root(&mut label, j));
+                label[a.max(b)] = a.min(b);
+            }
+        }
+    }
+    let mut groups = [Group {
+        states: [0; STATE_DIM],
+        len: 0,
+    }; STATE_DIM];
+    let mut count = 0;
+    let mut group_of_root = [usize::MAX; STATE_DIM];
+    for i in 0..STATE_DIM {
+        let r = root(&mut label, i);
+        if group_of_root[r] == usize::MAX {
+            group_of_root[r] = count;
+            count += 1;
+        }
+        let g = &mut groups[group_of_root[r]];
+        g.states[g.len] = i;
+        g.len += 1;
+    }
+    groups
+}
+
+/// The eigenpairs of the `N`×`N` block of `covariance` on `states`, written as values into
+/// `values[..N]` and as embedded eigenvectors into columns `first..first + N` of `vectors`.
+fn block_modes<const N: usize>(
+    covariance: &StateMatrix,
+    states: &[usize],
+    values: &mut [f64],
+    vectors: &mut StateMatrix,
+    first: usize,
+) -> Result<(), EstimationError>
+where
+    Const<N>: DimSub<U1>,
+    DefaultAllocator:
+        Allocator<Const<N>, Const<N>> + Allocator<Const<N>> + Allocator<DimDiff<Const<N>, U1>>,
+{
+    let block =
+        OMatrix::<f64, Const<N>, Const<N>>::from_fn(|i, j| covariance[(states[i], states[j])]);
+    // Block = Q T Qᵀ (Householder), then the QL iteration on T rotates Q into the eigenvectors.
+    let (mut z, diagonal, off_diagonal) = SymmetricTridiagonal::new(block).unpack();
+    let mut d = [0.0; STATE_DIM];
+    let mut e = [0.0; STATE_DIM];
+    d[..N].copy_from_slice(diagonal.as_slice());
+    e[..N - 1].copy_from_slice(off_diagonal.as_slice());
+    tridiagonal_eigen(&mut d[..N], &mut e[..N], &mut z)
+        .map_err(|_| EstimationError::NoConvergence)?;
+    for k in 0..N {
+        values[k] = d[k];
+        for (i, &state) in states.iter().enumerate() {
+            vectors[(state, first + k)] = z[(i, k)];
+        }
+    }
+    Ok(())
 }
 
 /// `(M + Mᵀ)/2`: removes the asymmetry rounding leaves in a covariance product.
@@ -174,6 +436,11 @@ mod tests {
         }
     }
 
+    fn update(filter: &mut KalmanFilter, info: &Information) -> Result<(), EstimationError> {
+        let modes = filter.prior_modes()?;
+        filter.update(info, &modes)
+    }
+
     fn random_spd(next: &mut impl FnMut() -> f64, scale: f64) -> StateMatrix {
         let l = StateMatrix::from_fn(|_, _| next());
         (l * l.transpose() + StateMatrix::identity() * 0.1) * scale
@@ -196,20 +463,20 @@ mod tests {
             ));
             let j = h.transpose() * &r_inv * &h;
             let i = h.transpose() * &r_inv * &y;
-            let info = Information {
-                matrix: StateMatrix::from_column_slice(j.as_slice()),
-                vector: StateVector::from_column_slice(i.as_slice()),
-            };
+            let info = Information::full(
+                StateMatrix::from_column_slice(j.as_slice()),
+                StateVector::from_column_slice(i.as_slice()),
+            );
             let mut filter = KalmanFilter::new(
                 StateMatrix::identity(),
                 StateMatrix::zeros(),
                 x_prior,
                 prior,
             );
-            filter.update(&info).unwrap();
+            update(&mut filter, &info).unwrap();
 
             let prior_inv = prior.try_inverse().unwrap();
-            let normal = prior_inv + info.matrix;
+            let normal = prior_inv + StateMatrix::from_column_slice(j.as_slice());
             let expected_cov = normal.try_inverse().unwrap();
             let expected_x = expected_cov * (prior_inv * x_prior + info.vector);
             assert_relative_eq!(
@@ -258,11 +525,11 @@ mod tests {
         for rank in [1usize, 3, 1, 3] {
             let h =
                 SMatrix::<f64, 3, STATE_DIM>::from_fn(|i, _| if i < rank { next() } else { 0.0 });
-            let info = Information {
-                matrix: h.transpose() * h * 1e3,
-                vector: h.transpose() * SMatrix::<f64, 3, 1>::from_fn(|_, _| next()),
-            };
-            filter.update(&info).unwrap();
+            let info = Information::full(
+                h.transpose() * h * 1e3,
+                h.transpose() * SMatrix::<f64, 3, 1>::from_fn(|_, _| next()),
+            );
+            update(&mut filter, &info).unwrap();
             check(filter.covariance());
             for _ in 0..500 {
                 filter.predict();
@@ -280,9 +547,10 @@ mod tests {
             StateVector::zeros(),
             StateMatrix::identity(),
         );
-        let mut info = Information::zero();
-        info.matrix[(0, 0)] = f64::NAN;
-        assert_eq!(filter.update(&info), Err(EstimationError::NonFinite));
+        let mut j = StateMatrix::zeros();
+        j[(0, 0)] = f64::NAN;
+        let info = Information::full(j, StateVector::zeros());
+        assert_eq!(update(&mut filter, &info), Err(EstimationError::NonFinite));
         assert_eq!(*filter.covariance(), StateMatrix::identity());
     }
 
@@ -292,7 +560,7 @@ mod tests {
         let prior = random_spd(&mut next, 3.0);
         let x = StateVector::from_fn(|_, _| next());
         let mut filter = KalmanFilter::new(StateMatrix::identity(), StateMatrix::zeros(), x, prior);
-        filter.update(&Information::zero()).unwrap();
+        update(&mut filter, &Information::zero()).unwrap();
         assert_relative_eq!(
             *filter.covariance(),
             prior,
@@ -300,5 +568,103 @@ mod tests {
             epsilon = 1e-14
         );
         assert_relative_eq!(*filter.estimate(), x, epsilon = 1e-15);
+    }
+
+    /// The three structures of J give the same update as the dense one and as the explicit
+    /// information-form inverse, for the same J.
+    #[test]
+    fn structured_updates_agree_with_the_general_one() {
+        let mut next = lcg(21);
+        for _ in 0..20 {
+            let prior = random_spd(&mut next, 2.0);
+            let x = StateVector::from_fn(|_, _| next());
+            let i = StateVector::from_fn(|_, _| next());
+            let d: [f64; STATE_DIM] =
+                core::array::from_fn(|k| if k % 3 == 2 { 0.0 } else { 5.0 * next().abs() });
+            let modes = PriorModes::new(&prior).unwrap();
+            for structured in [
+                InformationMatrix::PriorEigenbasis(d),
+                InformationMatrix::Diagonal(d),
+            ] {
+                let dense = structured.dense(&modes);
+                let run = |matrix| {
+                    let mut f =
+                        KalmanFilter::new(StateMatrix::identity(), StateMatrix::zeros(), x, prior);
+                    f.update(&Information { matrix, vector: i }, &modes)
+                        .unwrap();
+                    (*f.estimate(), *f.covariance())
+                };
+                let (xs, ps) = run(structured);
+                let (xd, pd) = run(InformationMatrix::Full(dense));
+                let prior_inv = prior.try_inverse().unwrap();
+                let expected = (prior_inv + dense).try_inverse().unwrap();
+                let expected_x = expected * (prior_inv * x + i);
+                assert_relative_eq!(ps, pd, epsilon = 1e-12, max_relative = 1e-9);
+                assert_relative_eq!(ps, expected, epsilon = 1e-12, max_relative = 1e-9);
+                assert_relative_eq!(xs, xd, epsilon = 1e-11, max_relative = 1e-9);
+                assert_relative_eq!(xs, expected_x, epsilon = 1e-11, max_relative = 1e-9);
+            }
+        }
+    }
+
+    #[test]
+    fn prior_modes_reconstruct_the_covariance() {
+        let mut next = lcg(5);
+        let sigma = random_spd(&mut next, 1.0);
+        let modes = PriorModes::new(&sigma).unwrap();
+        assert!(modes.values.windows(2).all(|w| w[0] >= w[1]));
+        assert_relative_eq!(
+            modes.root() * modes.root().transpose(),
+            sigma,
+            epsilon = 1e-13,
+            max_relative = 1e-12
+        );
+        assert_relative_eq!(
+            modes.vectors.transpose() * modes.vectors,
+            StateMatrix::identity(),
+            epsilon = 1e-14
+        );
+        let mut bad = sigma;
+        bad[(2, 2)] = f64::INFINITY;
+        assert_eq!(PriorModes::new(&bad), Err(EstimationError::NonFinite));
+    }
+
+    /// A covariance of two uncoupled axes is decomposed per axis: the eigenvectors have no
+    /// cross-axis entries, and the result reconstructs Σ like the full decomposition.
+    #[test]
+    fn uncoupled_axes_are_decomposed_per_axis() {
+        let mut next = lcg(9);
+        let full = random_spd(&mut next, 1.0);
+        let mut sigma = StateMatrix::zeros();
+        for (i, j) in (0..STATE_DIM).flat_map(|i| (0..STATE_DIM).map(move |j| (i, j))) {
+            if (i < 4) == (j < 4) {
+                sigma[(i, j)] = full[(i, j)];
+            }
+        }
+        let groups = uncoupled_groups(&sigma);
+        assert_eq!((groups[0].len, groups[1].len, groups[2].len), (4, 4, 0));
+        let modes = PriorModes::new(&sigma).unwrap();
+        for k in 0..STATE_DIM {
+            let v = modes.vectors.column(k);
+            let x_part = v.rows(0, 4).norm();
+            assert!(
+                x_part == 0.0 || x_part == 1.0 || (x_part - 1.0).abs() < 1e-15,
+                "mode {k} mixes the axes"
+            );
+            assert!(x_part.min(v.rows(4, 4).norm()) == 0.0);
+        }
+        assert_relative_eq!(
+            modes.root() * modes.root().transpose(),
+            sigma,
+            epsilon = 1e-13,
+            max_relative = 1e-12
+        );
+        assert!(modes.values.windows(2).all(|w| w[0] >= w[1]));
+        // A diagonal covariance: eight groups of one.
+        let diagonal = StateMatrix::from_diagonal(&StateVector::from([
+            3.0, 1.0, 4.0, 1.0, 5.0, 9.0, 2.0, 6.0,
+        ]));
+        let modes = PriorModes::new(&diagonal).unwrap();
+        assert_eq!(modes.values, [9.0, 6.0, 5.0, 4.0, 3.0, 2.0, 1.0, 1.0]);
     }
 }

@@ -24,6 +24,7 @@ pub mod channel;
 pub mod control;
 pub mod estimation;
 pub mod experiments;
+pub mod linalg;
 pub mod model;
 pub mod output;
 pub mod plant;

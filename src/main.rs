@@ -9,7 +9,8 @@ use eventmimo::experiments::{
 use eventmimo::output::{self, RunSummary, report};
 use eventmimo::simulation::{RunMetrics, Scheme, SimConfig, simulate_with_trace};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use std::io::IsTerminal;
+use std::fmt::Write as _;
+use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -120,6 +121,19 @@ fn main() -> ExitCode {
     }
 }
 
+/// Writes to standard output; a closed pipe (`eventmimo … | head`) ends the output quietly,
+/// since the results are already on disk.
+fn emit(text: &str) {
+    let mut stdout = std::io::stdout().lock();
+    if let Err(e) = stdout
+        .write_all(text.as_bytes())
+        .and_then(|()| stdout.flush())
+        && e.kind() != std::io::ErrorKind::BrokenPipe
+    {
+        eprintln!("error: cannot write to standard output: {e}");
+    }
+}
+
 fn read(path: &Path) -> Result<Experiment, Failure> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| Failure::Input(format!("cannot read {}: {e}", path.display())))?;
@@ -132,8 +146,10 @@ fn load(text: &str, origin: &str) -> Result<Experiment, Failure> {
 }
 
 fn check(experiment: &Experiment) {
-    println!("experiment \"{}\": valid", experiment.name);
-    println!(
+    let mut out = String::new();
+    let _ = writeln!(out, "experiment \"{}\": valid", experiment.name);
+    let _ = writeln!(
+        out,
         "  seed {}, {} realizations per point, {} slots per realization",
         experiment.seed,
         experiment.runs,
@@ -141,30 +157,37 @@ fn check(experiment: &Experiment) {
             .scenario
             .slots(experiment.model.params().sample_time)
     );
-    println!("  link: {:?}", experiment.link);
-    println!("  scenario: {:?}", experiment.scenario);
+    let _ = writeln!(out, "  link: {:?}", experiment.link);
+    let _ = writeln!(out, "  scenario: {:?}", experiment.scenario);
     for s in &experiment.schemes {
-        println!("  scheme \"{}\": {:?}, {:?}", s.name, s.trigger, s.precoder);
+        let _ = writeln!(
+            out,
+            "  scheme \"{}\": {:?}, {:?}",
+            s.name, s.trigger, s.precoder
+        );
     }
     for s in &experiment.sweeps {
-        println!("  sweep \"{}\": {} points", s.name, s.points.len());
+        let _ = writeln!(out, "  sweep \"{}\": {} points", s.name, s.points.len());
         for p in &s.points {
-            println!("    SNR {} dB, L_max {}", p.snr_db, p.l_max);
+            let _ = writeln!(out, "    SNR {} dB, L_max {}", p.snr_db, p.l_max);
         }
     }
     if let Some(t) = &experiment.trajectory {
-        println!(
+        let _ = writeln!(
+            out,
             "  trajectory: SNR {} dB, L_max {}, realization {}",
             t.point.snr_db, t.point.l_max, t.realization
         );
     }
     for f in &experiment.figures {
-        println!(
+        let _ = writeln!(
+            out,
             "  figure \"{}\": {:?} against {:?} of sweep \"{}\"",
             f.name, f.y, f.x, experiment.sweeps[f.sweep].name
         );
     }
-    println!("  {} slots in all", experiment.total_slots());
+    let _ = writeln!(out, "  {} slots in all", experiment.total_slots());
+    emit(&out);
 }
 
 fn run(mut experiment: Experiment, options: &RunOptions) -> Result<(), Failure> {
@@ -237,10 +260,12 @@ fn print_summary(
     experiment: &Experiment,
     results: &ExperimentResults,
     summary: &RunSummary,
-    out: &Path,
+    dir: &Path,
     files: usize,
 ) {
-    println!(
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
         "{}: {} realizations per point, seed {}, {} threads: {} slots in {:.3} s ({:.0} ns/slot)",
         experiment.name,
         experiment.runs,
@@ -251,13 +276,15 @@ fn print_summary(
         summary.ns_per_slot
     );
     for sweep in &results.sweeps {
-        println!(
+        let _ = writeln!(
+            out,
             "\n{:<12} {:>8} {:>7} {:>20} {:>9} {:>16} {:>7}",
             sweep.name, "SNR dB", "L_max", "eᵀPe mean ± CI", "median", "‖u_F‖² mean", "ΔT/Ts"
         );
         for p in &sweep.points {
             for s in &p.schemes {
-                println!(
+                let _ = writeln!(
+                    out,
                     "{:<12} {:>8.2} {:>7.3} {:>12.4} ± {:<7.4} {:>8.4} {:>16.4} {:>7}",
                     s.scheme,
                     p.point.snr_db,
@@ -272,9 +299,10 @@ fn print_summary(
         }
     }
     if let Some(claims) = claims::evaluate(&results.sweeps) {
-        println!();
+        let _ = writeln!(out);
         for c in claims {
-            println!(
+            let _ = writeln!(
+                out,
                 "claim {}: {:<21} {}",
                 c.number,
                 c.verdict.describe(),
@@ -283,7 +311,8 @@ fn print_summary(
         }
     }
     if let Some(c) = report::calibration(&results.sweeps) {
-        println!(
+        let _ = writeln!(
+            out,
             "calibration: worst ΔT/Ts ratio {:.3} ({:.2} dB), worst eᵀPe ratio {:.3} ({:.2} dB): {}",
             c.interval.0,
             c.interval.1,
@@ -296,7 +325,8 @@ fn print_summary(
             }
         );
     }
-    println!("\n{files} files in {}", out.display());
+    let _ = writeln!(out, "\n{files} files in {}", dir.display());
+    emit(&out);
 }
 
 fn simulate(
@@ -351,13 +381,16 @@ fn simulate(
         };
         rows.push(("baseline", run(&Scheme::baseline(interval))?.metrics));
     }
-    println!("SNR {snr_db} dB, L_max {l_max}, seed {seed}");
-    println!(
+    let mut out = String::new();
+    let _ = writeln!(out, "SNR {snr_db} dB, L_max {l_max}, seed {seed}");
+    let _ = writeln!(
+        out,
         "{:<10} {:>8} {:>14} {:>12} {:>10} {:>10} {:>10}",
         "scheme", "slots", "mean eᵀPe", "mean ‖u_F‖²", "sent", "ΔT/Ts", "energy"
     );
     for (name, m) in rows {
-        println!(
+        let _ = writeln!(
+            out,
             "{name:<10} {:>8} {:>14.6} {:>12.6} {:>10} {:>10} {:>10.4}",
             m.slots,
             m.mean_deviation,
@@ -367,5 +400,6 @@ fn simulate(
             m.energy
         );
     }
+    emit(&out);
     Ok(())
 }

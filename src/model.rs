@@ -10,6 +10,7 @@
 //! definiteness once and solves the Riccati equation, naming the offending field on failure.
 
 use crate::control::{DareError, solve_dare};
+use crate::linalg::SparseMatrix;
 use crate::plant::{
     GainMatrix, INPUT_DIM, InputMatrix, InputSquare, PlantError, STATE_DIM, StateMatrix,
     StateVector, discretize_fixed, uav_continuous,
@@ -142,6 +143,28 @@ pub struct Model {
     pub commutator: StateMatrix,
     /// `(A − I)s̄`: the drift the formation offset causes each slot.
     pub offset_drift: StateVector,
+    /// The same matrices as their non-zero entries, for the slot loop.
+    pub sparse: SparseModel,
+}
+
+/// The model's matrices that every slot multiplies with, stored as their non-zero entries
+/// ([`SparseMatrix`]): for the paper's model most entries are zero.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SparseModel {
+    /// `A`.
+    pub a: SparseMatrix,
+    /// `A − BK`.
+    pub closed_loop: SparseMatrix,
+    /// `AC − CA`.
+    pub commutator: SparseMatrix,
+    /// `C`.
+    pub formation_selector: SparseMatrix,
+    /// `P`.
+    pub lyapunov_weight: SparseMatrix,
+    /// `CᵀPC`.
+    pub observed_weight: SparseMatrix,
+    /// `AᵀCᵀPCA − CᵀPC`.
+    pub drift_covariance_weight: SparseMatrix,
 }
 
 impl Model {
@@ -174,13 +197,26 @@ impl Model {
                 + params.follower_noise
                 + c * params.leader_noise * c.transpose()))
         .trace();
+        let closed_loop = a - b * gain;
+        let drift_covariance_weight = a.transpose() * observed_weight * a - observed_weight;
+        let commutator = a * c - c * a;
+        let sparse = SparseModel {
+            a: SparseMatrix::new(&a),
+            closed_loop: SparseMatrix::new(&closed_loop),
+            commutator: SparseMatrix::new(&commutator),
+            formation_selector: SparseMatrix::new(c),
+            lyapunov_weight: SparseMatrix::new(p),
+            observed_weight: SparseMatrix::new(&observed_weight),
+            drift_covariance_weight: SparseMatrix::new(&drift_covariance_weight),
+        };
         Ok(Self {
-            closed_loop: a - b * gain,
+            sparse,
+            closed_loop,
             filter_process_noise: params.leader_noise
                 + b * params.leader_input_covariance * b.transpose(),
-            drift_covariance_weight: a.transpose() * observed_weight * a - observed_weight,
+            drift_covariance_weight,
             drift_noise_term,
-            commutator: a * c - c * a,
+            commutator,
             offset_drift: (a - StateMatrix::identity()) * params.formation_offset,
             observed_weight,
             a,
@@ -203,12 +239,12 @@ impl Model {
 
     /// The true control deviation `e = x_F − C x_L − s̄` (eq. e).
     pub fn deviation(&self, follower: &StateVector, leader: &StateVector) -> StateVector {
-        follower - self.params.formation_selector * leader - self.params.formation_offset
+        follower - self.sparse.formation_selector.mul_vector(leader) - self.params.formation_offset
     }
 
     /// The Lyapunov function `L(e) = eᵀPe` (Sec. III).
     pub fn lyapunov(&self, deviation: &StateVector) -> f64 {
-        deviation.dot(&(self.params.lyapunov_weight * deviation))
+        self.sparse.lyapunov_weight.quadratic_form(deviation)
     }
 }
 

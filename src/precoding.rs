@@ -20,22 +20,27 @@
 //! `H`: the two are the same decomposition, but nalgebra's SVD with singular vectors returns
 //! wrong singular values for some inputs (dimforge/nalgebra#1172; 130 of 20 000 random
 //! rank-deficient channels here), while its Hermitian eigensolver passed 200 000 such cases
-//! with reconstruction error below 10⁻¹⁴. Every decomposition is also checked at run time
+//! with reconstruction error below 10⁻¹⁴. The Hermitian problem is solved as nalgebra does it
+//! — Householder tridiagonalisation, then the eigenvalue iteration on the real tridiagonal
+//! ([`crate::linalg`]) — but with that iteration's rotations applied to a real matrix, and
+//! `V = QZ` formed once, which halves its cost. Every decomposition is also checked at run time
 //! against the trace identity `Σλᵢ = tr(M)`, so a silent failure becomes an error.
 
 use crate::channel::{C64, ChannelMatrix, LinkAllocator, PrecoderMatrix};
-use crate::estimation::EIGEN_MAX_ITERATIONS;
+use crate::estimation::{InformationMatrix, PriorModes};
+use crate::linalg::tridiagonal_eigen;
 use crate::plant::{STATE_DIM, StateMatrix};
-use nalgebra::{DefaultAllocator, Dim, DimSub, U1};
+use nalgebra::linalg::SymmetricTridiagonal;
+use nalgebra::{DefaultAllocator, Dim, DimSub, OMatrix, OVector, U1};
 use thiserror::Error;
 
 /// Why no precoder was produced.
 #[derive(Debug, Error, Clone, Copy, PartialEq)]
 pub enum PrecodingError {
-    /// The channel, covariance, noise or power is not finite, or noise/power not positive.
+    /// The channel, noise or power is not finite, or the noise not positive.
     #[error("the precoder received a non-finite or non-positive input")]
     InvalidInput,
-    /// The eigendecomposition of `HᴴH` or of the prior covariance did not converge.
+    /// The eigendecomposition of `HᴴH` did not converge.
     #[error("the eigendecomposition of the {0} did not converge")]
     NoConvergence(&'static str),
     /// An eigendecomposition converged but violates the trace identity `Σλᵢ = tr(M)`.
@@ -43,7 +48,8 @@ pub enum PrecodingError {
     Inaccurate(&'static str),
 }
 
-/// What a precoder did: the streams it powered and its water level.
+/// What a precoder did: the streams it powered, its water level, and the information its
+/// `F` delivers to the filter.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Allocation {
     /// Streams with positive power.
@@ -52,6 +58,9 @@ pub struct Allocation {
     pub water_level: f64,
     /// Power per stream `pᵢ`, for the first `r` streams (`tr(FᴴF) = Σ pᵢ`).
     pub powers: [f64; STATE_DIM],
+    /// `J = Re(FᴴHᴴHF)/σ²` with its structure: stream i carries `pᵢπᵢ²/σ²` of information
+    /// along its state direction, because the vᵢ are orthonormal eigenvectors of `HᴴH`.
+    pub information: InformationMatrix,
 }
 
 /// A precoder maps this slot's channel and the a-priori covariance to a precoding matrix
@@ -61,12 +70,13 @@ where
     NL: DimSub<U1>,
     DefaultAllocator: LinkAllocator<NF, NL>,
 {
-    /// Writes `F` into `f` for channel `h`, prior covariance `prior`, effective noise
-    /// variance per real dimension `noise_variance` and power budget `power = P_max/q`.
+    /// Writes `F` into `f` for channel `h`, the decomposition `prior` of the a-priori
+    /// covariance, effective noise variance per real dimension `noise_variance` and power
+    /// budget `power = P_max/q`.
     fn precode(
         &mut self,
         h: &ChannelMatrix<NF, NL>,
-        prior: &StateMatrix,
+        prior: &PriorModes,
         noise_variance: f64,
         power: f64,
         f: &mut PrecoderMatrix<NL>,
@@ -91,13 +101,13 @@ where
     fn precode(
         &mut self,
         h: &ChannelMatrix<NF, NL>,
-        prior: &StateMatrix,
+        prior: &PriorModes,
         noise_variance: f64,
         power: f64,
         f: &mut PrecoderMatrix<NL>,
     ) -> Result<Allocation, PrecodingError> {
-        check_inputs(h, prior, noise_variance, power)?;
-        let (eigenvalues, eigenvectors) = covariance_modes(prior)?;
+        check_inputs(h, noise_variance, power)?;
+        let (eigenvalues, eigenvectors) = (&prior.values, &prior.vectors);
         let modes = channel_modes(h)?;
         let streams = modes.streams;
         let mut gains = [0.0; STATE_DIM];
@@ -128,7 +138,13 @@ where
                 }
             }
         }
-        Ok(allocation(level, powers))
+        let information =
+            core::array::from_fn(|i| powers[i] * modes.squared_gains[i] / noise_variance);
+        Ok(allocation(
+            level,
+            powers,
+            InformationMatrix::PriorEigenbasis(information),
+        ))
     }
 }
 
@@ -140,12 +156,12 @@ where
     fn precode(
         &mut self,
         h: &ChannelMatrix<NF, NL>,
-        prior: &StateMatrix,
+        _prior: &PriorModes,
         noise_variance: f64,
         power: f64,
         f: &mut PrecoderMatrix<NL>,
     ) -> Result<Allocation, PrecodingError> {
-        check_inputs(h, prior, noise_variance, power)?;
+        check_inputs(h, noise_variance, power)?;
         let modes = channel_modes(h)?;
         let streams = modes.streams;
         let gains = [1.0; STATE_DIM];
@@ -170,7 +186,13 @@ where
                 f.column_mut(i).scale_mut(p.sqrt());
             }
         }
-        Ok(allocation(level, powers))
+        let information =
+            core::array::from_fn(|i| powers[i] * modes.squared_gains[i] / noise_variance);
+        Ok(allocation(
+            level,
+            powers,
+            InformationMatrix::Diagonal(information),
+        ))
     }
 }
 
@@ -260,49 +282,48 @@ where
     const WHAT: &str = "channel Gram matrix HᴴH";
     let gram = h.ad_mul(h);
     let trace = gram.trace().re;
-    let eigen = gram
-        .try_symmetric_eigen(f64::EPSILON, EIGEN_MAX_ITERATIONS)
-        .ok_or(PrecodingError::NoConvergence(WHAT))?;
-    check_trace(eigen.eigenvalues.iter().sum(), trace, WHAT)?;
+    if !trace.is_finite() {
+        return Err(PrecodingError::InvalidInput);
+    }
+    // HᴴH = Q T Qᴴ with T real tridiagonal (complex Householder reflections, phases folded
+    // into Q), then T = Z Λ Zᵀ by the real solver and V = QZ: the rotations of the
+    // eigenvalue iteration act on a real matrix, which is cheaper than on a complex one.
+    let (q, diagonal, off_diagonal) = SymmetricTridiagonal::new(gram).unpack();
+    let (dim, _) = q.shape_generic();
+    let mut values: OVector<f64, NL> = diagonal;
+    let mut coupling = OVector::<f64, NL>::zeros_generic(dim, U1);
+    for (c, &o) in coupling.iter_mut().zip(off_diagonal.iter()) {
+        *c = o;
+    }
+    let mut z = OMatrix::<f64, NL, NL>::identity_generic(dim, dim);
+    tridiagonal_eigen(values.as_mut_slice(), coupling.as_mut_slice(), &mut z)
+        .map_err(|_| PrecodingError::NoConvergence(WHAT))?;
+    check_trace(values.iter().sum(), trace, WHAT)?;
     let streams = h.nrows().min(h.ncols()).min(STATE_DIM);
-    let order = largest(eigen.eigenvalues.as_slice(), streams);
+    let order = largest(values.as_slice(), streams);
     let mut squared_gains = [0.0; STATE_DIM];
-    let mut vectors = PrecoderMatrix::<NL>::from_element_generic(
-        h.shape_generic().1,
-        nalgebra::Const,
-        C64::new(0.0, 0.0),
-    );
+    let mut vectors =
+        PrecoderMatrix::<NL>::from_element_generic(dim, nalgebra::Const, C64::new(0.0, 0.0));
     for (i, &k) in order[..streams].iter().enumerate() {
-        squared_gains[i] = eigen.eigenvalues[k].max(0.0);
-        vectors
-            .column_mut(i)
-            .copy_from(&eigen.eigenvectors.column(k));
+        squared_gains[i] = values[k].max(0.0);
+        // vᵢ = Q zₖ, column by column, scaling complex columns by real weights.
+        let rows = q.nrows();
+        let (q_data, v) = (
+            q.as_slice(),
+            &mut vectors.as_mut_slice()[i * rows..(i + 1) * rows],
+        );
+        for (j, &zj) in z.column(k).iter().enumerate() {
+            for (vr, qr) in v.iter_mut().zip(&q_data[j * rows..(j + 1) * rows]) {
+                vr.re += qr.re * zj;
+                vr.im += qr.im * zj;
+            }
+        }
     }
     Ok(ChannelModes {
         squared_gains,
         streams,
         vectors,
     })
-}
-
-/// The eigendecomposition `Σ = S Λ Sᵀ` of the prior covariance with `λ₁ ≥ λ₂ ≥ …` (rounding
-/// below zero clamped to zero), as eigenvalues and matching eigenvector columns.
-pub fn covariance_modes(
-    prior: &StateMatrix,
-) -> Result<([f64; STATE_DIM], StateMatrix), PrecodingError> {
-    const WHAT: &str = "prior covariance";
-    let eigen = prior
-        .try_symmetric_eigen(f64::EPSILON, EIGEN_MAX_ITERATIONS)
-        .ok_or(PrecodingError::NoConvergence(WHAT))?;
-    check_trace(eigen.eigenvalues.sum(), prior.trace(), WHAT)?;
-    let order = largest(eigen.eigenvalues.as_slice(), STATE_DIM);
-    let mut values = [0.0; STATE_DIM];
-    let mut vectors = StateMatrix::zeros();
-    for (i, &k) in order.iter().enumerate() {
-        values[i] = eigen.eigenvalues[k].max(0.0);
-        vectors.set_column(i, &eigen.eigenvectors.column(k));
-    }
-    Ok((values, vectors))
 }
 
 /// `Σλᵢ = tr(M)` up to rounding of the `n` eigenvalues of a PSD matrix: the cheap check that
@@ -334,17 +355,34 @@ fn largest(values: &[f64], count: usize) -> [usize; STATE_DIM] {
     order
 }
 
+/// The information `J = Re(FᴴHᴴHF)/σ²` that precoder `F` delivers through channel `H` with
+/// noise `σ²` per real dimension, computed directly: the reference against which a
+/// precoder's declared [`Allocation::information`] is checked, and what a precoder without
+/// structure can return as [`InformationMatrix::Full`].
+pub fn information_of<NF: Dim, NL: Dim>(
+    h: &ChannelMatrix<NF, NL>,
+    f: &PrecoderMatrix<NL>,
+    noise_variance: f64,
+) -> StateMatrix
+where
+    DefaultAllocator: nalgebra::allocator::Allocator<NF, NL>
+        + nalgebra::allocator::Allocator<NL, crate::channel::StateDim>
+        + nalgebra::allocator::Allocator<NF, crate::channel::StateDim>,
+{
+    let g = h * f;
+    let gram = g.ad_mul(&g);
+    StateMatrix::from_fn(|i, j| gram[(i, j)].re / noise_variance)
+}
+
 fn check_inputs<NF: Dim, NL: Dim>(
     h: &ChannelMatrix<NF, NL>,
-    prior: &StateMatrix,
     noise_variance: f64,
     power: f64,
 ) -> Result<(), PrecodingError>
 where
     DefaultAllocator: nalgebra::allocator::Allocator<NF, NL>,
 {
-    let finite = h.iter().all(|z| z.re.is_finite() && z.im.is_finite())
-        && prior.iter().all(|v| v.is_finite());
+    let finite = h.iter().all(|z| z.re.is_finite() && z.im.is_finite());
     if finite
         && noise_variance > 0.0
         && noise_variance.is_finite()
@@ -357,11 +395,12 @@ where
     }
 }
 
-fn allocation(level: f64, powers: [f64; STATE_DIM]) -> Allocation {
+fn allocation(level: f64, powers: [f64; STATE_DIM], information: InformationMatrix) -> Allocation {
     Allocation {
         active_streams: powers.iter().filter(|&&p| p > 0.0).count(),
         water_level: level,
         powers,
+        information,
     }
 }
 

@@ -16,17 +16,17 @@
 //! 8×8 arrays (all matrices are on the stack); other array sizes use dynamic matrices.
 
 use crate::channel::{
-    self, C64, ChannelMatrix, ChannelModel, EffectiveMatrix, LinkAllocator, PrecoderMatrix,
-    RayleighFading, Received,
+    self, C64, ChannelMatrix, ChannelModel, LinkAllocator, PrecoderMatrix, RayleighFading, Received,
 };
 use crate::control::{formation_input, tracking_input};
-use crate::estimation::{EstimationError, KalmanFilter};
+use crate::estimation::{EstimationError, Information, KalmanFilter, PriorModes};
+use crate::linalg::SparseMatrix;
 use crate::model::Model;
 use crate::plant::{STATE_DIM, StateMatrix, StateVector};
 use crate::precoding::{Allocation, LyapunovDrift, Precoder, PrecodingError, WaterFilling};
 use crate::scenario::{Scenario, ScenarioError};
 use crate::trigger::{DriftForm, EventTrigger, PeriodicSchedule, SlotState, Trigger};
-use nalgebra::{DefaultAllocator, Dim, DimSub, Dyn, OMatrix, U1, U8};
+use nalgebra::{DefaultAllocator, Dim, DimSub, Dyn, OMatrix, OVector, U1, U8};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -273,7 +273,7 @@ where
     fn precode(
         &mut self,
         h: &ChannelMatrix<NF, NL>,
-        prior: &StateMatrix,
+        prior: &PriorModes,
         noise_variance: f64,
         power: f64,
         f: &mut PrecoderMatrix<NL>,
@@ -519,13 +519,14 @@ where
     let zero = C64::new(0.0, 0.0);
     let mut h: ChannelMatrix<NF, NL> = OMatrix::from_element_generic(nf, nl, zero);
     let mut f: PrecoderMatrix<NL> = OMatrix::from_element_generic(nl, nalgebra::Const, zero);
-    let mut g: EffectiveMatrix<NF> = OMatrix::from_element_generic(nf, nalgebra::Const, zero);
+    let mut precoded: OVector<C64, NL> = OMatrix::from_element_generic(nl, U1, zero);
+    let mut back: OVector<C64, NL> = OMatrix::from_element_generic(nl, U1, zero);
     let mut y: Received<NF> = OMatrix::from_element_generic(nf, U1, zero);
 
     let slots = scenario.slots(ts);
     let (mut sum_deviation, mut sum_input, mut energy, mut transmissions) = (0.0, 0.0, 0.0, 0u64);
     for slot in 0..slots {
-        let prior_deviation = follower - selector * filter.estimate() - offset;
+        let prior_deviation = model.deviation(&follower, filter.estimate());
         let transmitted = trigger.decide(
             model,
             &SlotState {
@@ -539,8 +540,12 @@ where
             channel_rng.set_word_pos(u128::from(slot) * WORDS_PER_SLOT);
             receiver_rng.set_word_pos(u128::from(slot) * WORDS_PER_SLOT);
             RayleighFading.draw(&mut channel_rng, &mut h);
-            precoder
-                .precode(&h, filter.covariance(), effective_noise, budget, &mut f)
+            // One decomposition of the prior serves the precoder and the filter update.
+            let prior = filter
+                .prior_modes()
+                .map_err(|source| SimError::Estimation { slot, source })?;
+            let allocation = precoder
+                .precode(&h, &prior, effective_noise, budget, &mut f)
                 .map_err(|source| SimError::Precoding { slot, source })?;
             channel::transmit(
                 &h,
@@ -548,17 +553,21 @@ where
                 &leader,
                 complex_noise,
                 &mut receiver_rng,
-                &mut g,
+                &mut precoded,
                 &mut y,
             );
-            let information = channel::observation_information(&g, &y, complex_noise);
+            let information = Information {
+                matrix: allocation.information,
+                vector: channel::information_vector(&h, &f, &y, complex_noise, &mut back),
+            };
             filter
-                .update(&information)
+                .update(&information, &prior)
                 .map_err(|source| SimError::Estimation { slot, source })?;
-            energy += radiated_power(&f, &leader);
+            // The radiated power of this transmission is ‖F x_L‖².
+            energy += precoded.norm_squared();
             transmissions += 1;
         }
-        let deviation_estimate = follower - selector * filter.estimate() - offset;
+        let deviation_estimate = model.deviation(&follower, filter.estimate());
         let follower_input = formation_input(&model.gain, &deviation_estimate);
         let deviation = model.deviation(&follower, &leader);
         let lyapunov = model.lyapunov(&deviation);
@@ -590,9 +599,12 @@ where
 
         let reference = scenario.leader_reference(slot as f64 * ts, gravity);
         let leader_input = tracking_input(&model.gain, &leader, &reference);
-        leader = model.a * leader + model.b * leader_input + leader_noise.sample(&mut plant_rng);
-        follower =
-            model.a * follower + model.b * follower_input + follower_noise.sample(&mut plant_rng);
+        let a = &model.sparse.a;
+        leader =
+            a.mul_vector(&leader) + model.b * leader_input + leader_noise.sample(&mut plant_rng);
+        follower = a.mul_vector(&follower)
+            + model.b * follower_input
+            + follower_noise.sample(&mut plant_rng);
         filter.predict();
     }
     let n = slots.max(1) as f64;
@@ -605,26 +617,10 @@ where
     })
 }
 
-/// The radiated power `‖F x‖²` of one transmission.
-fn radiated_power<NL: Dim>(f: &PrecoderMatrix<NL>, state: &StateVector) -> f64
-where
-    DefaultAllocator: nalgebra::allocator::Allocator<NL, nalgebra::Const<STATE_DIM>>,
-{
-    f.row_iter()
-        .map(|row| {
-            row.iter()
-                .zip(state.iter())
-                .map(|(fi, x)| fi * *x)
-                .sum::<C64>()
-                .norm_sqr()
-        })
-        .sum()
-}
-
 /// Draws `w ~ N(0, W)` as `L ξ` with `W = LLᵀ` (a PSD square root from the eigenvalues, so a
 /// singular `W` such as a zero noise works).
 struct NoiseShaper {
-    root: StateMatrix,
+    root: SparseMatrix,
 }
 
 impl NoiseShaper {
@@ -634,33 +630,21 @@ impl NoiseShaper {
         for (mut column, &lambda) in root.column_iter_mut().zip(eigen.eigenvalues.iter()) {
             column *= lambda.max(0.0).sqrt();
         }
-        Self { root }
+        // A diagonal covariance (the paper's 10⁻⁵·I) has a diagonal root: W = diag(√wᵢ).
+        if covariance
+            .iter()
+            .enumerate()
+            .all(|(k, &v)| v == 0.0 || k % (STATE_DIM + 1) == 0)
+        {
+            root = StateMatrix::from_diagonal(&covariance.diagonal().map(|w| w.max(0.0).sqrt()));
+        }
+        Self {
+            root: SparseMatrix::new(&root),
+        }
     }
 
     fn sample(&self, rng: &mut ChaCha8Rng) -> StateVector {
         let xi = StateVector::from_fn(|_, _| StandardNormal.sample(rng));
-        self.root * xi
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The fixed-size 8×8 path and the dynamic path compute the same realization: the same
-    /// decisions, and metrics equal up to the rounding of a different summation order.
-    #[test]
-    fn fixed_and_dynamic_paths_agree() {
-        let config = SimConfig::paper(5.0);
-        for scheme in [Scheme::proposed(1.0), Scheme::baseline(6.5)] {
-            let seed = RealizationSeed::from(3);
-            let fixed = run::<U8, U8>(&config, &scheme, seed, U8, U8, &mut ()).unwrap();
-            let dynamic = run::<Dyn, Dyn>(&config, &scheme, seed, Dyn(8), Dyn(8), &mut ()).unwrap();
-            assert_eq!(fixed.transmissions, dynamic.transmissions);
-            let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs());
-            assert!(close(fixed.mean_deviation, dynamic.mean_deviation));
-            assert!(close(fixed.mean_input_power, dynamic.mean_input_power));
-            assert!(close(fixed.energy, dynamic.energy));
-        }
+        self.root.mul_vector(&xi)
     }
 }

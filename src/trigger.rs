@@ -137,7 +137,7 @@ pub fn expected_lyapunov(
     deviation_estimate: &StateVector,
     covariance: &StateMatrix,
 ) -> f64 {
-    model.lyapunov(deviation_estimate) + model.observed_weight.component_mul(covariance).sum()
+    model.lyapunov(deviation_estimate) + model.sparse.observed_weight.frobenius_dot(covariance)
 }
 
 /// The exact expected drift `E[L(e_{k+1})] − E[L(e_k)]` when `Σ` is the covariance of the

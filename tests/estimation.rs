@@ -3,9 +3,9 @@
 //! `Q_u`, observations arrive through the MIMO link with the proposed precoder.
 
 use eventmimo::channel::{
-    self, ChannelMatrix, ChannelModel, EffectiveMatrix, PrecoderMatrix, RayleighFading, Received,
+    self, C64, ChannelMatrix, ChannelModel, PrecoderMatrix, RayleighFading, Received,
 };
-use eventmimo::estimation::KalmanFilter;
+use eventmimo::estimation::{Information, KalmanFilter};
 use eventmimo::model::Model;
 use eventmimo::plant::{STATE_DIM, StateMatrix, StateVector};
 use eventmimo::precoding::{LyapunovDrift, Precoder};
@@ -58,16 +58,25 @@ fn filter_covariance_matches_the_empirical_error_covariance() {
             sigma0,
         );
         let mut f = PrecoderMatrix::<U8>::zeros();
-        let mut g = EffectiveMatrix::<U8>::zeros();
+        let mut precoded = nalgebra::SVector::<C64, 8>::zeros();
+        let mut back = nalgebra::SVector::<C64, 8>::zeros();
         let mut y = Received::<U8>::zeros();
         for (k, h) in channels.iter().enumerate() {
             if sent(k) {
-                LyapunovDrift
-                    .precode(h, filter.covariance(), complex_noise / 2.0, budget, &mut f)
+                let prior = filter.prior_modes().unwrap();
+                let alloc = LyapunovDrift
+                    .precode(h, &prior, complex_noise / 2.0, budget, &mut f)
                     .unwrap();
-                channel::transmit(h, &f, &x, complex_noise, &mut rng, &mut g, &mut y);
+                channel::transmit(h, &f, &x, complex_noise, &mut rng, &mut precoded, &mut y);
+                let vector = channel::information_vector(h, &f, &y, complex_noise, &mut back);
                 filter
-                    .update(&channel::observation_information(&g, &y, complex_noise))
+                    .update(
+                        &Information {
+                            matrix: alloc.information,
+                            vector,
+                        },
+                        &prior,
+                    )
                     .unwrap();
             }
             if k + 1 < slots {

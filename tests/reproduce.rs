@@ -31,13 +31,17 @@ fn reproduce(out: &Path, threads: usize) {
     );
 }
 
-/// With 8 realizations per point the paper's claims 1, 3, 4 and 5 follow from the data:
-/// claim 4 (intervals grow with SNR) holds at every step; claims 1, 3 and 5 are contradicted
-/// at no point and supported (paired 95% interval above zero) at some.
+/// With the paper's 50 realizations per point its claims 1, 3, 4 and 5 follow from the
+/// data: claim 4 (intervals grow with SNR) holds at every step; claims 1, 3 and 5 are
+/// contradicted at no point and supported (paired 95% interval above zero) at some. Fewer
+/// realizations do not resolve the margins that sit near zero — claim 5's deviation at the
+/// shortest interval, claim 1 at −4.77 dB, where only rare runaway realizations make the
+/// baseline far worse — and then chance decides them either way (with 8, both come out
+/// "contradicted" for some seeds).
 #[test]
 fn embedded_experiment_supports_the_papers_claims() {
-    let mut experiment = Experiment::paper();
-    experiment.runs = 8;
+    let experiment = Experiment::paper();
+    assert_eq!(experiment.runs, 50);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(2)
         .build()

@@ -1,0 +1,185 @@
+//! Benchmarks of the simulation's cost (issue "Speed"): a slot without transmission, a slot
+//! with each precoder, their parts, one 600-slot realization of each scheme, and one sweep
+//! point with 50 realizations. Run: `cargo bench --bench slot`.
+//!
+//! Per-slot costs come from whole realizations whose trigger never or always fires, divided
+//! by their slot count (divan's `items` counter prints them per slot).
+
+use divan::counter::ItemsCount;
+use divan::{Bencher, black_box};
+use eventmimo::channel::{ChannelMatrix, ChannelModel, PrecoderMatrix, RayleighFading};
+use eventmimo::estimation::{Information, KalmanFilter, PriorModes};
+use eventmimo::experiments::{Experiment, run_point};
+use eventmimo::model::Model;
+use eventmimo::plant::{StateMatrix, StateVector};
+use eventmimo::precoding::{LyapunovDrift, Precoder, WaterFilling, channel_modes};
+use eventmimo::scenario::Scenario;
+use eventmimo::simulation::{LinkParams, PrecoderKind, Scheme, SimConfig, TriggerPolicy, simulate};
+use nalgebra::U8;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+fn main() {
+    divan::main();
+}
+
+fn config(horizon: f64) -> SimConfig {
+    SimConfig::new(
+        Model::paper(),
+        LinkParams {
+            snr_db: 10.0,
+            ..LinkParams::default()
+        },
+        Scenario {
+            horizon,
+            ..Scenario::default()
+        },
+    )
+    .unwrap()
+}
+
+fn periodic(interval: f64, precoder: PrecoderKind) -> Scheme {
+    Scheme {
+        trigger: TriggerPolicy::Periodic { interval },
+        precoder,
+    }
+}
+
+const SLOTS: u64 = 600;
+
+/// A slot without transmission: prediction, trigger, control, plant (a periodic scheme that
+/// never fires).
+#[divan::bench]
+fn slot_without_transmission(b: Bencher) {
+    let c = config(60.0);
+    let s = periodic(f64::INFINITY, PrecoderKind::WaterFilling);
+    b.counter(ItemsCount::new(SLOTS))
+        .bench(|| simulate(&c, &s, black_box(1)).unwrap());
+}
+
+/// A slot with an event-trigger decision but no transmission (L_max never reached).
+#[divan::bench]
+fn slot_with_event_check(b: Bencher) {
+    let c = config(60.0);
+    let s = Scheme::proposed(1e9);
+    b.counter(ItemsCount::new(SLOTS))
+        .bench(|| simulate(&c, &s, black_box(1)).unwrap());
+}
+
+/// A slot that transmits with the given precoder (periodic, every slot).
+#[divan::bench(args = [PrecoderKind::LyapunovDrift, PrecoderKind::WaterFilling])]
+fn slot_with_transmission(b: Bencher, precoder: PrecoderKind) {
+    let c = config(60.0);
+    let s = periodic(1.0, precoder);
+    b.counter(ItemsCount::new(SLOTS))
+        .bench(|| simulate(&c, &s, black_box(1)).unwrap());
+}
+
+/// One 600-slot realization of each of the paper's schemes at 10 dB.
+#[divan::bench(args = ["proposed", "baseline"])]
+fn realization_600_slots(b: Bencher, scheme: &str) {
+    let c = config(60.0);
+    let s = if scheme == "proposed" {
+        Scheme::proposed(1.0)
+    } else {
+        Scheme::baseline(10.0)
+    };
+    b.counter(ItemsCount::new(SLOTS))
+        .bench(|| simulate(&c, &s, black_box(1)).unwrap());
+}
+
+/// One point of the paper's SNR sweep (10 dB) with 50 realizations of both schemes, on one
+/// thread.
+#[divan::bench(sample_count = 20)]
+fn sweep_point_50_realizations(b: Bencher) {
+    let e = Experiment::paper();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let slots = 2 * e.runs * e.scenario.slots(e.model.params().sample_time);
+    b.counter(ItemsCount::new(slots))
+        .bench(|| pool.install(|| run_point(&e, 0, 3, &|| {}).unwrap()));
+}
+
+fn parts() -> (ChannelMatrix<U8, U8>, KalmanFilter, PriorModes) {
+    let model = Model::paper();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut h = ChannelMatrix::<U8, U8>::zeros();
+    RayleighFading.draw(&mut rng, &mut h);
+    let mut filter = KalmanFilter::new(
+        model.a,
+        model.filter_process_noise,
+        StateVector::zeros(),
+        StateMatrix::identity() * 1e-3,
+    );
+    for _ in 0..8 {
+        filter.predict();
+    }
+    let modes = filter.prior_modes().unwrap();
+    (h, filter, modes)
+}
+
+/// The parts of a transmission slot.
+mod transmission_parts {
+    use super::*;
+
+    #[divan::bench]
+    fn channel_eigenmodes(b: Bencher) {
+        let (h, ..) = parts();
+        b.bench(|| channel_modes(black_box(&h)).unwrap());
+    }
+
+    #[divan::bench]
+    fn prior_eigenmodes(b: Bencher) {
+        let (_, filter, _) = parts();
+        b.bench(|| PriorModes::new(black_box(filter.covariance())).unwrap());
+    }
+
+    #[divan::bench(args = [PrecoderKind::LyapunovDrift, PrecoderKind::WaterFilling])]
+    fn precode(b: Bencher, kind: PrecoderKind) {
+        let (h, _, modes) = parts();
+        let mut f = PrecoderMatrix::<U8>::zeros();
+        b.bench_local(|| match kind {
+            PrecoderKind::LyapunovDrift => LyapunovDrift
+                .precode(black_box(&h), &modes, 0.05, 1.0 / 3.0, &mut f)
+                .unwrap(),
+            PrecoderKind::WaterFilling => WaterFilling
+                .precode(black_box(&h), &modes, 0.05, 1.0 / 3.0, &mut f)
+                .unwrap(),
+        });
+    }
+
+    #[divan::bench(args = [PrecoderKind::LyapunovDrift, PrecoderKind::WaterFilling])]
+    fn filter_update(b: Bencher, kind: PrecoderKind) {
+        let (h, filter, modes) = parts();
+        let mut f = PrecoderMatrix::<U8>::zeros();
+        let alloc = match kind {
+            PrecoderKind::LyapunovDrift => LyapunovDrift
+                .precode(&h, &modes, 0.05, 1.0 / 3.0, &mut f)
+                .unwrap(),
+            PrecoderKind::WaterFilling => WaterFilling
+                .precode(&h, &modes, 0.05, 1.0 / 3.0, &mut f)
+                .unwrap(),
+        };
+        let info = Information {
+            matrix: alloc.information,
+            vector: StateVector::repeat(0.1),
+        };
+        b.bench_local(|| {
+            let mut f = filter.clone();
+            f.update(black_box(&info), &modes).unwrap();
+            f
+        });
+    }
+
+    #[divan::bench]
+    fn filter_predict(b: Bencher) {
+        let (_, filter, _) = parts();
+        b.bench_local(|| {
+            let mut f = filter.clone();
+            f.predict();
+            f
+        });
+    }
+}
