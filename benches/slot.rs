@@ -8,7 +8,7 @@
 use divan::counter::ItemsCount;
 use divan::{Bencher, black_box};
 use eventmimo::channel::{ChannelMatrix, ChannelModel, PrecoderMatrix, RayleighFading};
-use eventmimo::estimation::{Information, KalmanFilter, PriorModes};
+use eventmimo::estimation::{Information, KalmanFilter, Prior, PriorModes};
 use eventmimo::experiments::{Experiment, run_point};
 use eventmimo::model::Model;
 use eventmimo::plant::{StateMatrix, StateVector};
@@ -102,7 +102,7 @@ fn sweep_point_50_realizations(b: Bencher) {
         .bench(|| pool.install(|| run_point(&e, 0, 3, &|| {}).unwrap()));
 }
 
-fn parts() -> (ChannelMatrix<U8, U8>, KalmanFilter, PriorModes) {
+fn parts() -> (ChannelMatrix<U8, U8>, KalmanFilter, Prior) {
     let model = Model::paper();
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let mut h = ChannelMatrix::<U8, U8>::zeros();
@@ -116,8 +116,8 @@ fn parts() -> (ChannelMatrix<U8, U8>, KalmanFilter, PriorModes) {
     for _ in 0..8 {
         filter.predict();
     }
-    let modes = filter.prior_modes().unwrap();
-    (h, filter, modes)
+    let prior = filter.prior();
+    (h, filter, prior)
 }
 
 /// The parts of a transmission slot.

@@ -80,8 +80,12 @@ where
     DefaultAllocator: Allocator<NF, NL>,
 {
     fn draw<R: Rng + ?Sized>(&self, rng: &mut R, h: &mut ChannelMatrix<NF, NL>) {
+        // CN(0, 1): real and imaginary parts N(0, 1/2).
+        let scale = std::f64::consts::FRAC_1_SQRT_2;
         for entry in h.iter_mut() {
-            *entry = complex_gaussian(rng, 1.0);
+            let re: f64 = StandardNormal.sample(rng);
+            let im: f64 = StandardNormal.sample(rng);
+            *entry = C64::new(scale * re, scale * im);
         }
     }
 }
@@ -121,8 +125,11 @@ pub fn transmit<NF, NL, R>(
         *p = row.iter().zip(state.iter()).map(|(fi, x)| fi * *x).sum();
     }
     h.mul_to(precoded, received);
+    let scale = (noise_variance / 2.0).sqrt();
     for r in received.iter_mut() {
-        *r += complex_gaussian(rng, noise_variance);
+        let re: f64 = StandardNormal.sample(rng);
+        let im: f64 = StandardNormal.sample(rng);
+        *r += C64::new(scale * re, scale * im);
     }
 }
 

@@ -15,16 +15,18 @@
 //! update that skips work the general one does.
 //!
 //! Without observations the covariance of the integrator chains grows like k⁷ and reaches
-//! 10¹⁰ and more, so `Σ⁻⁻¹` is never formed. The update is computed from a square root of the
-//! prior, `Σ⁻ = W Wᵀ` with `W = S Λ^{1/2}` from its eigendecomposition:
+//! 10¹⁰ and more, so `Σ⁻⁻¹` is never formed. The update works on a square root of the prior,
+//! `Σ⁻ = W Wᵀ`, and returns one of the posterior, `Σ⁺ = T Tᵀ`, so the result is symmetric
+//! positive semidefinite by construction:
 //!
 //! ```text
-//! M = I + Wᵀ J W = L Lᵀ (Cholesky; M ⪰ I always factors),   T = W L⁻ᵀ,   Σ⁺ = T Tᵀ
+//! J = S D Sᵀ in the prior's eigenbasis (Σ⁻ = S Λ Sᵀ):  T = S diag(√(λᵢ/(1 + λᵢdᵢ)))
+//! J = Σ hᵢhᵢᵀ otherwise: one Potter step per scalar measurement hᵢ (unit noise)
 //! ```
 //!
-//! which equals `(Σ⁻⁻¹ + J)⁻¹` when `Σ⁻` is invertible, is its limit when not, and is
-//! symmetric positive semidefinite by construction. When `J = S D Sᵀ` in the prior's own
-//! eigenbasis, `M` is diagonal and `Σ⁺ = S diag(λᵢ/(1 + λᵢdᵢ)) Sᵀ` in closed form.
+//! Both equal `(Σ⁻⁻¹ + J)⁻¹` when `Σ⁻` is invertible and its limit when not. Forming
+//! `I + WᵀJW` instead fails after long gaps: its entries reach 10²² and rounding swamps its
+//! unit eigenvalues.
 
 use crate::linalg::{SparseMatrix, tridiagonal_eigen};
 use crate::plant::{STATE_DIM, StateMatrix, StateVector};
@@ -64,17 +66,67 @@ pub enum InformationMatrix {
 
 impl InformationMatrix {
     /// `J` as a dense matrix (the prior's eigenvectors resolve [`Self::PriorEigenbasis`]).
-    pub fn dense(&self, prior: &PriorModes) -> StateMatrix {
-        match self {
+    pub fn dense(&self, prior: &Prior) -> Result<StateMatrix, EstimationError> {
+        Ok(match self {
             InformationMatrix::PriorEigenbasis(d) => {
-                let mut scaled = prior.vectors;
+                let modes = prior.modes()?;
+                let mut scaled = modes.vectors;
                 for (mut column, &di) in scaled.column_iter_mut().zip(d.iter()) {
                     column *= di;
                 }
-                scaled * prior.vectors.transpose()
+                scaled * modes.vectors.transpose()
             }
             InformationMatrix::Diagonal(d) => StateMatrix::from_diagonal(&StateVector::from(*d)),
             InformationMatrix::Full(j) => *j,
+        })
+    }
+}
+
+/// The a-priori covariance of a transmission slot, with the decompositions that the precoder
+/// and the update need computed on demand and at most once: the proposed precoder asks for
+/// the eigenmodes, the baseline for nothing, and the update for a square root.
+#[derive(Debug, Clone)]
+pub struct Prior {
+    covariance: StateMatrix,
+    modes: std::cell::OnceCell<PriorModes>,
+}
+
+impl Prior {
+    /// The prior with covariance `covariance` (symmetric positive semidefinite).
+    pub fn new(covariance: StateMatrix) -> Self {
+        Self {
+            covariance,
+            modes: std::cell::OnceCell::new(),
+        }
+    }
+
+    /// The covariance `Σ`.
+    pub fn covariance(&self) -> &StateMatrix {
+        &self.covariance
+    }
+
+    /// The eigendecomposition of `Σ` ([`PriorModes`]), computed on first use.
+    pub fn modes(&self) -> Result<&PriorModes, EstimationError> {
+        if let Some(modes) = self.modes.get() {
+            return Ok(modes);
+        }
+        let modes = PriorModes::new(&self.covariance)?;
+        Ok(self.modes.get_or_init(|| modes))
+    }
+
+    /// A square root `W` with `W Wᵀ = Σ`: `S Λ^{1/2}` if the eigenmodes are already known,
+    /// otherwise the Cholesky factor, which is far cheaper; when `Σ` is not numerically
+    /// positive definite the eigenmodes serve after all.
+    pub fn root(&self) -> Result<StateMatrix, EstimationError> {
+        if let Some(modes) = self.modes.get() {
+            return Ok(modes.root());
+        }
+        if !self.covariance.iter().all(|v| v.is_finite()) {
+            return Err(EstimationError::NonFinite);
+        }
+        match self.covariance.cholesky() {
+            Some(chol) => Ok(chol.unpack()),
+            None => Ok(self.modes()?.root()),
         }
     }
 }
@@ -263,14 +315,15 @@ impl KalmanFilter {
     /// The time update `x̂ ← A x̂`, `Σ ← A Σ Aᵀ + W` (eq. sigma_apri), kept exactly symmetric.
     pub fn predict(&mut self) {
         self.estimate = self.dynamics.mul_vector(&self.estimate);
-        let mut next = self.dynamics.congruence(&self.covariance);
-        next += self.process_noise;
-        self.covariance = symmetric_part(&next);
+        self.covariance = self
+            .dynamics
+            .symmetric_congruence(&self.covariance, &self.process_noise);
     }
 
-    /// The eigendecomposition of the current covariance, for [`update`](Self::update).
-    pub fn prior_modes(&self) -> Result<PriorModes, EstimationError> {
-        PriorModes::new(&self.covariance)
+    /// The current covariance as the prior of a transmission ([`Prior`]), for
+    /// [`update`](Self::update).
+    pub fn prior(&self) -> Prior {
+        Prior::new(self.covariance)
     }
 
     /// The measurement update with one observation in information form (eqs. sigma_apost
@@ -280,7 +333,7 @@ impl KalmanFilter {
     pub fn update(
         &mut self,
         observation: &Information,
-        prior: &PriorModes,
+        prior: &Prior,
     ) -> Result<(), EstimationError> {
         let finite = observation.vector.iter().all(|v| v.is_finite())
             && match &observation.matrix {
@@ -292,22 +345,41 @@ impl KalmanFilter {
         if !finite {
             return Err(EstimationError::NonFinite);
         }
+        let j = observation.matrix.dense(prior)?;
         let posterior_root = match &observation.matrix {
             InformationMatrix::PriorEigenbasis(d) => {
                 // M = I + Λ^{1/2} D Λ^{1/2} is diagonal: T = S diag(√(λᵢ/(1 + λᵢdᵢ))).
-                let mut root = prior.vectors;
+                let modes = prior.modes()?;
+                let mut root = modes.vectors;
                 for ((mut column, &lambda), &di) in root
                     .column_iter_mut()
-                    .zip(prior.values.iter())
+                    .zip(modes.values.iter())
                     .zip(d.iter())
                 {
                     column *= (lambda / (1.0 + lambda * di)).sqrt();
                 }
                 root
             }
-            general => square_root_update(&prior.root(), &general.dense(prior))?,
+            InformationMatrix::Diagonal(d) => {
+                // Each state component is a scalar measurement √dᵢ·xᵢ with unit noise.
+                let mut root = prior.root()?;
+                for (i, &di) in d.iter().enumerate().filter(|(_, di)| **di > 0.0) {
+                    let mut h = StateVector::zeros();
+                    h[i] = di.sqrt();
+                    potter_update(&mut root, &h);
+                }
+                root
+            }
+            InformationMatrix::Full(full) => {
+                // J = Σ μᵢ uᵢuᵢᵀ: scalar measurements √μᵢ·uᵢᵀx with unit noise.
+                let modes = PriorModes::new(full)?;
+                let mut root = prior.root()?;
+                for (k, &mu) in modes.values.iter().enumerate().filter(|(_, mu)| **mu > 0.0) {
+                    potter_update(&mut root, &(modes.vectors.column(k) * mu.sqrt()));
+                }
+                root
+            }
         };
-        let j = observation.matrix.dense(prior);
         let innovation = observation.vector - j * self.estimate;
         self.estimate += posterior_root * posterior_root.tr_mul(&innovation);
         self.covariance = symmetric_part(&(posterior_root * posterior_root.transpose()));
@@ -315,25 +387,17 @@ impl KalmanFilter {
     }
 }
 
-/// The factor `T = W L⁻ᵀ` with `T Tᵀ = (Σ⁻¹ + J)⁻¹` for a prior root `W Wᵀ = Σ`, without
-/// inverting `Σ` (module docs).
-fn square_root_update(
-    root: &StateMatrix,
-    information: &StateMatrix,
-) -> Result<StateMatrix, EstimationError> {
-    let mut m = root.tr_mul(&(information * root));
-    for i in 0..STATE_DIM {
-        m[(i, i)] += 1.0;
-    }
-    let chol = symmetric_part(&m)
-        .cholesky()
-        .ok_or(EstimationError::NonFinite)?;
-    // T = W L⁻ᵀ  ⇔  L Tᵀ = Wᵀ.
-    let t_transposed = chol
-        .l_dirty()
-        .solve_lower_triangular(&root.transpose())
-        .ok_or(EstimationError::NonFinite)?;
-    Ok(t_transposed.transpose())
+/// Potter's square-root update for one scalar measurement `y = hᵀx + v`, `v ~ N(0, 1)`:
+/// with `a = Wᵀh`, `b = 1/(aᵀa + 1)` and `γ = 1/(1 + √b)`, `W ← W − γb(Wa)aᵀ` gives
+/// `WWᵀ = Σ − Σh(hᵀΣh + 1)⁻¹hᵀΣ` (Potter 1963; Bierman 1977, ch. V). The root is rotated,
+/// never a difference of covariances formed, so the result stays positive semidefinite
+/// however large `hᵀΣh` is.
+fn potter_update(root: &mut StateMatrix, h: &StateVector) {
+    let a = root.tr_mul(h);
+    let b = 1.0 / (a.norm_squared() + 1.0);
+    let gamma = 1.0 / (1.0 + b.sqrt());
+    let wa = *root * a;
+    root.ger(-gamma * b, &wa, &a, 1.0);
 }
 
 /// A set of states whose covariance with every other state is exactly zero.
@@ -437,8 +501,8 @@ mod tests {
     }
 
     fn update(filter: &mut KalmanFilter, info: &Information) -> Result<(), EstimationError> {
-        let modes = filter.prior_modes()?;
-        filter.update(info, &modes)
+        let prior = filter.prior();
+        filter.update(info, &prior)
     }
 
     fn random_spd(next: &mut impl FnMut() -> f64, scale: f64) -> StateMatrix {
@@ -536,6 +600,23 @@ mod tests {
             }
             check(filter.covariance());
         }
+        // The baseline's structure: positions alone observed, the rest unobserved.
+        for _ in 0..5_000 {
+            filter.predict();
+        }
+        let mut d = [0.0; STATE_DIM];
+        d[0] = 1e3;
+        d[4] = 1e3;
+        let info = Information {
+            matrix: InformationMatrix::Diagonal(d),
+            vector: StateVector::repeat(0.5),
+        };
+        update(&mut filter, &info).unwrap();
+        check(filter.covariance());
+        assert!(
+            filter.covariance()[(0, 0)] < 1e-3,
+            "an observed state's variance falls to ~1/d"
+        );
         assert!(filter.estimate().iter().all(|v| v.is_finite()));
     }
 
@@ -581,16 +662,16 @@ mod tests {
             let i = StateVector::from_fn(|_, _| next());
             let d: [f64; STATE_DIM] =
                 core::array::from_fn(|k| if k % 3 == 2 { 0.0 } else { 5.0 * next().abs() });
-            let modes = PriorModes::new(&prior).unwrap();
             for structured in [
                 InformationMatrix::PriorEigenbasis(d),
                 InformationMatrix::Diagonal(d),
             ] {
-                let dense = structured.dense(&modes);
+                let dense = structured.dense(&Prior::new(prior)).unwrap();
                 let run = |matrix| {
                     let mut f =
                         KalmanFilter::new(StateMatrix::identity(), StateMatrix::zeros(), x, prior);
-                    f.update(&Information { matrix, vector: i }, &modes)
+                    // A fresh prior each run: the Cholesky and the eigen roots both get used.
+                    f.update(&Information { matrix, vector: i }, &Prior::new(prior))
                         .unwrap();
                     (*f.estimate(), *f.covariance())
                 };

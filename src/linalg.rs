@@ -3,6 +3,7 @@
 //! products with the model's sparse matrices.
 //!
 //! ```text
+//! A = Q T Qᴴ,   A Hermitian, T real symmetric tridiagonal, Q unitary (Householder)
 //! T = Z Λ Zᵀ,   T = tridiag(e, d, e),   Z orthogonal (accumulated rotations)
 //! A x,  A Σ Aᵀ,  ⟨W, Σ⟩ = Σᵢⱼ Wᵢⱼ Σᵢⱼ   with A, W stored as their non-zero entries
 //! ```
@@ -12,9 +13,10 @@
 //! plane rotations, applied to columns of `Z`, which nalgebra stores contiguously. The
 //! dense solvers would first re-reduce `T` (already tridiagonal) and rotate rows.
 
+use crate::channel::C64;
 use crate::plant::{STATE_DIM, StateMatrix, StateVector};
 use nalgebra::allocator::Allocator;
-use nalgebra::{DefaultAllocator, Dim, OMatrix};
+use nalgebra::{DefaultAllocator, Dim, OMatrix, OVector, U1};
 
 /// Sweeps per eigenvalue before giving up (a handful suffice: convergence is cubic).
 const MAX_SWEEPS: usize = 60;
@@ -22,6 +24,90 @@ const MAX_SWEEPS: usize = 60;
 /// The tridiagonal iteration did not converge (a non-finite input, for instance).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct NoConvergence;
+
+/// Reduces the Hermitian matrix `a` to real symmetric tridiagonal form `A = Q T Qᴴ` by
+/// Householder reflections (LAPACK `zhetd2` with `zungtr`), writing the diagonal of `T`
+/// into `d`, its off-diagonal into `e[..n−1]`, and returning `Q`.
+///
+/// Each reflection `H = I − τvvᴴ` makes a column's sub-diagonal entry real (`β`) and zeroes
+/// the entries below it; `A₂₂ ← HᴴA₂₂H` is the Hermitian rank-2 update `A₂₂ − uvᴴ − vuᴴ`
+/// with `u = τA₂₂v − ½|τ|²(vᴴA₂₂v)v`. The last sub-diagonal entry is made real by a phase
+/// on the last column of `Q`.
+pub fn hermitian_tridiagonal<D: Dim>(
+    mut a: OMatrix<C64, D, D>,
+    d: &mut [f64],
+    e: &mut [f64],
+) -> OMatrix<C64, D, D>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    let (dim, _) = a.shape_generic();
+    let n = dim.value();
+    assert!(
+        d.len() == n && e.len() >= n.saturating_sub(1),
+        "dimensions of a, d and e must agree"
+    );
+    let zero = C64::new(0.0, 0.0);
+    let mut q = OMatrix::<C64, D, D>::identity_generic(dim, dim);
+    let mut v = OVector::<C64, D>::from_element_generic(dim, U1, zero);
+    let mut u = OVector::<C64, D>::from_element_generic(dim, U1, zero);
+    for k in 0..n.saturating_sub(2) {
+        let m0 = k + 1;
+        let alpha = a[(m0, k)];
+        let sigma: f64 = (m0 + 1..n).map(|i| a[(i, k)].norm_sqr()).sum();
+        if sigma == 0.0 && alpha.im == 0.0 {
+            e[k] = alpha.re;
+            continue;
+        }
+        let norm = (alpha.norm_sqr() + sigma).sqrt();
+        let beta = if alpha.re >= 0.0 { -norm } else { norm };
+        let tau = (C64::new(beta, 0.0) - alpha) / beta;
+        let scale = C64::new(1.0, 0.0) / (alpha - beta);
+        v[m0] = C64::new(1.0, 0.0);
+        for i in m0 + 1..n {
+            v[i] = a[(i, k)] * scale;
+        }
+        // u = A₂₂ v, then u ← τu − ½|τ|²(vᴴA₂₂v) v.
+        for i in m0..n {
+            u[i] = (m0..n).map(|j| a[(i, j)] * v[j]).sum();
+        }
+        let vav: f64 = (m0..n).map(|i| (v[i].conj() * u[i]).re).sum();
+        let shift = 0.5 * tau.norm_sqr() * vav;
+        for i in m0..n {
+            u[i] = tau * u[i] - v[i] * shift;
+        }
+        for j in m0..n {
+            let (uj, vj) = (u[j].conj(), v[j].conj());
+            for i in m0..n {
+                a[(i, j)] -= u[i] * vj + v[i] * uj;
+            }
+        }
+        e[k] = beta;
+        // Q ← Q H.
+        for r in 0..n {
+            let s: C64 = (m0..n).map(|j| q[(r, j)] * v[j]).sum::<C64>() * tau;
+            for j in m0..n {
+                q[(r, j)] -= s * v[j].conj();
+            }
+        }
+    }
+    if n >= 2 {
+        // A unit phase on the last basis vector makes the last sub-diagonal entry real.
+        let last = a[(n - 1, n - 2)];
+        let modulus = last.norm();
+        if modulus > 0.0 {
+            let phase = last / modulus;
+            for r in 0..n {
+                q[(r, n - 1)] *= phase;
+            }
+        }
+        e[n - 2] = modulus;
+    }
+    for (i, di) in d.iter_mut().enumerate() {
+        *di = a[(i, i)].re;
+    }
+    q
+}
 
 /// Diagonalises the symmetric tridiagonal matrix with diagonal `d` and off-diagonal `e`
 /// (`e[i]` couples `i` and `i + 1`; `e.len() == d.len()`, its last entry is scratch) in
@@ -81,6 +167,7 @@ where
                     deflated = true;
                     break;
                 }
+                // Two divisions, not one reciprocal: 1/r overflows for subnormal r.
                 s = f / r;
                 c = g / r;
                 g = d[i + 1] - p;
@@ -102,6 +189,7 @@ where
 }
 
 /// `(zᵢ, zᵢ₊₁) ← (c·zᵢ − s·zᵢ₊₁, s·zᵢ + c·zᵢ₊₁)` on columns i and i + 1.
+#[inline(always)]
 fn rotate_columns<R: Dim, C: Dim>(z: &mut OMatrix<f64, R, C>, i: usize, c: f64, s: f64)
 where
     DefaultAllocator: Allocator<R, C>,
@@ -119,6 +207,7 @@ where
 }
 
 /// `√(a² + b²)` without the cost of libm's `hypot` when no overflow or underflow threatens.
+#[inline(always)]
 fn hypot(a: f64, b: f64) -> f64 {
     let m = a.abs().max(b.abs());
     if m < 1e150 && m > 1e-150 {
@@ -184,9 +273,44 @@ impl SparseMatrix {
         self.entries().map(|(i, j, v)| v * s[(i, j)]).sum()
     }
 
-    /// `M S Mᵀ` for a symmetric `S`: `U = S Mᵀ` column by column (each non-zero `Mⱼₖ` adds
-    /// `Mⱼₖ·S[:, k]` to `U[:, j]`), then `M U = Uᵀ Mᵀ` the same way on `Uᵀ`; both passes move
-    /// whole contiguous columns.
+    /// `M S Mᵀ + N` for symmetric `S` and `N`, exactly symmetric: `U = S Mᵀ` column by
+    /// column (each non-zero `Mⱼₖ` adds `Mⱼₖ·S[:, k]` to `U[:, j]`), then the lower triangle of
+    /// `M U = Uᵀ Mᵀ` the same way on `Uᵀ`, mirrored to the upper one. Both passes move
+    /// contiguous columns, and the symmetry halves the second.
+    pub fn symmetric_congruence(&self, s: &StateMatrix, n_add: &StateMatrix) -> StateMatrix {
+        let n = STATE_DIM;
+        let mut u = StateMatrix::zeros();
+        {
+            let (src, dst) = (s.as_slice(), u.as_mut_slice());
+            for (j, k, v) in self.entries() {
+                for r in 0..n {
+                    dst[j * n + r] += v * src[k * n + r];
+                }
+            }
+        }
+        let ut = u.transpose();
+        let mut out = StateMatrix::zeros();
+        {
+            let (src, dst) = (ut.as_slice(), out.as_mut_slice());
+            for (j, k, v) in self.entries() {
+                // Rows j..n of column j: the lower triangle.
+                for r in j..n {
+                    dst[j * n + r] += v * src[k * n + r];
+                }
+            }
+        }
+        for j in 0..n {
+            for r in j..n {
+                let value = out[(r, j)] + 0.5 * (n_add[(r, j)] + n_add[(j, r)]);
+                out[(r, j)] = value;
+                out[(j, r)] = value;
+            }
+        }
+        out
+    }
+
+    /// `M S Mᵀ` for a symmetric `S` (see [`Self::symmetric_congruence`], which this equals
+    /// up to the symmetrisation).
     pub fn congruence(&self, s: &StateMatrix) -> StateMatrix {
         let n = STATE_DIM;
         let mut u = StateMatrix::zeros();
@@ -351,7 +475,63 @@ mod tests {
             );
             let expected = m * s * m.transpose();
             assert!((sparse.congruence(&s) - expected).norm() <= 1e-13 * (1.0 + expected.norm()));
+            let q = l.transpose() * l;
+            let symmetric = sparse.symmetric_congruence(&s, &q);
+            assert_eq!(symmetric, symmetric.transpose());
+            assert!(
+                (symmetric - (expected + q)).norm() <= 1e-13 * (1.0 + expected.norm() + q.norm())
+            );
         }
         assert_eq!(SparseMatrix::new(&model.a).non_zeros(), 20);
+    }
+
+    /// `A = Q T Qᴴ` with `Q` unitary and `T` the returned real tridiagonal, for random
+    /// Hermitian matrices of every size up to 12, rank-deficient Gram matrices, and
+    /// matrices that are already real or already tridiagonal.
+    #[test]
+    fn hermitian_tridiagonalisation_reconstructs() {
+        let mut next = lcg(23);
+        for case in 0..600 {
+            let n = 1 + case % 12;
+            let rank = 1 + (case / 12) % n;
+            let b = DMatrix::from_fn(rank, n, |_, _| {
+                C64::new(next(), if case % 5 == 0 { 0.0 } else { next() })
+            });
+            let mut a = b.adjoint() * &b;
+            if case % 7 == 0 {
+                a = DMatrix::from_fn(n, n, |i, j| {
+                    if i.abs_diff(j) <= 1 {
+                        a[(i, j)]
+                    } else {
+                        C64::new(0.0, 0.0)
+                    }
+                });
+            }
+            let (mut d, mut e) = (vec![0.0; n], vec![0.0; n]);
+            let q = hermitian_tridiagonal(a.clone(), &mut d, &mut e);
+            let t = DMatrix::from_fn(n, n, |i, j| {
+                C64::new(
+                    if i == j {
+                        d[i]
+                    } else if i + 1 == j {
+                        e[i]
+                    } else if j + 1 == i {
+                        e[j]
+                    } else {
+                        0.0
+                    },
+                    0.0,
+                )
+            });
+            let scale = a.norm().max(1e-300);
+            assert!(
+                (&q * t * q.adjoint() - &a).norm() <= 1e-13 * scale * n as f64,
+                "case {case}"
+            );
+            assert!(
+                (q.adjoint() * &q - DMatrix::identity(n, n)).norm() <= 1e-13 * n as f64,
+                "case {case}"
+            );
+        }
     }
 }

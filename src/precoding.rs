@@ -20,17 +20,16 @@
 //! `H`: the two are the same decomposition, but nalgebra's SVD with singular vectors returns
 //! wrong singular values for some inputs (dimforge/nalgebra#1172; 130 of 20 000 random
 //! rank-deficient channels here), while its Hermitian eigensolver passed 200 000 such cases
-//! with reconstruction error below 10⁻¹⁴. The Hermitian problem is solved as nalgebra does it
-//! — Householder tridiagonalisation, then the eigenvalue iteration on the real tridiagonal
-//! ([`crate::linalg`]) — but with that iteration's rotations applied to a real matrix, and
-//! `V = QZ` formed once, which halves its cost. Every decomposition is also checked at run time
+//! with reconstruction error below 10⁻¹⁴. The Hermitian problem is solved the same way —
+//! Householder tridiagonalisation, then the eigenvalue iteration on the real tridiagonal —
+//! by [`crate::linalg`], with the iteration's rotations applied to a real matrix and `V = QZ`
+//! formed once, at less than half nalgebra's cost. Every decomposition is also checked at run time
 //! against the trace identity `Σλᵢ = tr(M)`, so a silent failure becomes an error.
 
 use crate::channel::{C64, ChannelMatrix, LinkAllocator, PrecoderMatrix};
-use crate::estimation::{InformationMatrix, PriorModes};
-use crate::linalg::tridiagonal_eigen;
+use crate::estimation::{EstimationError, InformationMatrix, Prior};
+use crate::linalg::{hermitian_tridiagonal, tridiagonal_eigen};
 use crate::plant::{STATE_DIM, StateMatrix};
-use nalgebra::linalg::SymmetricTridiagonal;
 use nalgebra::{DefaultAllocator, Dim, DimSub, OMatrix, OVector, U1};
 use thiserror::Error;
 
@@ -43,6 +42,9 @@ pub enum PrecodingError {
     /// The eigendecomposition of `HᴴH` did not converge.
     #[error("the eigendecomposition of the {0} did not converge")]
     NoConvergence(&'static str),
+    /// The prior covariance could not be decomposed.
+    #[error("the prior covariance: {0}")]
+    Prior(#[from] EstimationError),
     /// An eigendecomposition converged but violates the trace identity `Σλᵢ = tr(M)`.
     #[error("the eigendecomposition of the {0} is inaccurate (trace identity violated)")]
     Inaccurate(&'static str),
@@ -70,13 +72,13 @@ where
     NL: DimSub<U1>,
     DefaultAllocator: LinkAllocator<NF, NL>,
 {
-    /// Writes `F` into `f` for channel `h`, the decomposition `prior` of the a-priori
-    /// covariance, effective noise variance per real dimension `noise_variance` and power
-    /// budget `power = P_max/q`.
+    /// Writes `F` into `f` for channel `h`, the a-priori covariance `prior` (whose
+    /// decompositions a precoder computes only if it needs them), effective noise variance
+    /// per real dimension `noise_variance` and power budget `power = P_max/q`.
     fn precode(
         &mut self,
         h: &ChannelMatrix<NF, NL>,
-        prior: &PriorModes,
+        prior: &Prior,
         noise_variance: f64,
         power: f64,
         f: &mut PrecoderMatrix<NL>,
@@ -101,13 +103,14 @@ where
     fn precode(
         &mut self,
         h: &ChannelMatrix<NF, NL>,
-        prior: &PriorModes,
+        prior: &Prior,
         noise_variance: f64,
         power: f64,
         f: &mut PrecoderMatrix<NL>,
     ) -> Result<Allocation, PrecodingError> {
         check_inputs(h, noise_variance, power)?;
-        let (eigenvalues, eigenvectors) = (&prior.values, &prior.vectors);
+        let modes_of_prior = prior.modes()?;
+        let (eigenvalues, eigenvectors) = (&modes_of_prior.values, &modes_of_prior.vectors);
         let modes = channel_modes(h)?;
         let streams = modes.streams;
         let mut gains = [0.0; STATE_DIM];
@@ -156,7 +159,7 @@ where
     fn precode(
         &mut self,
         h: &ChannelMatrix<NF, NL>,
-        _prior: &PriorModes,
+        _prior: &Prior,
         noise_variance: f64,
         power: f64,
         f: &mut PrecoderMatrix<NL>,
@@ -208,6 +211,8 @@ where
 /// zero power; with no usable stream or `P = 0` every power is zero and the level is 0.
 ///
 /// With `aᵢ = 1` and `bᵢ = σ²/πᵢ²` this is the classic water-filling of Cover & Thomas.
+/// The powers are finally rescaled so that `Σ pᵢ = P` holds to rounding even when the floors
+/// are many times the budget and `ν aᵢ − bᵢ` cancels.
 pub fn water_fill(gains: &[f64], floors: &[f64], power: f64, powers: &mut [f64]) -> f64 {
     assert!(gains.len() == floors.len() && powers.len() == gains.len());
     let usable = |i: usize| gains[i] > 0.0 && gains[i].is_finite() && floors[i].is_finite();
@@ -240,6 +245,13 @@ pub fn water_fill(gains: &[f64], floors: &[f64], power: f64, powers: &mut [f64])
         if usable(i) {
             *p = (nu * gains[i] - floors[i]).max(0.0);
         }
+    }
+    // `ν·a − b` cancels when the floors dwarf the budget (relative error ε·b/P); rescaling
+    // the active powers restores Σ pᵢ = P to rounding, as the power constraint demands.
+    let total: f64 = powers.iter().sum();
+    if total > 0.0 {
+        let correction = power / total;
+        powers.iter_mut().for_each(|p| *p *= correction);
     }
     nu
 }
@@ -288,13 +300,10 @@ where
     // HᴴH = Q T Qᴴ with T real tridiagonal (complex Householder reflections, phases folded
     // into Q), then T = Z Λ Zᵀ by the real solver and V = QZ: the rotations of the
     // eigenvalue iteration act on a real matrix, which is cheaper than on a complex one.
-    let (q, diagonal, off_diagonal) = SymmetricTridiagonal::new(gram).unpack();
-    let (dim, _) = q.shape_generic();
-    let mut values: OVector<f64, NL> = diagonal;
+    let (dim, _) = gram.shape_generic();
+    let mut values = OVector::<f64, NL>::zeros_generic(dim, U1);
     let mut coupling = OVector::<f64, NL>::zeros_generic(dim, U1);
-    for (c, &o) in coupling.iter_mut().zip(off_diagonal.iter()) {
-        *c = o;
-    }
+    let q = hermitian_tridiagonal(gram, values.as_mut_slice(), coupling.as_mut_slice());
     let mut z = OMatrix::<f64, NL, NL>::identity_generic(dim, dim);
     tridiagonal_eigen(values.as_mut_slice(), coupling.as_mut_slice(), &mut z)
         .map_err(|_| PrecodingError::NoConvergence(WHAT))?;

@@ -19,7 +19,7 @@ use crate::channel::{
     self, C64, ChannelMatrix, ChannelModel, LinkAllocator, PrecoderMatrix, RayleighFading, Received,
 };
 use crate::control::{formation_input, tracking_input};
-use crate::estimation::{EstimationError, Information, KalmanFilter, PriorModes};
+use crate::estimation::{EstimationError, Information, KalmanFilter, Prior};
 use crate::linalg::SparseMatrix;
 use crate::model::Model;
 use crate::plant::{STATE_DIM, StateMatrix, StateVector};
@@ -273,7 +273,7 @@ where
     fn precode(
         &mut self,
         h: &ChannelMatrix<NF, NL>,
-        prior: &PriorModes,
+        prior: &Prior,
         noise_variance: f64,
         power: f64,
         f: &mut PrecoderMatrix<NL>,
@@ -540,10 +540,9 @@ where
             channel_rng.set_word_pos(u128::from(slot) * WORDS_PER_SLOT);
             receiver_rng.set_word_pos(u128::from(slot) * WORDS_PER_SLOT);
             RayleighFading.draw(&mut channel_rng, &mut h);
-            // One decomposition of the prior serves the precoder and the filter update.
-            let prior = filter
-                .prior_modes()
-                .map_err(|source| SimError::Estimation { slot, source })?;
+            // The prior's decompositions are computed once, and only if the precoder or the
+            // update asks for them.
+            let prior = filter.prior();
             let allocation = precoder
                 .precode(&h, &prior, effective_noise, budget, &mut f)
                 .map_err(|source| SimError::Precoding { slot, source })?;
@@ -567,7 +566,12 @@ where
             energy += precoded.norm_squared();
             transmissions += 1;
         }
-        let deviation_estimate = model.deviation(&follower, filter.estimate());
+        // Without a transmission the estimate, and so the deviation estimate, is unchanged.
+        let deviation_estimate = if transmitted {
+            model.deviation(&follower, filter.estimate())
+        } else {
+            prior_deviation
+        };
         let follower_input = formation_input(&model.gain, &deviation_estimate);
         let deviation = model.deviation(&follower, &leader);
         let lyapunov = model.lyapunov(&deviation);

@@ -63,7 +63,7 @@ fn filter_covariance_matches_the_empirical_error_covariance() {
         let mut y = Received::<U8>::zeros();
         for (k, h) in channels.iter().enumerate() {
             if sent(k) {
-                let prior = filter.prior_modes().unwrap();
+                let prior = filter.prior();
                 let alloc = LyapunovDrift
                     .precode(h, &prior, complex_noise / 2.0, budget, &mut f)
                     .unwrap();

@@ -4,7 +4,7 @@
 //! precoder for the objective of (opt2) against random and perturbed feasible precoders.
 
 use eventmimo::channel::{C64, ChannelMatrix, PrecoderMatrix};
-use eventmimo::estimation::{InformationMatrix, PriorModes};
+use eventmimo::estimation::{InformationMatrix, Prior};
 use eventmimo::plant::{STATE_DIM, StateMatrix};
 use eventmimo::precoding::{LyapunovDrift, Precoder, WaterFilling, information_of};
 use nalgebra::{Const, DMatrix, Dyn, OMatrix, U8};
@@ -89,7 +89,7 @@ proptest! {
     fn proposed_meets_power_and_kkt(seed in any::<u64>(), (nf, nl, rank) in dims(), snr_db in -10.0f64..40.0, decades in 0.0f64..6.0) {
         let c = case(seed, nf, nl, rank, snr_db, decades);
         let mut f = OMatrix::<C64, Dyn, Const<STATE_DIM>>::zeros(nl);
-        let alloc = LyapunovDrift.precode(&c.h, &PriorModes::new(&c.prior).unwrap(), c.sigma2, c.budget, &mut f).unwrap();
+        let alloc = LyapunovDrift.precode(&c.h, &Prior::new(c.prior), c.sigma2, c.budget, &mut f).unwrap();
         let fd = to_dynamic(&f);
         prop_assert!((power(&fd) - c.budget).abs() <= 1e-12 * c.budget, "power {}", power(&fd));
 
@@ -144,7 +144,7 @@ proptest! {
     fn proposed_minimises_the_opt2_objective(seed in any::<u64>(), (nf, nl, rank) in dims(), snr_db in -10.0f64..30.0) {
         let c = case(seed, nf, nl, rank, snr_db, 2.0);
         let mut f = OMatrix::<C64, Dyn, Const<STATE_DIM>>::zeros(nl);
-        LyapunovDrift.precode(&c.h, &PriorModes::new(&c.prior).unwrap(), c.sigma2, c.budget, &mut f).unwrap();
+        LyapunovDrift.precode(&c.h, &Prior::new(c.prior), c.sigma2, c.budget, &mut f).unwrap();
         let h = DMatrix::from_fn(nf, nl, |i, j| c.h[(i, j)]);
         let best = opt2_objective(&h, &to_dynamic(&f), &c.prior, c.sigma2);
         let tolerance = 1e-10 * best;
@@ -159,7 +159,7 @@ proptest! {
             prop_assert!(best <= opt2_objective(&h, &perturbed, &c.prior, c.sigma2) + tolerance);
         }
         let mut baseline = OMatrix::<C64, Dyn, Const<STATE_DIM>>::zeros(nl);
-        WaterFilling.precode(&c.h, &PriorModes::new(&c.prior).unwrap(), c.sigma2, c.budget, &mut baseline).unwrap();
+        WaterFilling.precode(&c.h, &Prior::new(c.prior), c.sigma2, c.budget, &mut baseline).unwrap();
         prop_assert!(best <= opt2_objective(&h, &to_dynamic(&baseline), &c.prior, c.sigma2) + tolerance);
     }
 
@@ -170,7 +170,7 @@ proptest! {
     fn baseline_is_capacity_water_filling(seed in any::<u64>(), (nf, nl, rank) in dims(), snr_db in -10.0f64..40.0) {
         let c = case(seed, nf, nl, rank, snr_db, 1.0);
         let mut f = OMatrix::<C64, Dyn, Const<STATE_DIM>>::zeros(nl);
-        let alloc = WaterFilling.precode(&c.h, &PriorModes::new(&c.prior).unwrap(), c.sigma2, c.budget, &mut f).unwrap();
+        let alloc = WaterFilling.precode(&c.h, &Prior::new(c.prior), c.sigma2, c.budget, &mut f).unwrap();
         let fd = to_dynamic(&f);
         prop_assert!((power(&fd) - c.budget).abs() <= 1e-12 * c.budget);
         let pis = DMatrix::from_fn(nf, nl, |i, j| c.h[(i, j)]).svd(false, false).singular_values;
@@ -201,7 +201,7 @@ proptest! {
     #[test]
     fn declared_information_is_the_real_one(seed in any::<u64>(), (nf, nl, rank) in dims(), snr_db in -10.0f64..40.0) {
         let c = case(seed, nf, nl, rank, snr_db, 3.0);
-        let modes = PriorModes::new(&c.prior).unwrap();
+        let modes = Prior::new(c.prior);
         let mut f = OMatrix::<C64, Dyn, Const<STATE_DIM>>::zeros(nl);
         for proposed in [true, false] {
             let alloc = if proposed {
@@ -213,7 +213,7 @@ proptest! {
                 (proposed, alloc.information),
                 (true, InformationMatrix::PriorEigenbasis(_)) | (false, InformationMatrix::Diagonal(_))
             ));
-            let declared = alloc.information.dense(&modes);
+            let declared = alloc.information.dense(&modes).unwrap();
             let actual = information_of(&c.h, &f, c.sigma2);
             let scale = actual.norm().max(1e-300);
             prop_assert!((declared - actual).norm() <= 1e-9 * scale, "declared {declared} actual {actual}");
@@ -231,42 +231,18 @@ fn fixed_and_dynamic_paths_agree() {
     for (fixed, dynamic) in [
         (
             LyapunovDrift
-                .precode(
-                    &h8,
-                    &PriorModes::new(&c.prior).unwrap(),
-                    c.sigma2,
-                    c.budget,
-                    &mut f8,
-                )
+                .precode(&h8, &Prior::new(c.prior), c.sigma2, c.budget, &mut f8)
                 .unwrap(),
             LyapunovDrift
-                .precode(
-                    &c.h,
-                    &PriorModes::new(&c.prior).unwrap(),
-                    c.sigma2,
-                    c.budget,
-                    &mut fd,
-                )
+                .precode(&c.h, &Prior::new(c.prior), c.sigma2, c.budget, &mut fd)
                 .unwrap(),
         ),
         (
             WaterFilling
-                .precode(
-                    &h8,
-                    &PriorModes::new(&c.prior).unwrap(),
-                    c.sigma2,
-                    c.budget,
-                    &mut f8,
-                )
+                .precode(&h8, &Prior::new(c.prior), c.sigma2, c.budget, &mut f8)
                 .unwrap(),
             WaterFilling
-                .precode(
-                    &c.h,
-                    &PriorModes::new(&c.prior).unwrap(),
-                    c.sigma2,
-                    c.budget,
-                    &mut fd,
-                )
+                .precode(&c.h, &Prior::new(c.prior), c.sigma2, c.budget, &mut fd)
                 .unwrap(),
         ),
     ] {
@@ -286,24 +262,12 @@ fn non_finite_channel_is_an_error() {
     let mut f = OMatrix::<C64, Dyn, Const<STATE_DIM>>::zeros(8);
     assert!(
         LyapunovDrift
-            .precode(
-                &c.h,
-                &PriorModes::new(&c.prior).unwrap(),
-                c.sigma2,
-                c.budget,
-                &mut f
-            )
+            .precode(&c.h, &Prior::new(c.prior), c.sigma2, c.budget, &mut f)
             .is_err()
     );
     assert!(
         WaterFilling
-            .precode(
-                &c.h,
-                &PriorModes::new(&c.prior).unwrap(),
-                c.sigma2,
-                c.budget,
-                &mut f
-            )
+            .precode(&c.h, &Prior::new(c.prior), c.sigma2, c.budget, &mut f)
             .is_err()
     );
 }
