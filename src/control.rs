@@ -235,7 +235,12 @@ fn check_dimensions(
             return Err(DareError::InvalidInput(format!("{name} is not symmetric")));
         }
     }
-    let q_min = q.clone().symmetric_eigenvalues().min();
+    let q_min = q
+        .clone()
+        .try_symmetric_eigen(f64::EPSILON, 1000)
+        .ok_or_else(|| DareError::InvalidInput("the eigenvalues of Q did not converge".into()))?
+        .eigenvalues
+        .min();
     if q_min < -1e-12 * q.norm() {
         return Err(DareError::InvalidInput(
             "Q is not positive semidefinite".into(),

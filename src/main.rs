@@ -1,13 +1,18 @@
 //! The `eventmimo` command line: parses arguments, calls the library, reports.
 //!
-//! Exit codes: 0 success, 2 bad input (file, flags, values), 1 a failure during a run.
+//! Exit codes: 0 success, 2 bad input (file, flags, values, an output folder that holds
+//! another experiment), 1 a failure during a run.
 
-use clap::{Args, Parser, Subcommand, ValueEnum};
+use clap::{Args, Parser, Subcommand};
 use eventmimo::experiments::{
-    Experiment, ExperimentError, ExperimentResults, PAPER_EXPERIMENT, claims, run_experiment,
+    Experiment, ExperimentFile, ExperimentResults, FailedRealization, PAPER_EXPERIMENT, RunFailure,
+    SchemeSpec, Trace, TriggerSpec, claims, run_experiment,
 };
-use eventmimo::output::{self, RunSummary, report};
-use eventmimo::simulation::{RunMetrics, Scheme, SimConfig, simulate_with_trace};
+use eventmimo::output::record::{OpenMode, RecordError, RunRecord};
+use eventmimo::output::{self, RunSummary, csv, report, write_atomic};
+use eventmimo::simulation::{
+    RealizationSeed, RunMetrics, Scheme, SimConfig, TriggerPolicy, simulate_with_trace,
+};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::fmt::Write as _;
 use std::io::{IsTerminal, Write};
@@ -18,7 +23,8 @@ use std::time::Instant;
 #[derive(Parser)]
 #[command(
     version,
-    about = "Event-based MIMO communication for UAV formation control: simulator and paper reproduction"
+    about = "Event-based MIMO communication for UAV formation control: simulator and paper reproduction",
+    after_help = "Exit codes: 0 success, 2 bad input, 1 a failure during a run."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -30,7 +36,7 @@ enum Command {
     /// Reproduce the paper's Section IV (Figs. 2–4) from the embedded experiment
     /// experiments/paper.toml, and compare with the paper's numbers.
     Reproduce(RunOptions),
-    /// Run an experiment file (same format as experiments/paper.toml).
+    /// Run an experiment file (the format of experiments/paper.toml, docs/experiment-format.md).
     Run {
         /// The experiment file (TOML).
         file: PathBuf,
@@ -42,26 +48,10 @@ enum Command {
         /// The experiment file (TOML).
         file: PathBuf,
     },
-    /// Run one realization at one operating point of the paper's configuration and print
-    /// its metrics.
-    Simulate {
-        /// Which scheme: the proposed one, the baseline (periodic at the proposed scheme's
-        /// interval in the same realization, unless --interval is given), or both.
-        #[arg(long, value_enum, default_value_t = SchemeChoice::Both)]
-        scheme: SchemeChoice,
-        /// SNR = P_max/σ_z² in dB.
-        #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
-        snr_db: f64,
-        /// Event-trigger threshold L_max.
-        #[arg(long, default_value_t = 1.0)]
-        l_max: f64,
-        /// Baseline interval ΔT/Ts in slots (default: the proposed scheme's).
-        #[arg(long)]
-        interval: Option<f64>,
-        /// Seed of the realization's random streams.
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-    },
+    /// Run one realization of one or all schemes of an experiment at one operating point,
+    /// print its metrics and optionally write its per-slot trace; replays a failed
+    /// realization with the stream key its error names.
+    Simulate(SimulateOptions),
 }
 
 #[derive(Args)]
@@ -69,19 +59,52 @@ struct RunOptions {
     /// Output folder.
     #[arg(long, default_value = "results")]
     out: PathBuf,
-    /// Realizations per point (default: the experiment's, 50 for the paper).
+    /// Realizations per point [default: the experiment's, 50 for the paper].
     #[arg(long)]
     runs: Option<u64>,
-    /// Worker threads (default: all cores). Results do not depend on it.
+    /// Worker threads [default: all cores]. Results do not depend on it.
     #[arg(long)]
     threads: Option<usize>,
+    /// Keep the points an interrupted run of the same experiment already finished in --out
+    /// and compute only the missing ones.
+    #[arg(long, conflicts_with = "force")]
+    resume: bool,
+    /// Replace the results of another experiment in --out.
+    #[arg(long)]
+    force: bool,
 }
 
-#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum SchemeChoice {
-    Proposed,
-    Baseline,
-    Both,
+#[derive(Args)]
+struct SimulateOptions {
+    /// Experiment file for the model, link, scenario and schemes [default: the embedded
+    /// paper experiment].
+    #[arg(long)]
+    experiment: Option<PathBuf>,
+    /// Scheme to run, by its name in the experiment, or `all`.
+    #[arg(long, default_value = "all")]
+    scheme: String,
+    /// SNR = P_max/σ_z² in dB.
+    #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
+    snr_db: f64,
+    /// Event-trigger threshold L_max.
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    l_max: f64,
+    /// Interval ΔT/Ts in slots of a periodic scheme whose interval matches another scheme
+    /// [default: that scheme's interval in this realization].
+    #[arg(long, allow_negative_numbers = true)]
+    interval: Option<f64>,
+    /// Seed of the stream key [default: the experiment's seed].
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Point key of the stream key (run errors name it).
+    #[arg(long, default_value_t = 0)]
+    point_key: u64,
+    /// Realization index of the stream key.
+    #[arg(long, default_value_t = 0)]
+    realization: u64,
+    /// Write the per-slot trace (every state, estimate, transmissions) as CSV to this file.
+    #[arg(long)]
+    trace: Option<PathBuf>,
 }
 
 /// A failure, classified for the exit code.
@@ -95,18 +118,11 @@ enum Failure {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let outcome = match cli.command {
-        Command::Reproduce(options) => {
-            load(PAPER_EXPERIMENT, "the embedded paper experiment").and_then(|e| run(e, &options))
-        }
-        Command::Run { file, options } => read(&file).and_then(|e| run(e, &options)),
-        Command::Check { file } => read(&file).map(|e| check(&e)),
-        Command::Simulate {
-            scheme,
-            snr_db,
-            l_max,
-            interval,
-            seed,
-        } => simulate(scheme, snr_db, l_max, interval, seed),
+        Command::Reproduce(options) => parse(PAPER_EXPERIMENT, "the embedded paper experiment")
+            .and_then(|f| run(f, &options, None)),
+        Command::Run { file, options } => read(&file).and_then(|f| run(f, &options, Some(&file))),
+        Command::Check { file } => read(&file).and_then(|f| check(&f)),
+        Command::Simulate(options) => simulate(&options),
     };
     match outcome {
         Ok(()) => ExitCode::SUCCESS,
@@ -134,74 +150,78 @@ fn emit(text: &str) {
     }
 }
 
-fn read(path: &Path) -> Result<Experiment, Failure> {
+fn read(path: &Path) -> Result<ExperimentFile, Failure> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| Failure::Input(format!("cannot read {}: {e}", path.display())))?;
-    load(&text, &path.display().to_string())
+    parse(&text, &path.display().to_string())
 }
 
-fn load(text: &str, origin: &str) -> Result<Experiment, Failure> {
-    Experiment::from_toml(text)
-        .map_err(|e: ExperimentError| Failure::Input(format!("{origin}: {e}")))
+fn parse(text: &str, origin: &str) -> Result<ExperimentFile, Failure> {
+    ExperimentFile::parse(text).map_err(|e| Failure::Input(format!("{origin}: {e}")))
 }
 
-fn check(experiment: &Experiment) {
+fn resolve(file: &ExperimentFile) -> Result<Experiment, Failure> {
+    file.resolve().map_err(|e| Failure::Input(e.to_string()))
+}
+
+fn check(file: &ExperimentFile) -> Result<(), Failure> {
+    let experiment = resolve(file)?;
     let mut out = String::new();
-    let _ = writeln!(out, "experiment \"{}\": valid", experiment.name);
+    let e = &experiment;
+    let _ = writeln!(out, "experiment \"{}\": valid", e.name);
     let _ = writeln!(
         out,
         "  seed {}, {} realizations per point, {} slots per realization",
-        experiment.seed,
-        experiment.runs,
-        experiment
-            .scenario
-            .slots(experiment.model.params().sample_time)
+        e.seed,
+        e.runs,
+        e.scenario.slots(e.model.params().sample_time)
     );
-    let _ = writeln!(out, "  link: {:?}", experiment.link);
-    let _ = writeln!(out, "  scenario: {:?}", experiment.scenario);
-    for s in &experiment.schemes {
+    let _ = writeln!(out, "  link: {:?}", e.link);
+    let _ = writeln!(out, "  scenario: {:?}", e.scenario);
+    for s in &e.schemes {
         let _ = writeln!(
             out,
             "  scheme \"{}\": {:?}, {:?}",
             s.name, s.trigger, s.precoder
         );
     }
-    for s in &experiment.sweeps {
+    for s in &e.sweeps {
         let _ = writeln!(out, "  sweep \"{}\": {} points", s.name, s.points.len());
         for p in &s.points {
             let _ = writeln!(out, "    SNR {} dB, L_max {}", p.snr_db, p.l_max);
         }
     }
-    if let Some(t) = &experiment.trajectory {
+    if let Some(t) = &e.trajectory {
         let _ = writeln!(
             out,
             "  trajectory: SNR {} dB, L_max {}, realization {}",
             t.point.snr_db, t.point.l_max, t.realization
         );
     }
-    for f in &experiment.figures {
+    for f in &e.figures {
         let _ = writeln!(
             out,
             "  figure \"{}\": {:?} against {:?} of sweep \"{}\"",
-            f.name, f.y, f.x, experiment.sweeps[f.sweep].name
+            f.name, f.y, f.x, e.sweeps[f.sweep].name
         );
     }
-    let _ = writeln!(out, "  {} slots in all", experiment.total_slots());
+    let _ = writeln!(out, "  {} slots in all", e.total_slots());
     emit(&out);
+    Ok(())
 }
 
-fn run(mut experiment: Experiment, options: &RunOptions) -> Result<(), Failure> {
+fn run(
+    mut file: ExperimentFile,
+    options: &RunOptions,
+    source: Option<&Path>,
+) -> Result<(), Failure> {
     if let Some(runs) = options.runs {
-        if runs == 0 {
-            return Err(Failure::Input("--runs must be at least 1".into()));
-        }
-        if experiment.trajectory.is_some_and(|t| t.realization >= runs) {
-            return Err(Failure::Input(
-                "--runs must exceed the trajectory's realization index".into(),
-            ));
-        }
-        experiment.runs = runs;
+        file.runs = runs;
     }
+    let experiment = resolve(&file).map_err(|e| match (e, options.runs) {
+        (Failure::Input(m), Some(_)) if m.starts_with("runs") => Failure::Input(format!("--{m}")),
+        (e, _) => e,
+    })?;
     let threads = match options.threads {
         Some(0) => return Err(Failure::Input("--threads must be at least 1".into())),
         Some(n) => n,
@@ -212,13 +232,34 @@ fn run(mut experiment: Experiment, options: &RunOptions) -> Result<(), Failure> 
         .build()
         .map_err(|e| Failure::Run(format!("cannot start {threads} threads: {e}")))?;
 
-    let realizations: u64 = experiment
-        .sweeps
-        .iter()
-        .map(|s| s.points.len() as u64)
-        .sum::<u64>()
-        * experiment.runs
-        * experiment.schemes.len() as u64;
+    // The experiment as run identifies the record: another experiment's results are kept.
+    let identity = format!(
+        "# eventmimo {}: the experiment whose results this folder holds\n{}",
+        env!("CARGO_PKG_VERSION"),
+        toml::to_string(&file)
+            .map_err(|e| Failure::Run(format!("cannot serialise the experiment: {e}")))?
+    );
+    let mode = if options.resume {
+        OpenMode::Resume
+    } else if options.force {
+        OpenMode::Force
+    } else {
+        OpenMode::Fresh
+    };
+    let (record, finished) =
+        RunRecord::open(&options.out, &identity, &experiment, mode).map_err(|e| match e {
+            RecordError::OtherExperiment { .. } => Failure::Input(e.to_string()),
+            RecordError::Io(e) => Failure::Run(e.to_string()),
+        })?;
+    let total_points: usize = experiment.sweeps.iter().map(|s| s.points.len()).sum();
+    if options.resume {
+        eprintln!(
+            "resuming: {finished} of {total_points} points already finished in {}",
+            options.out.display()
+        );
+    }
+
+    let realizations = total_points as u64 * experiment.runs * experiment.schemes.len() as u64;
     let bar = if std::io::stderr().is_terminal() {
         ProgressBar::with_draw_target(Some(realizations), ProgressDrawTarget::stderr())
     } else {
@@ -233,12 +274,24 @@ fn run(mut experiment: Experiment, options: &RunOptions) -> Result<(), Failure> 
     );
     let start = Instant::now();
     let results = pool
-        .install(|| run_experiment(&experiment, &|| bar.inc(1)))
-        .map_err(|e| Failure::Run(e.to_string()))?;
+        .install(|| run_experiment(&experiment, &|n| bar.inc(n), &record))
+        .map_err(|e| match e {
+            RunFailure::Realization(e) => Failure::Run(format!(
+                "{e}\n  replay it with: {}",
+                replay_command(&e.0, source)
+            )),
+            RunFailure::Record(e) => Failure::Run(e),
+        })?;
     let wall = start.elapsed().as_secs_f64();
     bar.finish_and_clear();
 
     let total_slots = results.total_slots();
+    let per_point = experiment.runs
+        * experiment.schemes.len() as u64
+        * experiment
+            .scenario
+            .slots(experiment.model.params().sample_time);
+    let simulated_slots = total_slots - finished as u64 * per_point;
     let summary = RunSummary {
         version: env!("CARGO_PKG_VERSION").into(),
         experiment: experiment.name.clone(),
@@ -246,14 +299,32 @@ fn run(mut experiment: Experiment, options: &RunOptions) -> Result<(), Failure> 
         runs: experiment.runs,
         threads,
         total_slots,
+        simulated_slots,
         wall_time_s: wall,
-        slots_per_second: total_slots as f64 / wall,
-        ns_per_slot: wall * 1e9 / total_slots as f64,
+        slots_per_second: simulated_slots as f64 / wall,
+        ns_per_slot: wall * 1e9 / simulated_slots.max(1) as f64,
     };
     let written = output::write_all(&options.out, &experiment, &results, &summary)
         .map_err(|e| Failure::Run(e.to_string()))?;
     print_summary(&experiment, &results, &summary, &options.out, written.len());
     Ok(())
+}
+
+/// The `eventmimo simulate` command that reruns a failed realization.
+fn replay_command(f: &FailedRealization, source: Option<&Path>) -> String {
+    let mut command = String::from("eventmimo simulate");
+    if let Some(path) = source {
+        let _ = write!(command, " --experiment {}", path.display());
+    }
+    let _ = write!(
+        command,
+        " --scheme {} --snr-db {} --l-max {} --seed {} --point-key {} --realization {}",
+        f.scheme, f.snr_db, f.l_max, f.seed, f.point_key, f.realization
+    );
+    if let Some(interval) = f.interval {
+        let _ = write!(command, " --interval {interval}");
+    }
+    command
 }
 
 fn print_summary(
@@ -266,12 +337,12 @@ fn print_summary(
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "{}: {} realizations per point, seed {}, {} threads: {} slots in {:.3} s ({:.0} ns/slot)",
+        "{}: {} realizations per point, seed {}, {} threads: {} slots simulated in {:.3} s ({:.0} ns/slot)",
         experiment.name,
         experiment.runs,
         experiment.seed,
         summary.threads,
-        summary.total_slots,
+        summary.simulated_slots,
         summary.wall_time_s,
         summary.ns_per_slot
     );
@@ -329,69 +400,81 @@ fn print_summary(
     emit(&out);
 }
 
-fn simulate(
-    choice: SchemeChoice,
-    snr_db: f64,
-    l_max: f64,
-    interval: Option<f64>,
-    seed: u64,
-) -> Result<(), Failure> {
-    let config = SimConfig::new(
-        eventmimo::model::Model::paper(),
-        eventmimo::simulation::LinkParams {
-            snr_db,
-            ..Default::default()
-        },
-        eventmimo::scenario::Scenario::default(),
-    )
-    .map_err(|e| Failure::Input(e.to_string()))?;
-    let proposed_scheme = Scheme::proposed(l_max);
-    proposed_scheme
-        .validate()
-        .map_err(|e| Failure::Input(e.to_string()))?;
-    if let Some(i) = interval {
-        Scheme::baseline(i)
+fn simulate(o: &SimulateOptions) -> Result<(), Failure> {
+    let file = match &o.experiment {
+        Some(path) => read(path)?,
+        None => parse(PAPER_EXPERIMENT, "the embedded paper experiment")?,
+    };
+    let experiment = resolve(&file)?;
+    let mut link = experiment.link;
+    link.snr_db = o.snr_db;
+    let config = SimConfig::new(experiment.model.clone(), link, experiment.scenario)
+        .map_err(|e| Failure::Input(format!("--snr-db: {e}")))?;
+    let chosen: Vec<usize> = if o.scheme == "all" {
+        (0..experiment.schemes.len()).collect()
+    } else {
+        match experiment.schemes.iter().position(|s| s.name == o.scheme) {
+            Some(i) => vec![i],
+            None => {
+                let names: Vec<&str> = experiment.schemes.iter().map(|s| s.name.as_str()).collect();
+                return Err(Failure::Input(format!(
+                    "--scheme: no scheme is named \"{}\" (known: {}, or all)",
+                    o.scheme,
+                    names.join(", ")
+                )));
+            }
+        }
+    };
+    let seed = RealizationSeed {
+        seed: o.seed.unwrap_or(experiment.seed),
+        point: o.point_key,
+        realization: o.realization,
+    };
+    // Schemes run in order; a matched periodic scheme takes its reference's interval in this
+    // realization unless --interval gives it.
+    let mut metrics: Vec<Option<RunMetrics>> = vec![None; experiment.schemes.len()];
+    let mut rows: Vec<(&str, RunMetrics)> = Vec::new();
+    let mut traces = Vec::new();
+    for (i, spec) in experiment.schemes.iter().enumerate() {
+        let wanted = chosen.contains(&i);
+        let needed_later = chosen.iter().any(|&c| matches!(experiment.schemes[c].trigger, TriggerSpec::Periodic(eventmimo::experiments::IntervalSpec::MatchedTo(r)) if r == i && o.interval.is_none()));
+        if !wanted && !needed_later {
+            continue;
+        }
+        let scheme = scheme_for(spec, o, &metrics)?;
+        scheme
             .validate()
             .map_err(|e| Failure::Input(e.to_string()))?;
+        let run =
+            simulate_with_trace(&config, &scheme, seed).map_err(|e| Failure::Run(e.to_string()))?;
+        metrics[i] = Some(run.metrics);
+        if wanted {
+            rows.push((spec.name.as_str(), run.metrics));
+            traces.push(Trace {
+                scheme: spec.name.clone(),
+                records: run.trace.unwrap_or_default(),
+            });
+        }
     }
-    let run = |scheme: &Scheme| {
-        simulate_with_trace(&config, scheme, seed).map_err(|e| Failure::Run(e.to_string()))
-    };
-    let mut rows: Vec<(&str, RunMetrics)> = Vec::new();
-    let proposed = if choice != SchemeChoice::Baseline || interval.is_none() {
-        Some(run(&proposed_scheme)?)
-    } else {
-        None
-    };
-    if choice != SchemeChoice::Baseline {
-        rows.push(("proposed", proposed.as_ref().expect("ran").metrics));
-    }
-    if choice != SchemeChoice::Proposed {
-        let interval = match interval {
-            Some(i) => i,
-            None => proposed
-                .as_ref()
-                .and_then(|p| p.metrics.interval_slots())
-                .ok_or_else(|| {
-                    Failure::Run(
-                        "the proposed scheme never transmitted; give the baseline an --interval"
-                            .into(),
-                    )
-                })?,
-        };
-        rows.push(("baseline", run(&Scheme::baseline(interval))?.metrics));
+    if let Some(path) = &o.trace {
+        write_atomic(path, csv::full_trace_table(&traces).as_bytes())
+            .map_err(|e| Failure::Run(e.to_string()))?;
     }
     let mut out = String::new();
-    let _ = writeln!(out, "SNR {snr_db} dB, L_max {l_max}, seed {seed}");
     let _ = writeln!(
         out,
-        "{:<10} {:>8} {:>14} {:>12} {:>10} {:>10} {:>10}",
+        "{}: SNR {} dB, L_max {}, stream key (seed {}, point key {}, realization {})",
+        experiment.name, o.snr_db, o.l_max, seed.seed, seed.point, seed.realization
+    );
+    let _ = writeln!(
+        out,
+        "{:<14} {:>8} {:>14} {:>12} {:>10} {:>10} {:>10}",
         "scheme", "slots", "mean eᵀPe", "mean ‖u_F‖²", "sent", "ΔT/Ts", "energy"
     );
     for (name, m) in rows {
         let _ = writeln!(
             out,
-            "{name:<10} {:>8} {:>14.6} {:>12.6} {:>10} {:>10} {:>10.4}",
+            "{name:<14} {:>8} {:>14.6} {:>12.6} {:>10} {:>10} {:>10.4}",
             m.slots,
             m.mean_deviation,
             m.mean_input_power,
@@ -400,6 +483,39 @@ fn simulate(
             m.energy
         );
     }
+    if let Some(path) = &o.trace {
+        let _ = writeln!(out, "trace written to {}", path.display());
+    }
     emit(&out);
     Ok(())
+}
+
+/// The concrete scheme of `spec` for `simulate`.
+fn scheme_for(
+    spec: &SchemeSpec,
+    o: &SimulateOptions,
+    earlier: &[Option<RunMetrics>],
+) -> Result<Scheme, Failure> {
+    use eventmimo::experiments::IntervalSpec;
+    let trigger = match spec.trigger {
+        TriggerSpec::Event { drift } => TriggerPolicy::Event {
+            l_max: o.l_max,
+            drift,
+        },
+        TriggerSpec::Periodic(IntervalSpec::Slots(interval)) => {
+            TriggerPolicy::Periodic { interval }
+        }
+        TriggerSpec::Periodic(IntervalSpec::MatchedTo(reference)) => TriggerPolicy::Periodic {
+            interval: match o.interval {
+                Some(i) => i,
+                None => earlier[reference]
+                    .and_then(|m| m.interval_slots())
+                    .unwrap_or(f64::INFINITY),
+            },
+        },
+    };
+    Ok(Scheme {
+        trigger,
+        precoder: spec.precoder,
+    })
 }

@@ -145,6 +145,10 @@ pub struct Model {
     pub offset_drift: StateVector,
     /// The same matrices as their non-zero entries, for the slot loop.
     pub sparse: SparseModel,
+    /// `W_L^{1/2}`: plant noise `w_L = W_L^{1/2} ξ`, `ξ ~ N(0, I)`.
+    pub leader_noise_root: SparseMatrix,
+    /// `W_F^{1/2}`.
+    pub follower_noise_root: SparseMatrix,
 }
 
 /// The model's matrices that every slot multiplies with, stored as their non-zero entries
@@ -210,6 +214,8 @@ impl Model {
             drift_covariance_weight: SparseMatrix::new(&drift_covariance_weight),
         };
         Ok(Self {
+            leader_noise_root: noise_root("leader_noise", &params.leader_noise)?,
+            follower_noise_root: noise_root("follower_noise", &params.follower_noise)?,
             sparse,
             closed_loop,
             filter_process_noise: params.leader_noise
@@ -246,6 +252,32 @@ impl Model {
     pub fn lyapunov(&self, deviation: &StateVector) -> f64 {
         self.sparse.lyapunov_weight.quadratic_form(deviation)
     }
+}
+
+/// A square root `R` with `R Rᵀ = W` of a noise covariance, from its eigenvalues so that a
+/// singular `W` (zero noise) works; a diagonal `W` (the paper's 10⁻⁵·I) gets the diagonal
+/// root, whose products cost n instead of n².
+fn noise_root(field: &'static str, w: &StateMatrix) -> Result<SparseMatrix, ModelError> {
+    let is_diagonal = w
+        .iter()
+        .enumerate()
+        .all(|(k, &v)| v == 0.0 || k % (STATE_DIM + 1) == 0);
+    let root = if is_diagonal {
+        StateMatrix::from_diagonal(&w.diagonal().map(|x| x.max(0.0).sqrt()))
+    } else {
+        let eigen = w
+            .try_symmetric_eigen(f64::EPSILON, 1000)
+            .ok_or(ModelError::OutOfRange {
+                field,
+                message: "its eigenvalues did not converge".into(),
+            })?;
+        let mut root = eigen.eigenvectors;
+        for (mut column, &lambda) in root.column_iter_mut().zip(eigen.eigenvalues.iter()) {
+            column *= lambda.max(0.0).sqrt();
+        }
+        root
+    };
+    Ok(SparseMatrix::new(&root))
 }
 
 fn to_dynamic(m: &StateMatrix) -> DMatrix<f64> {
@@ -322,7 +354,13 @@ fn check_psd(
     if (&m - m.transpose()).norm() > 1e-12 * norm {
         return Err(ModelError::NotSymmetric { field });
     }
-    let min_eigenvalue = m.symmetric_eigenvalues().min();
+    let Some(eigen) = m.try_symmetric_eigen(f64::EPSILON, 1000) else {
+        return Err(ModelError::OutOfRange {
+            field,
+            message: "its eigenvalues did not converge".into(),
+        });
+    };
+    let min_eigenvalue = eigen.eigenvalues.min();
     let ok = if strict {
         min_eigenvalue > 1e-12 * norm
     } else {

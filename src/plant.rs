@@ -72,8 +72,8 @@ pub enum PlantError {
     /// The sample time is not a positive finite number.
     #[error("sample time must be positive and finite, got {0}")]
     SampleTime(f64),
-    /// A matrix entry is NaN or infinite.
-    #[error("plant matrices contain a non-finite entry")]
+    /// A matrix entry, or the discretised plant, is NaN or infinite.
+    #[error("plant matrices or their discretisation contain a non-finite entry")]
     NonFinite,
 }
 
@@ -120,6 +120,10 @@ pub fn zoh_discretize(
     augmented.view_mut((0, 0), (n, n)).copy_from(&(a * dt));
     augmented.view_mut((0, n), (n, m)).copy_from(&(b * dt));
     let exp = augmented.exp();
+    if exp.iter().any(|v| !v.is_finite()) {
+        // e^{Ã Ts} overflowed: the plant is too fast for the sample time.
+        return Err(PlantError::NonFinite);
+    }
     Ok((
         exp.view((0, 0), (n, n)).into_owned(),
         exp.view((0, n), (n, m)).into_owned(),

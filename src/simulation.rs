@@ -22,7 +22,7 @@ use crate::control::{formation_input, tracking_input};
 use crate::estimation::{EstimationError, Information, KalmanFilter, Prior};
 use crate::linalg::SparseMatrix;
 use crate::model::Model;
-use crate::plant::{STATE_DIM, StateMatrix, StateVector};
+use crate::plant::{StateMatrix, StateVector};
 use crate::precoding::{Allocation, LyapunovDrift, Precoder, PrecodingError, WaterFilling};
 use crate::scenario::{Scenario, ScenarioError};
 use crate::trigger::{DriftForm, EventTrigger, PeriodicSchedule, SlotState, Trigger};
@@ -32,6 +32,13 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
+
+/// The most antennas on either side: larger arrays would not fit the matrices in memory
+/// long before they made sense for a UAV.
+pub const MAX_ANTENNAS: usize = 1024;
+/// The most slots one realization may simulate (10⁷ slots: ten seconds of computation, and a
+/// traced run of about 2 GB).
+pub const MAX_SLOTS: u64 = 10_000_000;
 
 /// The wireless link's parameters (Sec. II-B, Table I; SPEC 4).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -80,11 +87,16 @@ impl LinkParams {
                 message: message.into(),
             })
         };
-        if self.leader_antennas == 0 {
-            return err("leader_antennas", "must be at least 1");
-        }
-        if self.follower_antennas == 0 {
-            return err("follower_antennas", "must be at least 1");
+        for (field, n) in [
+            ("leader_antennas", self.leader_antennas),
+            ("follower_antennas", self.follower_antennas),
+        ] {
+            if n == 0 || n > MAX_ANTENNAS {
+                return err(
+                    field,
+                    &format!("must be between 1 and {MAX_ANTENNAS}, got {n}"),
+                );
+            }
         }
         if !self.snr_db.is_finite() {
             return err("snr_db", "must be a finite number");
@@ -141,13 +153,31 @@ pub struct SimConfig {
 impl SimConfig {
     /// A configuration from its parts, validated.
     pub fn new(model: Model, link: LinkParams, scenario: Scenario) -> Result<Self, ConfigError> {
-        link.validate()?;
-        scenario.validate()?;
-        Ok(Self {
+        let config = Self {
             model,
             link,
             scenario,
-        })
+        };
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Checks the link, the scenario and that the horizon is between one slot and
+    /// [`MAX_SLOTS`] slots of the model's sample time.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.link.validate()?;
+        self.scenario.validate()?;
+        let ts = self.model.params().sample_time;
+        let slots = (self.scenario.horizon / ts).round();
+        if !(slots >= 1.0 && slots <= MAX_SLOTS as f64) {
+            return Err(ConfigError::Scenario(ScenarioError {
+                field: "horizon",
+                message: format!(
+                    "gives {slots} slots of {ts} s; it must give between 1 and {MAX_SLOTS}"
+                ),
+            }));
+        }
+        Ok(())
     }
 
     /// The paper's configuration at the given SNR (Table I, SPEC 3 and 4).
@@ -409,11 +439,14 @@ impl RunMetrics {
     }
 }
 
-/// The result of [`simulate`]: the metrics and, on request, the per-slot trace.
+/// The result of [`simulate`]: the metrics, the filter's final covariance and, on request,
+/// the per-slot trace.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunResult {
     /// The run's metrics.
     pub metrics: RunMetrics,
+    /// The filter's covariance `Σ` after the last slot's prediction.
+    pub final_covariance: StateMatrix,
     /// The per-slot trace (from [`simulate_with_trace`]).
     pub trace: Option<Vec<SlotRecord>>,
 }
@@ -424,9 +457,10 @@ pub fn simulate(
     scheme: &Scheme,
     seed: impl Into<RealizationSeed>,
 ) -> Result<RunResult, SimError> {
-    let metrics = dispatch(config, scheme, seed.into(), &mut ())?;
+    let (metrics, final_covariance) = dispatch(config, scheme, seed.into(), &mut ())?;
     Ok(RunResult {
         metrics,
+        final_covariance,
         trace: None,
     })
 }
@@ -439,9 +473,10 @@ pub fn simulate_with_trace(
 ) -> Result<RunResult, SimError> {
     let mut trace =
         Vec::with_capacity(config.scenario.slots(config.model.params().sample_time) as usize);
-    let metrics = dispatch(config, scheme, seed.into(), &mut trace)?;
+    let (metrics, final_covariance) = dispatch(config, scheme, seed.into(), &mut trace)?;
     Ok(RunResult {
         metrics,
+        final_covariance,
         trace: Some(trace),
     })
 }
@@ -469,7 +504,7 @@ fn dispatch(
     scheme: &Scheme,
     seed: RealizationSeed,
     recorder: &mut impl Recorder,
-) -> Result<RunMetrics, SimError> {
+) -> Result<(RunMetrics, StateMatrix), SimError> {
     let link = &config.link;
     match (link.follower_antennas, link.leader_antennas) {
         (PAPER_ANTENNAS, PAPER_ANTENNAS) => run::<U8, U8>(config, scheme, seed, U8, U8, recorder),
@@ -485,12 +520,11 @@ fn run<NF: Dim, NL: DimSub<U1>>(
     nf: NF,
     nl: NL,
     recorder: &mut impl Recorder,
-) -> Result<RunMetrics, SimError>
+) -> Result<(RunMetrics, StateMatrix), SimError>
 where
     DefaultAllocator: LinkAllocator<NF, NL>,
 {
-    config.link.validate()?;
-    config.scenario.validate().map_err(ConfigError::from)?;
+    config.validate()?;
     let mut trigger = scheme.instantiate()?;
     let mut precoder = scheme.precoder;
     let (model, scenario) = (&config.model, &config.scenario);
@@ -501,8 +535,6 @@ where
     // The precoders see the noise per real dimension, as the filter does (SPEC 4).
     let effective_noise = complex_noise / 2.0;
     let budget = config.link.power_budget();
-    let leader_noise = NoiseShaper::new(&params.leader_noise);
-    let follower_noise = NoiseShaper::new(&params.follower_noise);
 
     let mut plant_rng = seed.stream(Purpose::PlantNoise);
     let mut channel_rng = seed.stream(Purpose::Channel);
@@ -588,6 +620,18 @@ where
                 what: "filter covariance",
             });
         }
+        // eᵀPe weighs only some states; every state must stay finite.
+        let finite = |x: &StateVector| x.iter().all(|v| v.is_finite());
+        if !(finite(&leader)
+            && finite(&follower)
+            && finite(filter.estimate())
+            && energy.is_finite())
+        {
+            return Err(SimError::NonFinite {
+                slot,
+                what: "a state or the estimate",
+            });
+        }
         sum_deviation += lyapunov;
         sum_input += input_power;
         recorder.record(SlotRecord {
@@ -604,51 +648,53 @@ where
         let reference = scenario.leader_reference(slot as f64 * ts, gravity);
         let leader_input = tracking_input(&model.gain, &leader, &reference);
         let a = &model.sparse.a;
-        leader =
-            a.mul_vector(&leader) + model.b * leader_input + leader_noise.sample(&mut plant_rng);
+        leader = a.mul_vector(&leader)
+            + model.b * leader_input
+            + plant_noise(&model.leader_noise_root, &mut plant_rng);
         follower = a.mul_vector(&follower)
             + model.b * follower_input
-            + follower_noise.sample(&mut plant_rng);
+            + plant_noise(&model.follower_noise_root, &mut plant_rng);
         filter.predict();
     }
     let n = slots.max(1) as f64;
-    Ok(RunMetrics {
+    let metrics = RunMetrics {
         slots,
         transmissions,
         mean_deviation: sum_deviation / n,
         mean_input_power: sum_input / n,
         energy,
-    })
+    };
+    Ok((metrics, *filter.covariance()))
 }
 
-/// Draws `w ~ N(0, W)` as `L ξ` with `W = LLᵀ` (a PSD square root from the eigenvalues, so a
-/// singular `W` such as a zero noise works).
-struct NoiseShaper {
-    root: SparseMatrix,
+/// Draws `w = W^{1/2} ξ`, `ξ ~ N(0, I)` (SPEC 1's plant noise).
+fn plant_noise(root: &SparseMatrix, rng: &mut ChaCha8Rng) -> StateVector {
+    let xi = StateVector::from_fn(|_, _| StandardNormal.sample(rng));
+    root.mul_vector(&xi)
 }
 
-impl NoiseShaper {
-    fn new(covariance: &StateMatrix) -> Self {
-        let eigen = covariance.symmetric_eigen();
-        let mut root = eigen.eigenvectors;
-        for (mut column, &lambda) in root.column_iter_mut().zip(eigen.eigenvalues.iter()) {
-            column *= lambda.max(0.0).sqrt();
-        }
-        // A diagonal covariance (the paper's 10⁻⁵·I) has a diagonal root: W = diag(√wᵢ).
-        if covariance
-            .iter()
-            .enumerate()
-            .all(|(k, &v)| v == 0.0 || k % (STATE_DIM + 1) == 0)
-        {
-            root = StateMatrix::from_diagonal(&covariance.diagonal().map(|w| w.max(0.0).sqrt()));
-        }
-        Self {
-            root: SparseMatrix::new(&root),
-        }
-    }
+#[cfg(test)]
+mod tests {
+    use super::*;
 
-    fn sample(&self, rng: &mut ChaCha8Rng) -> StateVector {
-        let xi = StateVector::from_fn(|_, _| StandardNormal.sample(rng));
-        self.root.mul_vector(&xi)
+    /// The fixed-size 8×8 path and the dynamic path compute the same realization: the same
+    /// decisions, and metrics equal up to the rounding of a different summation order.
+    #[test]
+    fn fixed_and_dynamic_paths_agree() {
+        let config = SimConfig::paper(5.0);
+        for scheme in [Scheme::proposed(1.0), Scheme::baseline(6.5)] {
+            let seed = RealizationSeed::from(3);
+            let fixed = run::<U8, U8>(&config, &scheme, seed, U8, U8, &mut ())
+                .unwrap()
+                .0;
+            let dynamic = run::<Dyn, Dyn>(&config, &scheme, seed, Dyn(8), Dyn(8), &mut ())
+                .unwrap()
+                .0;
+            assert_eq!(fixed.transmissions, dynamic.transmissions);
+            let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs());
+            assert!(close(fixed.mean_deviation, dynamic.mean_deviation));
+            assert!(close(fixed.mean_input_power, dynamic.mean_input_power));
+            assert!(close(fixed.energy, dynamic.energy));
+        }
     }
 }

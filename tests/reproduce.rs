@@ -47,7 +47,7 @@ fn embedded_experiment_supports_the_papers_claims() {
         .build()
         .unwrap();
     let results = pool
-        .install(|| run_experiment(&experiment, &|| {}))
+        .install(|| run_experiment(&experiment, &|_| {}, &eventmimo::experiments::NoStore))
         .unwrap();
     let claims = claims::evaluate(&results.sweeps).expect("both sweeps and both schemes");
     let claim = |n: u8| claims.iter().find(|c| c.number == n).unwrap();
@@ -158,14 +158,13 @@ fn outputs_do_not_depend_on_the_thread_count_and_parse() {
     assert_eq!(summary["runs"], 8);
     assert_eq!(summary["threads"], 2);
     assert!(summary["total_slots"].as_u64().unwrap() > 0);
-    // No temporary file is left behind.
-    assert!(
-        std::fs::read_dir(dir).unwrap().all(|e| !e
-            .unwrap()
-            .file_name()
-            .to_string_lossy()
-            .starts_with('.'))
-    );
+    // No temporary file is left behind; the run record is there.
+    let names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(names.iter().all(|n| !n.contains(".tmp-")), "{names:?}");
+    assert!(dir.join(".eventmimo/experiment.toml").exists());
 }
 
 /// A user's experiment with one scheme and no figures list runs, with default figures and

@@ -83,6 +83,11 @@ pub struct ExperimentFile {
     pub figures: Option<Vec<FigureSection>>,
 }
 
+/// The most realizations per point (their per-realization metrics are kept: 40 bytes each).
+pub const MAX_RUNS: u64 = 1_000_000;
+/// The most points in one sweep.
+pub const MAX_POINTS: usize = 100_000;
+
 fn default_seed() -> u64 {
     1
 }
@@ -420,8 +425,11 @@ impl ExperimentFile {
 
     /// Validates every field and builds the [`Experiment`].
     pub fn resolve(&self) -> Result<Experiment, ExperimentError> {
-        if self.runs == 0 {
-            return Err(field_error("runs", "must be at least 1"));
+        if self.runs == 0 || self.runs > MAX_RUNS {
+            return Err(field_error(
+                "runs",
+                format!("must be between 1 and {MAX_RUNS}, got {}", self.runs),
+            ));
         }
         check_name("name", &self.name)?;
         let model = self.model.resolve()?;
@@ -432,14 +440,8 @@ impl ExperimentFile {
             state_bound: self.link.state_bound,
             snr_db: 0.0,
         };
-        link.validate()?;
-        self.scenario.validate().map_err(ConfigError::from)?;
-        if self.scenario.slots(model.params().sample_time) == 0 {
-            return Err(field_error(
-                "scenario.horizon",
-                "is shorter than one sample time",
-            ));
-        }
+        // The link, the scenario and the horizon in slots, checked as a simulation will.
+        let model = crate::simulation::SimConfig::new(model, link, self.scenario)?.model;
         let schemes = self.resolve_schemes()?;
         let sweeps = self.resolve_sweeps()?;
         let trajectory = self
@@ -574,7 +576,14 @@ impl ExperimentFile {
             if lmaxs.is_empty() {
                 return Err(field_error(at("l_max"), "is an empty list"));
             }
-            let mut points = Vec::with_capacity(snrs.len() * lmaxs.len());
+            let count = snrs.len().saturating_mul(lmaxs.len());
+            if count > MAX_POINTS {
+                return Err(field_error(
+                    at("snr_db"),
+                    format!("with l_max gives {count} points, more than {MAX_POINTS}"),
+                ));
+            }
+            let mut points = Vec::with_capacity(count);
             for &snr_db in &snrs {
                 for &l_max in &lmaxs {
                     check_point(&format!("sweep[{i}]"), snr_db, l_max)?;

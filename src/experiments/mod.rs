@@ -19,8 +19,8 @@ pub mod stats;
 
 pub use file::{ExperimentError, ExperimentFile};
 pub use monte_carlo::{
-    FailedRealization, PointResult, RunError, SchemeResult, SweepResult, Trace, point_key,
-    run_point, run_sweep, run_trajectory,
+    FailedRealization, NoStore, PointResult, PointStore, RunError, RunFailure, SchemeResult,
+    SweepResult, Trace, point_key, run_point, run_sweep, run_trajectory,
 };
 
 use crate::model::Model;
@@ -223,14 +223,16 @@ impl ExperimentResults {
     }
 }
 
-/// Runs every sweep and the trajectory of `experiment` on the current rayon pool;
-/// `progress` is called once per finished realization.
+/// Runs every sweep and the trajectory of `experiment` on the current rayon pool, taking
+/// finished points from `store` and recording new ones there; `progress` is told how many
+/// realizations finished.
 pub fn run_experiment(
     experiment: &Experiment,
-    progress: &(dyn Fn() + Sync),
-) -> Result<ExperimentResults, RunError> {
+    progress: &(dyn Fn(u64) + Sync),
+    store: &dyn PointStore,
+) -> Result<ExperimentResults, RunFailure> {
     let sweeps = (0..experiment.sweeps.len())
-        .map(|i| run_sweep(experiment, i, progress))
+        .map(|i| run_sweep(experiment, i, progress, store))
         .collect::<Result<_, _>>()?;
     Ok(ExperimentResults {
         sweeps,

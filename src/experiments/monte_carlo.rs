@@ -13,6 +13,7 @@ use crate::simulation::{
     simulate_with_trace,
 };
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 /// A realization failed (boxed: the details are large and errors are rare).
@@ -30,7 +31,7 @@ impl From<FailedRealization> for RunError {
 #[derive(Debug, Error, Clone, PartialEq)]
 #[error(
     "sweep \"{sweep}\" point {point} (SNR {snr_db} dB, L_max {l_max}), scheme \"{scheme}\", \
-     realization {realization} (stream key seed {seed}, point {point_key}): {source}"
+     realization {realization} (stream key: seed {seed}, point key {point_key}): {source}"
 )]
 pub struct FailedRealization {
     /// The sweep's name (`trajectory` for Fig. 2).
@@ -49,12 +50,15 @@ pub struct FailedRealization {
     pub seed: u64,
     /// The point key of the random streams ([`point_key`]).
     pub point_key: u64,
+    /// The periodic interval the scheme ran with, if periodic (a matched interval depends on
+    /// the other realizations, so a replay needs it).
+    pub interval: Option<f64>,
     /// What went wrong.
     pub source: SimError,
 }
 
 /// The statistics of one scheme at one point.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SchemeResult {
     /// The scheme's name.
     pub scheme: String,
@@ -86,7 +90,7 @@ impl SchemeResult {
 }
 
 /// All schemes at one point.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PointResult {
     /// The point.
     pub point: Point,
@@ -112,6 +116,39 @@ pub struct Trace {
     pub records: Vec<SlotRecord>,
 }
 
+/// Where finished points are kept between runs (the run record of an output folder), so
+/// that an interrupted run resumes with the missing points only.
+pub trait PointStore: Sync {
+    /// The finished result of point `point` of sweep `sweep`, if recorded.
+    fn load(&self, sweep: usize, point: usize) -> Option<PointResult>;
+    /// Records a finished point.
+    fn store(&self, sweep: usize, point: usize, result: &PointResult) -> Result<(), String>;
+}
+
+/// No record: every point is computed, nothing is kept.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoStore;
+
+impl PointStore for NoStore {
+    fn load(&self, _: usize, _: usize) -> Option<PointResult> {
+        None
+    }
+    fn store(&self, _: usize, _: usize, _: &PointResult) -> Result<(), String> {
+        Ok(())
+    }
+}
+
+/// Why a run stopped.
+#[derive(Debug, Error)]
+pub enum RunFailure {
+    /// A realization failed.
+    #[error(transparent)]
+    Realization(#[from] RunError),
+    /// A finished point could not be recorded.
+    #[error("cannot record a finished point: {0}")]
+    Record(String),
+}
+
 /// The key of a point's random streams: sweep index in the high 32 bits, point index in the
 /// low ones, so adding points to one sweep leaves every other sweep's numbers unchanged.
 pub fn point_key(sweep: usize, point: usize) -> u64 {
@@ -121,15 +158,30 @@ pub fn point_key(sweep: usize, point: usize) -> u64 {
 /// The point key of the traced realization (outside every sweep's range).
 const TRAJECTORY_KEY: u64 = u64::MAX;
 
-/// Runs every point of sweep `sweep`; `progress` is called once per finished realization.
+/// Runs every point of sweep `sweep` that `store` has not finished, recording each as it
+/// completes; `progress` is told how many realizations finished (loaded points count at once).
 pub fn run_sweep(
     experiment: &Experiment,
     sweep: usize,
-    progress: &(dyn Fn() + Sync),
-) -> Result<SweepResult, RunError> {
-    let points = (0..experiment.sweeps[sweep].points.len())
-        .map(|p| run_point(experiment, sweep, p, progress))
-        .collect::<Result<_, _>>()?;
+    progress: &(dyn Fn(u64) + Sync),
+    store: &dyn PointStore,
+) -> Result<SweepResult, RunFailure> {
+    let per_point = experiment.runs * experiment.schemes.len() as u64;
+    let mut points = Vec::with_capacity(experiment.sweeps[sweep].points.len());
+    for p in 0..experiment.sweeps[sweep].points.len() {
+        let result = match store.load(sweep, p) {
+            Some(done) => {
+                progress(per_point);
+                done
+            }
+            None => {
+                let result = run_point(experiment, sweep, p, progress)?;
+                store.store(sweep, p, &result).map_err(RunFailure::Record)?;
+                result
+            }
+        };
+        points.push(result);
+    }
     Ok(SweepResult {
         name: experiment.sweeps[sweep].name.clone(),
         points,
@@ -141,7 +193,7 @@ pub fn run_point(
     experiment: &Experiment,
     sweep: usize,
     point: usize,
-    progress: &(dyn Fn() + Sync),
+    progress: &(dyn Fn(u64) + Sync),
 ) -> Result<PointResult, RunError> {
     let p = experiment.sweeps[sweep].points[point];
     let config = config_at(experiment, &p);
@@ -158,6 +210,7 @@ pub fn run_point(
             realization,
             seed: experiment.seed,
             point_key: key,
+            interval: periodic_interval(&scheme),
             source,
         };
         let outcomes: Vec<Result<RunMetrics, SimError>> = (0..experiment.runs)
@@ -169,7 +222,7 @@ pub fn run_point(
                     realization,
                 };
                 let out = simulate(&config, &scheme, seed).map(|r| r.metrics);
-                progress();
+                progress(1);
                 out
             })
             .collect();
@@ -208,6 +261,7 @@ pub fn run_trajectory(experiment: &Experiment) -> Result<Option<Vec<Trace>>, Run
                 realization: spec.realization,
                 seed: experiment.seed,
                 point_key: TRAJECTORY_KEY,
+                interval: periodic_interval(&scheme),
                 source,
             })
             .map_err(RunError::from)?;
@@ -250,6 +304,13 @@ fn scheme_at(spec: &SchemeSpec, p: &Point, earlier: &[SchemeResult]) -> Scheme {
     }
 }
 
+fn periodic_interval(scheme: &Scheme) -> Option<f64> {
+    match scheme.trigger {
+        TriggerPolicy::Periodic { interval } => Some(interval),
+        TriggerPolicy::Event { .. } => None,
+    }
+}
+
 fn reduce(spec: &SchemeSpec, scheme: &Scheme, metrics: &[RunMetrics]) -> SchemeResult {
     let n = metrics.len();
     let (mut deviation, mut input, mut energy) = (
@@ -274,10 +335,7 @@ fn reduce(spec: &SchemeSpec, scheme: &Scheme, metrics: &[RunMetrics]) -> SchemeR
         deviation: summary(&deviation),
         input_power: summary(&input),
         energy: summary(&energy),
-        configured_interval: match scheme.trigger {
-            TriggerPolicy::Periodic { interval } => Some(interval),
-            TriggerPolicy::Event { .. } => None,
-        },
+        configured_interval: periodic_interval(scheme),
         realizations: metrics.to_vec(),
     }
 }

@@ -9,10 +9,11 @@
 //! on how realizations were spread over threads. The exact median needs the values
 //! themselves: one number per realization is kept, never a trace.
 
+use serde::{Deserialize, Serialize};
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
 /// Mean, 95% confidence half-width and median of one metric at one point.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     /// Number of values.
     pub count: u64,

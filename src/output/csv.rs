@@ -71,3 +71,51 @@ pub fn trajectory_table(traces: &[Trace]) -> String {
     }
     out
 }
+
+/// The states' names in the trace columns (the paper's ordering, Sec. II-D).
+const STATE_NAMES: [&str; crate::plant::STATE_DIM] = [
+    "sx",
+    "vx",
+    "theta",
+    "theta_rate",
+    "sy",
+    "vy",
+    "phi",
+    "phi_rate",
+];
+
+/// The full per-slot trace of `eventmimo simulate --trace`: per scheme and slot, whether it
+/// transmitted, `eᵀPe`, `‖u_F‖²`, and every state of leader, follower and estimate.
+pub fn full_trace_table(traces: &[Trace]) -> String {
+    let mut out = String::from("scheme,slot,time_s,transmitted,lyapunov,input_power");
+    for who in ["leader", "follower", "estimate"] {
+        for name in STATE_NAMES {
+            let _ = write!(out, ",{who}_{name}");
+        }
+    }
+    out.push('\n');
+    for trace in traces {
+        for r in &trace.records {
+            let _ = write!(
+                out,
+                "{},{},{},{},{},{}",
+                trace.scheme,
+                r.slot,
+                r.time,
+                u8::from(r.transmitted),
+                r.lyapunov,
+                r.input_power
+            );
+            for x in r
+                .leader
+                .iter()
+                .chain(r.follower.iter())
+                .chain(r.estimate.iter())
+            {
+                let _ = write!(out, ",{x}");
+            }
+            out.push('\n');
+        }
+    }
+    out
+}

@@ -6,6 +6,7 @@
 
 pub mod csv;
 pub mod figures;
+pub mod record;
 pub mod report;
 
 use crate::experiments::{Experiment, ExperimentResults, TRAJECTORY_FIGURE};
@@ -90,13 +91,15 @@ pub struct RunSummary {
     pub runs: u64,
     /// Worker threads.
     pub threads: usize,
-    /// Slots simulated.
+    /// Slots behind the results.
     pub total_slots: u64,
+    /// Slots simulated by this invocation (fewer than `total_slots` after `--resume`).
+    pub simulated_slots: u64,
     /// Wall time of the simulation in seconds (outputs excluded).
     pub wall_time_s: f64,
-    /// Slots per second of wall time.
+    /// Simulated slots per second of wall time.
     pub slots_per_second: f64,
-    /// Nanoseconds of wall time per slot, all threads together.
+    /// Nanoseconds of wall time per simulated slot, all threads together.
     pub ns_per_slot: f64,
 }
 

@@ -1,0 +1,446 @@
+//! Every kind of bad input gets a clear error that names the offending field, exit code 2,
+//! and leaves the output folder untouched (issue "Robustness").
+
+use eventmimo::experiments::PAPER_EXPERIMENT;
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn eventmimo(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_eventmimo"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+/// The paper's file with one line replaced (`key = …` at the start of a line, first
+/// occurrence after `section`), or with text appended.
+fn edit(section: &str, key: &str, value: &str) -> String {
+    let start = PAPER_EXPERIMENT.find(section).unwrap_or(0);
+    let rest = &PAPER_EXPERIMENT[start..];
+    let at = rest
+        .find(&format!("\n{key} = "))
+        .map(|i| start + i + 1)
+        .expect("key present");
+    let end = PAPER_EXPERIMENT[at..].find('\n').map(|i| at + i).unwrap();
+    format!(
+        "{}{key} = {value}{}",
+        &PAPER_EXPERIMENT[..at],
+        &PAPER_EXPERIMENT[end..]
+    )
+}
+
+/// Runs `eventmimo run` on `text` into a fresh folder holding a sentinel file, and checks exit
+/// code 2, that stderr names every `expected` fragment, and that the folder is untouched.
+fn rejects(name: &str, text: &str, expected: &[&str]) {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("bad.toml");
+    std::fs::write(&file, text).unwrap();
+    let out_dir = dir.path().join("out");
+    std::fs::create_dir(&out_dir).unwrap();
+    std::fs::write(out_dir.join("sentinel"), "untouched").unwrap();
+    let out = eventmimo(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "{name}: exit code; stderr: {stderr}"
+    );
+    for fragment in expected {
+        assert!(
+            stderr.contains(fragment),
+            "{name}: stderr should name {fragment:?}: {stderr}"
+        );
+    }
+    assert!(!stderr.contains("panicked"), "{name}: {stderr}");
+    let entries: Vec<_> = std::fs::read_dir(&out_dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(
+        entries,
+        vec![std::ffi::OsString::from("sentinel")],
+        "{name}: output folder changed"
+    );
+    // `check` agrees.
+    let check = eventmimo(&["check", file.to_str().unwrap()]);
+    assert_eq!(check.status.code(), Some(2), "{name}: check exit code");
+}
+
+const EIGHT_ROWS_OF_THREE: &str =
+    "[[0,0,0],[0,0,0],[0,0,0],[1,0,0],[0,0,0],[0,0,0],[0,0,0],[0,1,0]]";
+
+#[test]
+fn toml_syntax_errors_give_line_and_column() {
+    rejects(
+        "syntax",
+        &PAPER_EXPERIMENT.replace("runs = 50", "runs = = 50"),
+        &["line", "column", "runs"],
+    );
+    rejects(
+        "unclosed",
+        &PAPER_EXPERIMENT.replace("l_max = 1.0\n", "l_max = [1.0\n"),
+        &["line"],
+    );
+}
+
+#[test]
+fn unknown_keys_and_wrong_types_are_named() {
+    rejects(
+        "unknown top-level key",
+        &format!("runz = 3\n{PAPER_EXPERIMENT}"),
+        &["runz"],
+    );
+    rejects(
+        "unknown model key",
+        &edit("[model]", "gravity", "9.81\ngravitation = 9.8"),
+        &["gravitation"],
+    );
+    rejects(
+        "unknown scenario key",
+        &edit("[scenario]", "horizon", "50.0\nhorizn = 3"),
+        &["horizn"],
+    );
+    rejects(
+        "unknown scheme key",
+        &edit("[[scheme]]", "drift", "\"exact\"\nlmax = 1"),
+        &["lmax"],
+    );
+    rejects("wrong type", &edit("", "runs", "\"many\""), &["runs"]);
+    rejects(
+        "wrong enum value",
+        &edit("[[scheme]]", "precoder", "\"zero_forcing\""),
+        &["zero_forcing"],
+    );
+    rejects(
+        "matrix of strings",
+        &edit("[model]", "state_weight", "\"ten\""),
+        &["state_weight"],
+    );
+}
+
+#[test]
+fn matrices_that_do_not_fit_the_model() {
+    rejects(
+        "A",
+        &edit(
+            "[model]",
+            "gravity",
+            "9.81\ncontinuous_a = [[1, 2], [3, 4]]",
+        ),
+        &["model.continuous_a", "8×8"],
+    );
+    rejects(
+        "B",
+        &edit(
+            "[model]",
+            "gravity",
+            &format!("9.81\ncontinuous_b = {EIGHT_ROWS_OF_THREE}"),
+        ),
+        &["model.continuous_b", "8×2"],
+    );
+    rejects(
+        "C",
+        &edit("[model]", "formation_selector", "[1, 1, 0]"),
+        &["model.formation_selector"],
+    );
+    rejects(
+        "P",
+        &edit("[model]", "lyapunov_weight", "[1, 0, 0, 0, 1, 0, 0, 0, 0]"),
+        &["model.lyapunov_weight"],
+    );
+    rejects(
+        "Q",
+        &edit("[model]", "state_weight", "[[1, 0], [0, 1]]"),
+        &["model.state_weight"],
+    );
+    rejects(
+        "R",
+        &edit("[model]", "input_weight", "[1, 1, 1]"),
+        &["model.input_weight", "2×2"],
+    );
+    rejects(
+        "W",
+        &edit("[model]", "leader_noise", "[1e-5, 1e-5]"),
+        &["model.leader_noise"],
+    );
+    rejects(
+        "s̄",
+        &edit("[model]", "formation_offset", "[0, 2.5]"),
+        &["model.formation_offset", "8"],
+    );
+    rejects(
+        "antennas",
+        &edit("[link]", "leader_antennas", "0"),
+        &["link.leader_antennas"],
+    );
+    rejects(
+        "too many antennas",
+        &edit("[link]", "follower_antennas", "100000"),
+        &["link.follower_antennas"],
+    );
+}
+
+#[test]
+fn matrices_that_must_be_symmetric_or_definite() {
+    let asymmetric = "[[1,1,0,0,0,0,0,0],[0,1,0,0,0,0,0,0],[0,0,1,0,0,0,0,0],[0,0,0,1,0,0,0,0],[0,0,0,0,1,0,0,0],[0,0,0,0,0,1,0,0],[0,0,0,0,0,0,1,0],[0,0,0,0,0,0,0,1]]";
+    rejects(
+        "P not symmetric",
+        &edit("[model]", "lyapunov_weight", asymmetric),
+        &["model.lyapunov_weight", "symmetric"],
+    );
+    rejects(
+        "W not PSD",
+        &edit("[model]", "leader_noise", "-1e-5"),
+        &["model.leader_noise", "semidefinite"],
+    );
+    rejects(
+        "R not PD",
+        &edit("[model]", "input_weight", "0"),
+        &["model.input_weight", "definite"],
+    );
+    rejects(
+        "Q_u not PSD",
+        &edit("[model]", "leader_input_covariance", "[0.3, -0.3]"),
+        &["model.leader_input_covariance"],
+    );
+}
+
+#[test]
+fn non_finite_numbers_anywhere() {
+    rejects(
+        "nan in C",
+        &edit(
+            "[model]",
+            "formation_selector",
+            "[1, 1, 0, 0, nan, 0, 0, 0]",
+        ),
+        &["model.formation_selector", "finite"],
+    );
+    rejects(
+        "inf in Q",
+        &edit("[model]", "state_weight", "inf"),
+        &["model.state_weight"],
+    );
+    rejects(
+        "nan sample time",
+        &edit("[model]", "sample_time", "nan"),
+        &["model.sample_time"],
+    );
+    rejects(
+        "inf gravity",
+        &edit("[model]", "gravity", "inf"),
+        &["model.gravity"],
+    );
+    rejects(
+        "nan power",
+        &edit("[link]", "max_power", "nan"),
+        &["link.max_power"],
+    );
+    rejects(
+        "inf speed",
+        &edit("[scenario]", "cruise_speed", "inf"),
+        &["scenario.cruise_speed"],
+    );
+    rejects(
+        "nan SNR",
+        &PAPER_EXPERIMENT.replace("snr_db = 15.0", "snr_db = nan"),
+        &["sweep[1].snr_db"],
+    );
+    rejects(
+        "inf L_max",
+        &PAPER_EXPERIMENT.replace("l_max = 1.0\n", "l_max = inf\n"),
+        &["sweep[0].l_max"],
+    );
+    rejects(
+        "inf interval",
+        &PAPER_EXPERIMENT.replace("interval = \"proposed\"", "interval = inf"),
+        &["scheme[1].interval"],
+    );
+    rejects(
+        "nan trajectory",
+        &edit("[trajectory]", "snr_db", "nan"),
+        &["trajectory.snr_db"],
+    );
+}
+
+#[test]
+fn values_out_of_range() {
+    rejects("runs = 0", &edit("", "runs", "0"), &["runs"]);
+    rejects(
+        "horizon = 0",
+        &edit("[scenario]", "horizon", "0.0"),
+        &["scenario.horizon"],
+    );
+    rejects(
+        "horizon too long",
+        &edit("[scenario]", "horizon", "1e9"),
+        &["scenario.horizon"],
+    );
+    rejects(
+        "L_max < 0",
+        &PAPER_EXPERIMENT.replace("l_max = 1.0\n", "l_max = -1.0\n"),
+        &["sweep[0].l_max"],
+    );
+    rejects(
+        "P_max = 0",
+        &edit("[link]", "max_power", "0.0"),
+        &["link.max_power"],
+    );
+    rejects(
+        "P_max < 0",
+        &edit("[link]", "max_power", "-1.0"),
+        &["link.max_power"],
+    );
+    rejects(
+        "q = 0",
+        &edit("[link]", "state_bound", "0.0"),
+        &["link.state_bound"],
+    );
+    rejects(
+        "sample time < 0",
+        &edit("[model]", "sample_time", "-0.1"),
+        &["model.sample_time"],
+    );
+    rejects(
+        "swerve backwards",
+        &edit("[scenario]", "swerve_end", "5.0"),
+        &["scenario.swerve_end"],
+    );
+    rejects(
+        "interval < 1",
+        &PAPER_EXPERIMENT.replace("interval = \"proposed\"", "interval = 0.5"),
+        &["scheme[1].interval"],
+    );
+    rejects(
+        "trajectory realization",
+        &edit("[trajectory]", "realization", "50"),
+        &["trajectory.realization"],
+    );
+}
+
+#[test]
+fn empty_or_dangling_structure() {
+    rejects(
+        "empty SNR list",
+        &PAPER_EXPERIMENT.replace("snr_db = 15.0", "snr_db = []"),
+        &["sweep[1].snr_db", "empty"],
+    );
+    let no_sweeps: String = PAPER_EXPERIMENT
+        .split("[[sweep]]")
+        .next()
+        .unwrap()
+        .to_string();
+    rejects("no sweeps", &no_sweeps, &["sweep"]);
+    rejects(
+        "unknown matched scheme",
+        &PAPER_EXPERIMENT.replace("interval = \"proposed\"", "interval = \"propsed\""),
+        &["scheme[1].interval", "propsed"],
+    );
+    rejects(
+        "duplicate scheme",
+        &PAPER_EXPERIMENT.replace("name = \"baseline\"", "name = \"proposed\""),
+        &["scheme[1].name"],
+    );
+    rejects(
+        "figure of unknown sweep",
+        &PAPER_EXPERIMENT.replace("sweep = \"lmax_sweep\"", "sweep = \"lmax\""),
+        &["figure[3].sweep"],
+    );
+    rejects(
+        "unknown paper values",
+        &PAPER_EXPERIMENT.replace("reference = \"fig3c_snr_interval\"", "reference = \"fig9\""),
+        &["figure[2].reference"],
+    );
+    rejects(
+        "bad name",
+        &edit("", "name", "\"my experiment\""),
+        &["name"],
+    );
+}
+
+#[test]
+fn a_plant_the_lqr_cannot_stabilise() {
+    let no_input = "[[0,0],[0,0],[0,0],[0,0],[0,0],[0,0],[0,0],[0,0]]";
+    rejects(
+        "B = 0",
+        &edit(
+            "[model]",
+            "gravity",
+            &format!("9.81\ncontinuous_b = {no_input}"),
+        ),
+        &["model", "stabilisable"],
+    );
+}
+
+#[test]
+fn bad_flags() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let o = out.to_str().unwrap();
+    for args in [
+        vec!["reproduce", "--runs", "0", "--out", o],
+        vec!["reproduce", "--threads", "0", "--out", o],
+        vec!["reproduce", "--runs", "many", "--out", o],
+        vec!["reproduce", "--resume", "--force", "--out", o],
+        vec!["reproduce", "--frobnicate"],
+        vec!["run", "/no/such/file.toml", "--out", o],
+        vec!["simulate", "--scheme", "nobody"],
+        vec!["simulate", "--l-max", "-1"],
+        vec!["simulate", "--snr-db", "nan"],
+        vec!["simulate", "--interval", "0.5", "--scheme", "baseline"],
+    ] {
+        let r = eventmimo(&args);
+        let stderr = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+        assert!(!out.exists(), "{args:?} created the output folder");
+    }
+    let help = eventmimo(&["run", "--help"]);
+    let text = String::from_utf8_lossy(&help.stdout);
+    for option in [
+        "--out",
+        "--runs",
+        "--threads",
+        "--resume",
+        "--force",
+        "default",
+    ] {
+        assert!(text.contains(option), "run --help lacks {option}");
+    }
+    let help = eventmimo(&["simulate", "--help"]);
+    let text = String::from_utf8_lossy(&help.stdout);
+    for option in [
+        "--experiment",
+        "--scheme",
+        "--snr-db",
+        "--l-max",
+        "--seed",
+        "--point-key",
+        "--realization",
+        "--trace",
+    ] {
+        assert!(text.contains(option), "simulate --help lacks {option}");
+    }
+}
+
+/// The sentinel test of `rejects` also holds for a folder that does not exist yet.
+#[test]
+fn no_folder_is_created_for_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("bad.toml");
+    std::fs::write(&file, edit("", "runs", "0")).unwrap();
+    let out = dir.path().join("never");
+    let r = eventmimo(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(r.status.code(), Some(2));
+    assert!(!Path::new(&out).exists());
+}

@@ -1,0 +1,288 @@
+//! Nothing is lost (issue "Robustness"): a sweep killed with SIGKILL resumes with only the
+//! missing points and ends byte-identical to an uninterrupted run; a folder holding another
+//! experiment's results is refused unless --force; a failure during a run names the
+//! realization, writes no result file, and its replay command reproduces it.
+
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn eventmimo(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_eventmimo"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+/// An experiment of many short points, so that a kill lands in the middle of the sweep.
+fn many_points(name: &str, points: usize) -> String {
+    let snrs: Vec<String> = (0..points)
+        .map(|i| format!("{}", -5.0 + 35.0 * i as f64 / points as f64))
+        .collect();
+    format!(
+        r#"name = "{name}"
+runs = 20
+seed = 7
+[[scheme]]
+name = "proposed"
+trigger = "event"
+precoder = "lyapunov_drift"
+[[scheme]]
+name = "baseline"
+trigger = "periodic"
+precoder = "water_filling"
+interval = "proposed"
+[[sweep]]
+name = "snr"
+snr_db = [{}]
+l_max = 1.0
+[[sweep]]
+name = "lmax"
+snr_db = 15.0
+l_max = [0.5, 1.0, 2.0]
+"#,
+        snrs.join(", ")
+    )
+}
+
+/// Finished points: `S-P.json` files (temporaries are hidden: `.S-P.tmp-PID.json`).
+fn recorded(dir: &Path) -> usize {
+    std::fs::read_dir(dir.join(".eventmimo/points"))
+        .map(|d| {
+            d.filter(|e| {
+                !e.as_ref()
+                    .unwrap()
+                    .file_name()
+                    .to_string_lossy()
+                    .starts_with('.')
+            })
+            .count()
+        })
+        .unwrap_or(0)
+}
+
+#[test]
+fn a_killed_sweep_resumes_to_the_same_bytes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("many.toml");
+    let total = 120 + 3;
+    std::fs::write(&file, many_points("many", 120)).unwrap();
+    let (killed, clean) = (tmp.path().join("killed"), tmp.path().join("clean"));
+
+    let mut child = Command::new(env!("CARGO_BIN_EXE_eventmimo"))
+        .args([
+            "run",
+            file.to_str().unwrap(),
+            "--out",
+            killed.to_str().unwrap(),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while recorded(&killed) < 4 {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "no point was recorded"
+        );
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    child.kill().unwrap(); // SIGKILL: no chance to clean up.
+    child.wait().unwrap();
+    let done = recorded(&killed);
+    assert!(
+        done >= 4 && done < total,
+        "killed after {done} of {total} points"
+    );
+    assert!(
+        !killed.join("snr.csv").exists(),
+        "results must not exist before the sweep finished"
+    );
+    let leftovers: Vec<String> = std::fs::read_dir(killed.join(".eventmimo/points"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with('.'))
+        .collect();
+    // A point killed while being written leaves at most one temporary file, never a partial point.
+    assert!(
+        leftovers.len() <= 1 && leftovers.iter().all(|n| n.contains(".tmp-")),
+        "{leftovers:?}"
+    );
+
+    let resumed = eventmimo(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        killed.to_str().unwrap(),
+        "--resume",
+    ]);
+    assert!(
+        resumed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&resumed.stderr)
+    );
+    let note = String::from_utf8_lossy(&resumed.stderr);
+    let reused: usize = note
+        .split("resuming: ")
+        .nth(1)
+        .and_then(|s| s.split(' ').next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("no resume note in {note}"));
+    assert_eq!(
+        reused, done,
+        "every finished point is reused, and only those"
+    );
+
+    let uninterrupted = eventmimo(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        clean.to_str().unwrap(),
+    ]);
+    assert!(uninterrupted.status.success());
+    for name in ["snr.csv", "lmax.csv", "report.md"] {
+        let (a, b) = (
+            std::fs::read(killed.join(name)).unwrap(),
+            std::fs::read(clean.join(name)).unwrap(),
+        );
+        assert!(a == b, "{name} differs after resuming");
+    }
+}
+
+#[test]
+fn another_experiments_folder_is_refused_unless_forced() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b) = (tmp.path().join("a.toml"), tmp.path().join("b.toml"));
+    std::fs::write(&a, many_points("first", 2)).unwrap();
+    std::fs::write(&b, many_points("second", 3)).unwrap();
+    let out = tmp.path().join("out");
+    let o = out.to_str().unwrap();
+    assert!(
+        eventmimo(&["run", a.to_str().unwrap(), "--out", o])
+            .status
+            .success()
+    );
+    let before = std::fs::read(out.join("snr.csv")).unwrap();
+
+    let refused = eventmimo(&["run", b.to_str().unwrap(), "--out", o]);
+    assert_eq!(refused.status.code(), Some(2));
+    let message = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        message.contains("another experiment") && message.contains("--force"),
+        "{message}"
+    );
+    assert_eq!(
+        std::fs::read(out.join("snr.csv")).unwrap(),
+        before,
+        "refused run changed the results"
+    );
+    // So is a different number of realizations of the same file.
+    assert_eq!(
+        eventmimo(&["run", a.to_str().unwrap(), "--out", o, "--runs", "3"])
+            .status
+            .code(),
+        Some(2)
+    );
+
+    // The same experiment again is fine; --force replaces another one.
+    assert!(
+        eventmimo(&["run", a.to_str().unwrap(), "--out", o])
+            .status
+            .success()
+    );
+    assert_eq!(std::fs::read(out.join("snr.csv")).unwrap(), before);
+    assert!(
+        eventmimo(&["run", b.to_str().unwrap(), "--out", o, "--force"])
+            .status
+            .success()
+    );
+    assert_ne!(std::fs::read(out.join("snr.csv")).unwrap(), before);
+
+    // Results of unknown origin (a summary without a record) are protected too.
+    let stray = tmp.path().join("stray");
+    std::fs::create_dir(&stray).unwrap();
+    std::fs::write(stray.join("summary.json"), "{}").unwrap();
+    assert_eq!(
+        eventmimo(&["run", a.to_str().unwrap(), "--out", stray.to_str().unwrap()])
+            .status
+            .code(),
+        Some(2)
+    );
+}
+
+/// A swerve of 10³⁰⁰ m overflows the states: the run stops with exit code 1, names the
+/// sweep, point, scheme and realization, writes no result, and its replay command
+/// reproduces the failure.
+#[test]
+fn a_failing_realization_is_named_and_replayable() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("overflow.toml");
+    let text = many_points("overflow", 2).replacen(
+        "[[scheme]]",
+        "[scenario]\nswerve_offset = 1e300\n\n[[scheme]]",
+        1,
+    );
+    std::fs::write(&file, text).unwrap();
+    let out = tmp.path().join("out");
+    let r = eventmimo(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let message = String::from_utf8_lossy(&r.stderr).into_owned();
+    assert_eq!(r.status.code(), Some(1), "{message}");
+    for fragment in [
+        "sweep \"snr\"",
+        "point 0",
+        "scheme \"proposed\"",
+        "realization",
+        "non-finite",
+        "replay it with: eventmimo simulate",
+    ] {
+        assert!(
+            message.contains(fragment),
+            "missing {fragment:?} in {message}"
+        );
+    }
+    assert!(!out.join("snr.csv").exists() && !out.join("report.md").exists());
+    assert!(!message.contains("panicked"));
+
+    let replay = message.split("replay it with: ").nth(1).unwrap().trim();
+    let args: Vec<&str> = replay.split_whitespace().skip(1).collect();
+    let again = eventmimo(&args);
+    assert_eq!(
+        again.status.code(),
+        Some(1),
+        "replay: {}",
+        String::from_utf8_lossy(&again.stderr)
+    );
+    assert!(String::from_utf8_lossy(&again.stderr).contains("non-finite"));
+}
+
+/// `simulate --trace` writes the per-slot trace of every scheme.
+#[test]
+fn simulate_writes_its_trace() {
+    let tmp = tempfile::tempdir().unwrap();
+    let trace = tmp.path().join("trace.csv");
+    let r = eventmimo(&[
+        "simulate",
+        "--snr-db",
+        "0",
+        "--seed",
+        "3",
+        "--trace",
+        trace.to_str().unwrap(),
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let text = std::fs::read_to_string(&trace).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header.len(), 6 + 3 * 8);
+    assert_eq!(&header[..4], &["scheme", "slot", "time_s", "transmitted"]);
+    let rows: Vec<&str> = lines.collect();
+    assert_eq!(rows.len(), 2 * 500);
+    assert!(rows.iter().all(|r| r.split(',').count() == header.len()));
+    assert!(rows.iter().any(|r| r.starts_with("baseline,")));
+}
