@@ -95,4 +95,14 @@ fn main() {
     }
     let current = score(&base, base.scenario);
     println!("paper.toml's scenario: {:.3} | {}", current.0, current.1);
+    let spec = Scenario {
+        cruise_speed: 1.5,
+        ramp_duration: 4.0,
+        swerve_offset: 1.5,
+        swerve_start: 20.0,
+        swerve_end: 35.0,
+        ..base.scenario
+    };
+    let start = score(&base, spec);
+    println!("SPEC 3's starting point: {:.3} | {}", start.0, start.1);
 }

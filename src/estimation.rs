@@ -184,61 +184,20 @@ impl PriorModes {
         let groups = uncoupled_groups(covariance);
         for group in groups.iter().take_while(|g| g.len > 0) {
             let states = &group.states[..group.len];
-            match states.len() {
-                1 => {
-                    values[filled] = covariance[(states[0], states[0])];
-                    vectors[(states[0], filled)] = 1.0;
-                }
-                2 => block_modes::<2>(
-                    covariance,
-                    states,
-                    &mut values[filled..],
-                    &mut vectors,
-                    filled,
-                )?,
-                3 => block_modes::<3>(
-                    covariance,
-                    states,
-                    &mut values[filled..],
-                    &mut vectors,
-                    filled,
-                )?,
-                4 => block_modes::<4>(
-                    covariance,
-                    states,
-                    &mut values[filled..],
-                    &mut vectors,
-                    filled,
-                )?,
-                5 => block_modes::<5>(
-                    covariance,
-                    states,
-                    &mut values[filled..],
-                    &mut vectors,
-                    filled,
-                )?,
-                6 => block_modes::<6>(
-                    covariance,
-                    states,
-                    &mut values[filled..],
-                    &mut vectors,
-                    filled,
-                )?,
-                7 => block_modes::<7>(
-                    covariance,
-                    states,
-                    &mut values[filled..],
-                    &mut vectors,
-                    filled,
-                )?,
-                _ => block_modes::<STATE_DIM>(
-                    covariance,
-                    states,
-                    &mut values[filled..],
-                    &mut vectors,
-                    filled,
-                )?,
+            // Each block size is its own fixed-size (stack) decomposition.
+            macro_rules! by_size {
+                ($($size:literal),*) => {
+                    match states.len() {
+                        1 => {
+                            values[filled] = covariance[(states[0], states[0])];
+                            vectors[(states[0], filled)] = 1.0;
+                        }
+                        $($size => block_modes::<$size>(covariance, states, &mut values[filled..], &mut vectors, filled)?,)*
+                        _ => block_modes::<STATE_DIM>(covariance, states, &mut values[filled..], &mut vectors, filled)?,
+                    }
+                };
             }
+            by_size!(2, 3, 4, 5, 6, 7);
             filled += states.len();
         }
         let trace = covariance.trace();

@@ -5,7 +5,7 @@
 //! ```text
 //! A = Q T Qᴴ,   A Hermitian, T real symmetric tridiagonal, Q unitary (Householder)
 //! T = Z Λ Zᵀ,   T = tridiag(e, d, e),   Z orthogonal (accumulated rotations)
-//! A x,  A Σ Aᵀ,  ⟨W, Σ⟩ = Σᵢⱼ Wᵢⱼ Σᵢⱼ   with A, W stored as their non-zero entries
+//! A x,  A Σ Aᵀ + Q,  ⟨W, Σ⟩ = Σᵢⱼ Wᵢⱼ Σᵢⱼ   with A, W stored as their non-zero entries
 //! ```
 //!
 //! The implicit QL iteration with Wilkinson shifts (EISPACK `tql2`; Numerical Recipes
@@ -308,32 +308,6 @@ impl SparseMatrix {
         }
         out
     }
-
-    /// `M S Mᵀ` for a symmetric `S` (see [`Self::symmetric_congruence`], which this equals
-    /// up to the symmetrisation).
-    pub fn congruence(&self, s: &StateMatrix) -> StateMatrix {
-        let n = STATE_DIM;
-        let mut u = StateMatrix::zeros();
-        {
-            let (src, dst) = (s.as_slice(), u.as_mut_slice());
-            for (j, k, v) in self.entries() {
-                for r in 0..n {
-                    dst[j * n + r] += v * src[k * n + r];
-                }
-            }
-        }
-        let ut = u.transpose();
-        let mut out = StateMatrix::zeros();
-        {
-            let (src, dst) = (ut.as_slice(), out.as_mut_slice());
-            for (j, k, v) in self.entries() {
-                for r in 0..n {
-                    dst[j * n + r] += v * src[k * n + r];
-                }
-            }
-        }
-        out
-    }
 }
 
 #[cfg(test)]
@@ -474,7 +448,6 @@ mod tests {
                     <= 1e-13 * (1.0 + m.norm() * s.norm())
             );
             let expected = m * s * m.transpose();
-            assert!((sparse.congruence(&s) - expected).norm() <= 1e-13 * (1.0 + expected.norm()));
             let q = l.transpose() * l;
             let symmetric = sparse.symmetric_congruence(&s, &q);
             assert_eq!(symmetric, symmetric.transpose());

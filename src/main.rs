@@ -6,13 +6,11 @@
 use clap::{Args, Parser, Subcommand};
 use eventmimo::experiments::{
     Experiment, ExperimentFile, ExperimentResults, FailedRealization, PAPER_EXPERIMENT, RunFailure,
-    SchemeSpec, Trace, TriggerSpec, claims, run_experiment,
+    Trace, TriggerSpec, claims, run_experiment,
 };
 use eventmimo::output::record::{OpenMode, RecordError, RunRecord};
 use eventmimo::output::{self, RunSummary, csv, report, write_atomic};
-use eventmimo::simulation::{
-    RealizationSeed, RunMetrics, Scheme, SimConfig, TriggerPolicy, simulate_with_trace,
-};
+use eventmimo::simulation::{RealizationSeed, RunMetrics, SimConfig, simulate_with_trace};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::fmt::Write as _;
 use std::io::{IsTerminal, Write};
@@ -441,7 +439,14 @@ fn simulate(o: &SimulateOptions) -> Result<(), Failure> {
         if !wanted && !needed_later {
             continue;
         }
-        let scheme = scheme_for(spec, o, &metrics)?;
+        let point = eventmimo::experiments::Point {
+            snr_db: o.snr_db,
+            l_max: o.l_max,
+        };
+        let scheme = spec.at(&point, |r| {
+            o.interval
+                .or_else(|| metrics[r].and_then(|m| m.interval_slots()))
+        });
         scheme
             .validate()
             .map_err(|e| Failure::Input(e.to_string()))?;
@@ -488,34 +493,4 @@ fn simulate(o: &SimulateOptions) -> Result<(), Failure> {
     }
     emit(&out);
     Ok(())
-}
-
-/// The concrete scheme of `spec` for `simulate`.
-fn scheme_for(
-    spec: &SchemeSpec,
-    o: &SimulateOptions,
-    earlier: &[Option<RunMetrics>],
-) -> Result<Scheme, Failure> {
-    use eventmimo::experiments::IntervalSpec;
-    let trigger = match spec.trigger {
-        TriggerSpec::Event { drift } => TriggerPolicy::Event {
-            l_max: o.l_max,
-            drift,
-        },
-        TriggerSpec::Periodic(IntervalSpec::Slots(interval)) => {
-            TriggerPolicy::Periodic { interval }
-        }
-        TriggerSpec::Periodic(IntervalSpec::MatchedTo(reference)) => TriggerPolicy::Periodic {
-            interval: match o.interval {
-                Some(i) => i,
-                None => earlier[reference]
-                    .and_then(|m| m.interval_slots())
-                    .unwrap_or(f64::INFINITY),
-            },
-        },
-    };
-    Ok(Scheme {
-        trigger,
-        precoder: spec.precoder,
-    })
 }

@@ -25,7 +25,7 @@ pub use monte_carlo::{
 
 use crate::model::Model;
 use crate::scenario::Scenario;
-use crate::simulation::{LinkParams, PrecoderKind};
+use crate::simulation::{LinkParams, PrecoderKind, Scheme, TriggerPolicy};
 use crate::trigger::DriftForm;
 use serde::{Deserialize, Serialize};
 
@@ -90,6 +90,30 @@ pub struct SchemeSpec {
     pub trigger: TriggerSpec,
     /// How it precodes.
     pub precoder: PrecoderKind,
+}
+
+impl SchemeSpec {
+    /// The concrete scheme at point `p`; a periodic scheme matched to scheme `i` takes
+    /// `matched_interval(i)`, and never transmits when that is `None` (its reference never
+    /// transmitted).
+    pub fn at(&self, p: &Point, matched_interval: impl Fn(usize) -> Option<f64>) -> Scheme {
+        let trigger = match self.trigger {
+            TriggerSpec::Event { drift } => TriggerPolicy::Event {
+                l_max: p.l_max,
+                drift,
+            },
+            TriggerSpec::Periodic(IntervalSpec::Slots(interval)) => {
+                TriggerPolicy::Periodic { interval }
+            }
+            TriggerSpec::Periodic(IntervalSpec::MatchedTo(index)) => TriggerPolicy::Periodic {
+                interval: matched_interval(index).unwrap_or(f64::INFINITY),
+            },
+        };
+        Scheme {
+            trigger,
+            precoder: self.precoder,
+        }
+    }
 }
 
 /// A scheme's trigger, before a point fixes `L_max` or a matched interval.

@@ -7,7 +7,7 @@
 //! matched periodic scheme needs the average interval of an earlier one.
 
 use super::stats::{Accumulator, Summary};
-use super::{Experiment, IntervalSpec, Point, SchemeSpec, TriggerSpec};
+use super::{Experiment, Point, SchemeSpec};
 use crate::simulation::{
     RealizationSeed, RunMetrics, Scheme, SimConfig, SimError, SlotRecord, TriggerPolicy, simulate,
     simulate_with_trace,
@@ -86,6 +86,19 @@ impl SchemeResult {
     /// `ΔT/T_s` = total slots / total transmissions; `None` without transmissions.
     pub fn interval_slots(&self) -> Option<f64> {
         (self.transmissions > 0).then(|| self.slots as f64 / self.transmissions as f64)
+    }
+
+    /// A figure's metric: `(mean, 95% half-width, median)`; the interval, a pooled ratio,
+    /// has neither, and is `None` without transmissions.
+    pub fn metric(&self, y: super::FigureY) -> Option<(f64, Option<f64>, Option<f64>)> {
+        use super::FigureY;
+        let summary = |s: &Summary| Some((s.mean, s.ci95, Some(s.median)));
+        match y {
+            FigureY::Deviation => summary(&self.deviation),
+            FigureY::InputPower => summary(&self.input_power),
+            FigureY::Energy => summary(&self.energy),
+            FigureY::IntervalSlots => self.interval_slots().map(|v| (v, None, None)),
+        }
     }
 }
 
@@ -286,22 +299,7 @@ fn config_at(experiment: &Experiment, p: &Point) -> SimConfig {
 
 /// The concrete scheme of `spec` at point `p`, given the results of the earlier schemes.
 fn scheme_at(spec: &SchemeSpec, p: &Point, earlier: &[SchemeResult]) -> Scheme {
-    let trigger = match spec.trigger {
-        TriggerSpec::Event { drift } => TriggerPolicy::Event {
-            l_max: p.l_max,
-            drift,
-        },
-        TriggerSpec::Periodic(IntervalSpec::Slots(interval)) => {
-            TriggerPolicy::Periodic { interval }
-        }
-        TriggerSpec::Periodic(IntervalSpec::MatchedTo(index)) => TriggerPolicy::Periodic {
-            interval: earlier[index].interval_slots().unwrap_or(f64::INFINITY),
-        },
-    };
-    Scheme {
-        trigger,
-        precoder: spec.precoder,
-    }
+    spec.at(p, |index| earlier[index].interval_slots())
 }
 
 fn periodic_interval(scheme: &Scheme) -> Option<f64> {

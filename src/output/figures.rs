@@ -8,7 +8,7 @@
 
 use super::{OutputError, commit, temporary_path, write_atomic};
 use crate::experiments::reference::lookup;
-use crate::experiments::{FigureSpec, FigureX, FigureY, SchemeResult, SweepResult, Trace};
+use crate::experiments::{FigureSpec, FigureX, FigureY, SweepResult, Trace};
 use crate::plant::index;
 use plotters::coord::Shift;
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
@@ -68,20 +68,6 @@ const PALETTE: [RGBColor; 6] = [
 ];
 const TEX_COLORS: [&str; 6] = ["red", "blue", "green!60!black", "orange", "violet", "black"];
 
-/// The value of a metric for one scheme at one point, with its confidence half-width.
-fn metric(s: &SchemeResult, y: FigureY) -> Option<(f64, Option<f64>, Option<f64>)> {
-    match y {
-        FigureY::Deviation => Some((s.deviation.mean, s.deviation.ci95, Some(s.deviation.median))),
-        FigureY::InputPower => Some((
-            s.input_power.mean,
-            s.input_power.ci95,
-            Some(s.input_power.median),
-        )),
-        FigureY::IntervalSlots => s.interval_slots().map(|v| (v, None, None)),
-        FigureY::Energy => Some((s.energy.mean, s.energy.ci95, Some(s.energy.median))),
-    }
-}
-
 fn labels(x: FigureX, y: FigureY) -> [&'static str; 4] {
     let (xl, xt) = match x {
         FigureX::SnrDb => ("SNR (dB)", "SNR (dB)"),
@@ -116,7 +102,7 @@ pub fn sweep_figure(spec: &FigureSpec, sweep: &SweepResult) -> Figure {
                 FigureX::LMax => Some(point.point.l_max),
                 FigureX::IntervalSlots => s.interval_slots(),
             };
-            if let (Some(x), Some((y, ci, med))) = (x, metric(s, spec.y)) {
+            if let (Some(x), Some((y, ci, med))) = (x, s.metric(spec.y)) {
                 mean.push((x, y, ci));
                 if let Some(m) = med {
                     median.push((x, m, None));

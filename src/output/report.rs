@@ -4,7 +4,7 @@
 
 use crate::experiments::claims::{self, Claim};
 use crate::experiments::reference::lookup;
-use crate::experiments::{Experiment, FigureX, FigureY, SchemeResult, SweepResult};
+use crate::experiments::{Experiment, FigureX, SweepResult};
 use std::fmt::Write as _;
 
 /// The calibration targets of the reproduction (issue "Reproduce the paper"): the proposed
@@ -63,19 +63,6 @@ pub fn calibration(results: &[SweepResult]) -> Option<Calibration> {
         interval: interval?,
         deviation: deviation?,
     })
-}
-
-fn value(s: &SchemeResult, y: FigureY) -> Option<(f64, Option<f64>, Option<f64>)> {
-    match y {
-        FigureY::Deviation => Some((s.deviation.mean, s.deviation.ci95, Some(s.deviation.median))),
-        FigureY::InputPower => Some((
-            s.input_power.mean,
-            s.input_power.ci95,
-            Some(s.input_power.median),
-        )),
-        FigureY::IntervalSlots => s.interval_slots().map(|v| (v, None, None)),
-        FigureY::Energy => Some((s.energy.mean, s.energy.ci95, Some(s.energy.median))),
-    }
 }
 
 fn num(v: f64) -> String {
@@ -219,7 +206,7 @@ fn write_figure_table(
                 FigureX::LMax => Some(p.point.l_max),
                 FigureX::IntervalSlots => s.interval_slots(),
             };
-            let Some((mean, ci, median)) = value(s, fig.y) else {
+            let Some((mean, ci, median)) = s.metric(fig.y) else {
                 continue;
             };
             let paper = x.and_then(|x| reference.and_then(|r| r.value_at(&s.scheme, x)));
