@@ -482,20 +482,7 @@ mod tests {
             }
             let (mut d, mut e) = (vec![0.0; n], vec![0.0; n]);
             let q = hermitian_tridiagonal(a.clone(), &mut d, &mut e);
-            let t = DMatrix::from_fn(n, n, |i, j| {
-                C64::new(
-                    if i == j {
-                        d[i]
-                    } else if i + 1 == j {
-                        e[i]
-                    } else if j + 1 == i {
-                        e[j]
-                    } else {
-                        0.0
-                    },
-                    0.0,
-                )
-            });
+            let t = dense(&d, &e[..n - 1]).map(|x| C64::new(x, 0.0));
             let scale = a.norm().max(1e-300);
             assert!(
                 (&q * t * q.adjoint() - &a).norm() <= 1e-13 * scale * n as f64,
