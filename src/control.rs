@@ -237,7 +237,7 @@ fn check_dimensions(
     }
     let q_min = q
         .clone()
-        .try_symmetric_eigen(f64::EPSILON, 1000)
+        .try_symmetric_eigen(f64::EPSILON, crate::estimation::EIGEN_MAX_ITERATIONS)
         .ok_or_else(|| DareError::InvalidInput("the eigenvalues of Q did not converge".into()))?
         .eigenvalues
         .min();

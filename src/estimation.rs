@@ -35,8 +35,8 @@ use nalgebra::linalg::SymmetricTridiagonal;
 use nalgebra::{Const, DefaultAllocator, DimDiff, DimSub, OMatrix, U1};
 use thiserror::Error;
 
-/// Iteration limit for the symmetric eigensolver: a non-finite input then fails instead of
-/// hanging.
+/// Iteration limit for nalgebra's symmetric eigensolver where the setup uses it (checking
+/// weights, noise roots): a non-finite input then fails instead of hanging.
 pub const EIGEN_MAX_ITERATIONS: usize = 1000;
 
 /// A failure of the filter.

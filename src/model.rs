@@ -266,7 +266,7 @@ fn noise_root(field: &'static str, w: &StateMatrix) -> Result<SparseMatrix, Mode
         StateMatrix::from_diagonal(&w.diagonal().map(|x| x.max(0.0).sqrt()))
     } else {
         let eigen = w
-            .try_symmetric_eigen(f64::EPSILON, 1000)
+            .try_symmetric_eigen(f64::EPSILON, crate::estimation::EIGEN_MAX_ITERATIONS)
             .ok_or(ModelError::OutOfRange {
                 field,
                 message: "its eigenvalues did not converge".into(),
@@ -354,7 +354,8 @@ fn check_psd(
     if (&m - m.transpose()).norm() > 1e-12 * norm {
         return Err(ModelError::NotSymmetric { field });
     }
-    let Some(eigen) = m.try_symmetric_eigen(f64::EPSILON, 1000) else {
+    let Some(eigen) = m.try_symmetric_eigen(f64::EPSILON, crate::estimation::EIGEN_MAX_ITERATIONS)
+    else {
         return Err(ModelError::OutOfRange {
             field,
             message: "its eigenvalues did not converge".into(),
