@@ -286,9 +286,9 @@ impl KalmanFilter {
     }
 
     /// The measurement update with one observation in information form (eqs. sigma_apost
-    /// and kalman_gain), given the decomposition `prior` of the current covariance (from
-    /// [`prior_modes`](Self::prior_modes)): the closed form for information in the prior's
-    /// eigenbasis, the square-root form of the module docs otherwise.
+    /// and kalman_gain), given the current covariance as `prior` (from
+    /// [`prior`](Self::prior), whose decompositions are computed only as needed): the closed
+    /// form for information in the prior's eigenbasis, Potter steps otherwise (module docs).
     pub fn update(
         &mut self,
         observation: &Information,
