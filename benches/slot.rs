@@ -10,6 +10,7 @@ use divan::{Bencher, black_box};
 use eventmimo::channel::{ChannelMatrix, ChannelModel, PrecoderMatrix, RayleighFading};
 use eventmimo::estimation::{Information, KalmanFilter, Prior, PriorModes};
 use eventmimo::experiments::{Experiment, run_point};
+use eventmimo::linalg::{hermitian_tridiagonal, tridiagonal_eigen};
 use eventmimo::model::Model;
 use eventmimo::plant::{StateMatrix, StateVector};
 use eventmimo::precoding::{LyapunovDrift, Precoder, WaterFilling, channel_modes};
@@ -131,6 +132,36 @@ mod transmission_parts {
     }
 
     #[divan::bench]
+    fn channel_gram(b: Bencher) {
+        let (h, ..) = parts();
+        b.bench(|| black_box(&h).ad_mul(black_box(&h)));
+    }
+
+    #[divan::bench]
+    fn channel_tridiagonalisation(b: Bencher) {
+        let (h, ..) = parts();
+        let gram = h.ad_mul(&h);
+        b.bench(|| {
+            let (mut d, mut e) = ([0.0; 8], [0.0; 8]);
+            let q = hermitian_tridiagonal(black_box(gram), &mut d, &mut e);
+            (q, d, e)
+        });
+    }
+
+    #[divan::bench]
+    fn channel_tridiagonal_eigen(b: Bencher) {
+        let (h, ..) = parts();
+        let (mut d0, mut e0) = ([0.0; 8], [0.0; 8]);
+        hermitian_tridiagonal(h.ad_mul(&h), &mut d0, &mut e0);
+        b.bench(|| {
+            let (mut d, mut e) = black_box((d0, e0));
+            let mut z = nalgebra::SMatrix::<f64, 8, 8>::identity();
+            tridiagonal_eigen(&mut d, &mut e, &mut z).unwrap();
+            (d, z)
+        });
+    }
+
+    #[divan::bench]
     fn prior_eigenmodes(b: Bencher) {
         let (_, filter, _) = parts();
         b.bench(|| PriorModes::new(black_box(filter.covariance())).unwrap());
@@ -181,5 +212,57 @@ mod transmission_parts {
             f.predict();
             f
         });
+    }
+}
+
+/// The random numbers of a slot: the plant noise of an idle slot (16 normals) and the
+/// channel of a transmission (64 complex normals), from the ChaCha8 streams.
+mod random_numbers {
+    use super::*;
+    use rand_distr::{Distribution, StandardNormal};
+
+    #[divan::bench]
+    fn plant_noise_16_normals(b: Bencher) {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        b.bench_local(|| {
+            let mut sum = 0.0;
+            for _ in 0..16 {
+                let x: f64 = StandardNormal.sample(&mut rng);
+                sum += x;
+            }
+            sum
+        });
+    }
+
+    #[divan::bench]
+    fn channel_draw(b: Bencher) {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut h = ChannelMatrix::<U8, U8>::zeros();
+        b.bench_local(|| {
+            rng.set_word_pos(1 << 20);
+            RayleighFading.draw(&mut rng, &mut h);
+            h[(0, 0)]
+        });
+    }
+}
+
+/// The covariance prediction `A Σ Aᵀ + W` of every slot, over all states and by axis blocks.
+mod prediction {
+    use super::*;
+    use eventmimo::linalg::{DiagonalBlocks, SparseMatrix};
+
+    #[divan::bench(args = ["whole", "blocks"])]
+    fn covariance_congruence(b: Bencher, kind: &str) {
+        let model = Model::paper();
+        let (_, filter, _) = parts();
+        let a = SparseMatrix::new(&model.a);
+        let w = model.filter_process_noise;
+        let blocks = match kind {
+            "whole" => DiagonalBlocks::whole(),
+            _ => DiagonalBlocks::of(&[&model.a, &w, filter.covariance()]),
+        };
+        assert_eq!(blocks.count(), if kind == "whole" { 1 } else { 2 });
+        let s = *filter.covariance();
+        b.bench_local(|| a.symmetric_congruence(black_box(&s), &w, &blocks));
     }
 }

@@ -28,7 +28,7 @@
 //! `I + WᵀJW` instead fails after long gaps: its entries reach 10²² and rounding swamps its
 //! unit eigenvalues.
 
-use crate::linalg::{SparseMatrix, tridiagonal_eigen};
+use crate::linalg::{DiagonalBlocks, SparseMatrix, tridiagonal_eigen};
 use crate::plant::{STATE_DIM, StateMatrix, StateVector};
 use nalgebra::allocator::Allocator;
 use nalgebra::linalg::SymmetricTridiagonal;
@@ -238,6 +238,10 @@ impl PriorModes {
 #[derive(Debug, Clone)]
 pub struct KalmanFilter {
     dynamics: SparseMatrix,
+    /// Blocks that `A`, the process noise and the covariance respect (the two axes), so
+    /// that the prediction skips the zeros between them; one block once an update couples
+    /// them.
+    blocks: DiagonalBlocks,
     process_noise: StateMatrix,
     estimate: StateVector,
     covariance: StateMatrix,
@@ -254,6 +258,7 @@ impl KalmanFilter {
     ) -> Self {
         Self {
             dynamics: SparseMatrix::new(&dynamics),
+            blocks: DiagonalBlocks::of(&[&dynamics, &process_noise, &sigma0]),
             process_noise,
             estimate: x0,
             covariance: sigma0,
@@ -274,9 +279,9 @@ impl KalmanFilter {
     /// The time update `x̂ ← A x̂`, `Σ ← A Σ Aᵀ + W` (eq. sigma_apri), kept exactly symmetric.
     pub fn predict(&mut self) {
         self.estimate = self.dynamics.mul_vector(&self.estimate);
-        self.covariance = self
-            .dynamics
-            .symmetric_congruence(&self.covariance, &self.process_noise);
+        self.covariance =
+            self.dynamics
+                .symmetric_congruence(&self.covariance, &self.process_noise, &self.blocks);
     }
 
     /// The current covariance as the prior of a transmission ([`Prior`]), for
@@ -342,6 +347,9 @@ impl KalmanFilter {
         let innovation = observation.vector - j * self.estimate;
         self.estimate += posterior_root * posterior_root.tr_mul(&innovation);
         self.covariance = symmetric_part(&(posterior_root * posterior_root.transpose()));
+        if !self.blocks.respected_by(&self.covariance) {
+            self.blocks = DiagonalBlocks::whole();
+        }
         Ok(())
     }
 }
@@ -577,6 +585,51 @@ mod tests {
             "an observed state's variance falls to ~1/d"
         );
         assert!(filter.estimate().iter().all(|v| v.is_finite()));
+    }
+
+    /// The prediction by axis blocks is the dense `A Σ Aᵀ + W` while the axes stay
+    /// uncoupled, and still is after an observation couples them (the filter then predicts
+    /// over the whole matrix).
+    #[test]
+    fn prediction_is_dense_before_and_after_a_coupling_update() {
+        let model = Model::paper();
+        let (a, w) = (model.a, model.filter_process_noise);
+        let mut filter =
+            KalmanFilter::new(a, w, StateVector::zeros(), StateMatrix::identity() * 1e-3);
+        assert_eq!(filter.blocks.count(), 2);
+        let close = |got: &StateMatrix, want: &StateMatrix| {
+            assert!(
+                (got - want).norm() <= 1e-13 * want.norm(),
+                "{got} vs {want}"
+            );
+        };
+        for _ in 0..50 {
+            let before = *filter.covariance();
+            filter.predict();
+            close(filter.covariance(), &(a * before * a.transpose() + w));
+        }
+        // The baseline's diagonal information keeps the axes apart.
+        let mut d = [0.0; STATE_DIM];
+        d[1] = 10.0;
+        d[6] = 3.0;
+        let diagonal = Information {
+            matrix: InformationMatrix::Diagonal(d),
+            vector: StateVector::repeat(0.1),
+        };
+        update(&mut filter, &diagonal).unwrap();
+        assert_eq!(filter.blocks.count(), 2);
+        // A measurement of s_x + s_y couples them.
+        let mut h = StateVector::zeros();
+        h[0] = 1.0;
+        h[4] = 1.0;
+        update(&mut filter, &Information::full(h * h.transpose(), h)).unwrap();
+        assert_eq!(filter.blocks.count(), 1);
+        assert!(filter.covariance()[(0, 4)] != 0.0);
+        for _ in 0..50 {
+            let before = *filter.covariance();
+            filter.predict();
+            close(filter.covariance(), &(a * before * a.transpose() + w));
+        }
     }
 
     #[test]

@@ -25,19 +25,80 @@ const MAX_SWEEPS: usize = 60;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct NoConvergence;
 
-/// Reduces the Hermitian matrix `a` to real symmetric tridiagonal form `A = Q T Qᴴ` by
-/// Householder reflections (LAPACK `zhetd2` with `zungtr`), writing the diagonal of `T`
-/// into `d`, its off-diagonal into `e[..n−1]`, and returning `Q`.
+/// The unitary `Q` of a Hermitian tridiagonalisation `A = Q T Qᴴ`, kept as its Householder
+/// reflections `Hₖ = I − τₖvₖvₖᴴ` and a final phase, `Q = H₀H₁⋯H_{n−3}·diag(1, …, 1, φ)`
+/// (LAPACK's compact form): applying `Q` to the few vectors that need it costs less than
+/// forming it.
+#[derive(Debug, Clone)]
+pub struct HouseholderQ<D: Dim>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    /// Column k below its sub-diagonal holds `vₖ` without its leading 1; `(k, k+1)` holds `τₖ`.
+    reflectors: OMatrix<C64, D, D>,
+    phase: C64,
+}
+
+impl<D: Dim> HouseholderQ<D>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    /// `X ← Q X` for the columns of `x`, stored one after another (`n` entries each).
+    pub fn apply(&self, x: &mut [C64]) {
+        let n = self.reflectors.nrows();
+        if n == 0 {
+            return;
+        }
+        assert!(x.len().is_multiple_of(n), "columns must have n entries");
+        let data = self.reflectors.as_slice();
+        for column in x.chunks_exact_mut(n) {
+            column[n - 1] *= self.phase;
+            // Innermost reflection first: Q x = H₀(H₁(⋯(H_{n−3} D x))).
+            for k in (0..n.saturating_sub(2)).rev() {
+                let tau = data[(k + 1) * n + k];
+                if tau == C64::new(0.0, 0.0) {
+                    continue;
+                }
+                let m0 = k + 1;
+                let tail = &data[k * n + m0 + 1..(k + 1) * n];
+                // s = τ vᴴx, then x ← x − s v, with v = (1, tail).
+                let (head, rest) = column[m0..].split_first_mut().expect("m0 < n");
+                let mut dot = *head;
+                for (vi, xi) in tail.iter().zip(rest.iter()) {
+                    dot += vi.conj() * xi;
+                }
+                let s = tau * dot;
+                *head -= s;
+                for (vi, xi) in tail.iter().zip(rest.iter_mut()) {
+                    *xi -= s * vi;
+                }
+            }
+        }
+    }
+
+    /// `Q` itself (for tests and diagnostics; the slot loop only applies it).
+    pub fn matrix(&self) -> OMatrix<C64, D, D> {
+        let (dim, _) = self.reflectors.shape_generic();
+        let mut q = OMatrix::<C64, D, D>::identity_generic(dim, dim);
+        self.apply(q.as_mut_slice());
+        q
+    }
+}
+
+/// Reduces the Hermitian matrix `a`, of which only the lower triangle is read, to real
+/// symmetric tridiagonal form `A = Q T Qᴴ` by Householder reflections (LAPACK `zhetd2`,
+/// lower), writing the diagonal of `T` into `d`, its off-diagonal into `e[..n−1]`, and
+/// returning `Q` in compact form.
 ///
 /// Each reflection `H = I − τvvᴴ` makes a column's sub-diagonal entry real (`β`) and zeroes
 /// the entries below it; `A₂₂ ← HᴴA₂₂H` is the Hermitian rank-2 update `A₂₂ − uvᴴ − vuᴴ`
-/// with `u = τA₂₂v − ½|τ|²(vᴴA₂₂v)v`. The last sub-diagonal entry is made real by a phase
-/// on the last column of `Q`.
+/// with `u = τA₂₂v − ½|τ|²(vᴴA₂₂v)v`, done on the lower triangle only, which halves it. The
+/// last sub-diagonal entry is made real by a phase on the last column of `Q`.
 pub fn hermitian_tridiagonal<D: Dim>(
     mut a: OMatrix<C64, D, D>,
     d: &mut [f64],
     e: &mut [f64],
-) -> OMatrix<C64, D, D>
+) -> HouseholderQ<D>
 where
     DefaultAllocator: Allocator<D, D> + Allocator<D>,
 {
@@ -48,15 +109,19 @@ where
         "dimensions of a, d and e must agree"
     );
     let zero = C64::new(0.0, 0.0);
-    let mut q = OMatrix::<C64, D, D>::identity_generic(dim, dim);
     let mut v = OVector::<C64, D>::from_element_generic(dim, U1, zero);
     let mut u = OVector::<C64, D>::from_element_generic(dim, U1, zero);
+    let (v, u) = (v.as_mut_slice(), u.as_mut_slice());
+    let data = a.as_mut_slice();
     for k in 0..n.saturating_sub(2) {
         let m0 = k + 1;
-        let alpha = a[(m0, k)];
-        let sigma: f64 = (m0 + 1..n).map(|i| a[(i, k)].norm_sqr()).sum();
+        let alpha = data[k * n + m0];
+        let below = &data[k * n + m0 + 1..(k + 1) * n];
+        let sigma: f64 = below.iter().map(|x| x.norm_sqr()).sum();
         if sigma == 0.0 && alpha.im == 0.0 {
+            // Already reduced: H = I, recorded as τ = 0.
             e[k] = alpha.re;
+            data[(k + 1) * n + k] = zero;
             continue;
         }
         let norm = (alpha.norm_sqr() + sigma).sqrt();
@@ -64,12 +129,27 @@ where
         let tau = (C64::new(beta, 0.0) - alpha) / beta;
         let scale = C64::new(1.0, 0.0) / (alpha - beta);
         v[m0] = C64::new(1.0, 0.0);
-        for i in m0 + 1..n {
-            v[i] = a[(i, k)] * scale;
+        for (vi, x) in v[m0 + 1..]
+            .iter_mut()
+            .zip(&mut data[k * n + m0 + 1..(k + 1) * n])
+        {
+            *vi = *x * scale;
+            // The reflection is kept where the zeroed entries were.
+            *x = *vi;
         }
-        // u = A₂₂ v, then u ← τu − ½|τ|²(vᴴA₂₂v) v.
-        for i in m0..n {
-            u[i] = (m0..n).map(|j| a[(i, j)] * v[j]).sum();
+        data[(k + 1) * n + k] = tau;
+        // u = A₂₂ v from the lower triangle: column j adds A[j+1.., j]·vⱼ below the diagonal
+        // and its conjugate's dot with v[j+1..] to entry j.
+        u[m0..].fill(zero);
+        for j in m0..n {
+            let column = &data[j * n + j..(j + 1) * n];
+            let vj = v[j];
+            let mut dot = v[j] * column[0].re;
+            for ((aij, ui), vi) in column[1..].iter().zip(&mut u[j + 1..]).zip(&v[j + 1..]) {
+                *ui += aij * vj;
+                dot += aij.conj() * vi;
+            }
+            u[j] += dot;
         }
         let vav: f64 = (m0..n).map(|i| (v[i].conj() * u[i]).re).sum();
         let shift = 0.5 * tau.norm_sqr() * vav;
@@ -78,35 +158,30 @@ where
         }
         for j in m0..n {
             let (uj, vj) = (u[j].conj(), v[j].conj());
-            for i in m0..n {
-                a[(i, j)] -= u[i] * vj + v[i] * uj;
+            let column = &mut data[j * n + j..(j + 1) * n];
+            for ((aij, ui), vi) in column.iter_mut().zip(&u[j..]).zip(&v[j..]) {
+                *aij -= ui * vj + vi * uj;
             }
         }
         e[k] = beta;
-        // Q ← Q H.
-        for r in 0..n {
-            let s: C64 = (m0..n).map(|j| q[(r, j)] * v[j]).sum::<C64>() * tau;
-            for j in m0..n {
-                q[(r, j)] -= s * v[j].conj();
-            }
-        }
     }
+    let mut phase = C64::new(1.0, 0.0);
     if n >= 2 {
         // A unit phase on the last basis vector makes the last sub-diagonal entry real.
-        let last = a[(n - 1, n - 2)];
+        let last = data[(n - 2) * n + n - 1];
         let modulus = last.norm();
         if modulus > 0.0 {
-            let phase = last / modulus;
-            for r in 0..n {
-                q[(r, n - 1)] *= phase;
-            }
+            phase = last / modulus;
         }
         e[n - 2] = modulus;
     }
     for (i, di) in d.iter_mut().enumerate() {
-        *di = a[(i, i)].re;
+        *di = data[i * n + i].re;
     }
-    q
+    HouseholderQ {
+        reflectors: a,
+        phase,
+    }
 }
 
 /// Diagonalises the symmetric tridiagonal matrix with diagonal `d` and off-diagonal `e`
@@ -217,14 +292,22 @@ fn hypot(a: f64, b: f64) -> f64 {
     }
 }
 
-/// An n×n matrix as its non-zero entries (column by column), for the model's matrices: the
-/// UAV's dynamics have 20 non-zeros of 64, its Lyapunov and noise weights are diagonal, so
-/// products with them cost a fraction of the dense ones. Exact for any matrix: a dense one
-/// simply has 64 entries.
+/// An n×n matrix as its non-zero entries, for the model's matrices: the UAV's dynamics have
+/// 20 non-zeros of 64, its Lyapunov and noise weights are diagonal, so products with them
+/// cost a fraction of the dense ones. Exact for any matrix: a dense one simply has 64
+/// entries.
+///
+/// The entries are kept twice: column by column for the reductions, and row by row so that
+/// each output of a product accumulates in registers rather than through memory (a chain
+/// of loads and stores that costs more than the arithmetic). Both orders add the terms of
+/// one output in increasing column order, so either gives the same bits.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SparseMatrix {
     entries: [(u8, u8, f64); STATE_DIM * STATE_DIM],
     len: usize,
+    /// Row i's non-zeros `(column, value)` are `by_row[row_start[i]..row_start[i + 1]]`.
+    by_row: [(u8, f64); STATE_DIM * STATE_DIM],
+    row_start: [u8; STATE_DIM + 1],
 }
 
 impl SparseMatrix {
@@ -240,13 +323,37 @@ impl SparseMatrix {
                 }
             }
         }
-        Self { entries, len }
+        let mut by_row = [(0, 0.0); STATE_DIM * STATE_DIM];
+        let mut row_start = [0u8; STATE_DIM + 1];
+        let mut next = 0;
+        for i in 0..STATE_DIM {
+            row_start[i] = next as u8;
+            for j in 0..STATE_DIM {
+                if m[(i, j)] != 0.0 {
+                    by_row[next] = (j as u8, m[(i, j)]);
+                    next += 1;
+                }
+            }
+        }
+        row_start[STATE_DIM] = next as u8;
+        Self {
+            entries,
+            len,
+            by_row,
+            row_start,
+        }
     }
 
     fn entries(&self) -> impl Iterator<Item = (usize, usize, f64)> + '_ {
         self.entries[..self.len]
             .iter()
             .map(|&(i, j, v)| (i as usize, j as usize, v))
+    }
+
+    /// Row i's non-zeros as `(column, value)`, in increasing column order.
+    #[inline(always)]
+    fn row(&self, i: usize) -> &[(u8, f64)] {
+        &self.by_row[self.row_start[i] as usize..self.row_start[i + 1] as usize]
     }
 
     /// Number of non-zero entries.
@@ -256,11 +363,40 @@ impl SparseMatrix {
 
     /// `M x`.
     pub fn mul_vector(&self, x: &StateVector) -> StateVector {
-        let mut y = StateVector::zeros();
-        for (i, j, v) in self.entries() {
-            y[i] += v * x[j];
+        StateVector::from_fn(|i, _| {
+            let mut sum = 0.0;
+            for &(j, v) in self.row(i) {
+                sum += v * x[j as usize];
+            }
+            sum
+        })
+    }
+
+    /// `out[lo..lo + L, j] = Σₖ Mⱼₖ src[lo..lo + L, k]` for every j, with `lo` the start of
+    /// j's block, all of size `L`; entries outside the blocks are left alone. Each output
+    /// column is summed in registers and stored once.
+    #[inline(always)]
+    fn combine_columns<const L: usize>(
+        &self,
+        src: &StateMatrix,
+        blocks: &DiagonalBlocks,
+        out: &mut StateMatrix,
+    ) {
+        let n = STATE_DIM;
+        let (src, dst) = (src.as_slice(), out.as_mut_slice());
+        for j in 0..n {
+            let (lo, _) = blocks.range(j);
+            let mut acc = [0.0; L];
+            for &(k, v) in self.row(j) {
+                let column: &[f64; L] = src[k as usize * n + lo..][..L]
+                    .try_into()
+                    .expect("a block of L rows");
+                for (a, s) in acc.iter_mut().zip(column) {
+                    *a += v * s;
+                }
+            }
+            dst[j * n + lo..][..L].copy_from_slice(&acc);
         }
-        y
     }
 
     /// `xᵀ M x`.
@@ -273,40 +409,120 @@ impl SparseMatrix {
         self.entries().map(|(i, j, v)| v * s[(i, j)]).sum()
     }
 
-    /// `M S Mᵀ + N` for symmetric `S` and `N`, exactly symmetric: `U = S Mᵀ` column by
-    /// column (each non-zero `Mⱼₖ` adds `Mⱼₖ·S[:, k]` to `U[:, j]`), then the lower triangle of
-    /// `M U = Uᵀ Mᵀ` the same way on `Uᵀ`, mirrored to the upper one. Both passes move
-    /// contiguous columns, and the symmetry halves the second.
-    pub fn symmetric_congruence(&self, s: &StateMatrix, n_add: &StateMatrix) -> StateMatrix {
-        let n = STATE_DIM;
+    /// `M S Mᵀ + N` for symmetric `S` and `N`, exactly symmetric, where `M`, `S` and `N`
+    /// have no entry outside the diagonal `blocks`: `U = S Mᵀ` column by column
+    /// (`U[:, j] = Σₖ Mⱼₖ S[:, k]`, over the rows of j's block only), then `M U = Uᵀ Mᵀ` the
+    /// same way on `Uᵀ`, whose lower triangle is mirrored to the upper one. The blocks (the
+    /// two axes of the UAV) halve both passes; the skipped terms are exact zeros, so the
+    /// result is the same, bit for bit, as with [`DiagonalBlocks::whole`].
+    pub fn symmetric_congruence(
+        &self,
+        s: &StateMatrix,
+        n_add: &StateMatrix,
+        blocks: &DiagonalBlocks,
+    ) -> StateMatrix {
+        let whole = DiagonalBlocks::whole();
         let mut u = StateMatrix::zeros();
-        {
-            let (src, dst) = (s.as_slice(), u.as_mut_slice());
-            for (j, k, v) in self.entries() {
-                for r in 0..n {
-                    dst[j * n + r] += v * src[k * n + r];
-                }
-            }
-        }
-        let ut = u.transpose();
         let mut out = StateMatrix::zeros();
-        {
-            let (src, dst) = (ut.as_slice(), out.as_mut_slice());
-            for (j, k, v) in self.entries() {
-                // Rows j..n of column j: the lower triangle.
-                for r in j..n {
-                    dst[j * n + r] += v * src[k * n + r];
-                }
-            }
+        // Each block size is its own unrolled loop; blocks of unequal sizes take the whole.
+        macro_rules! passes {
+            ($size:literal, $blocks:expr) => {{
+                self.combine_columns::<$size>(s, $blocks, &mut u);
+                self.combine_columns::<$size>(&u.transpose(), $blocks, &mut out);
+            }};
         }
-        for j in 0..n {
-            for r in j..n {
+        let blocks = match blocks.uniform_size() {
+            Some(4) => {
+                passes!(4, blocks);
+                blocks
+            }
+            Some(2) => {
+                passes!(2, blocks);
+                blocks
+            }
+            _ => {
+                passes!(8, &whole);
+                &whole
+            }
+        };
+        for j in 0..STATE_DIM {
+            let (_, hi) = blocks.range(j);
+            for r in j..hi {
                 let value = out[(r, j)] + 0.5 * (n_add[(r, j)] + n_add[(j, r)]);
                 out[(r, j)] = value;
                 out[(j, r)] = value;
             }
         }
         out
+    }
+}
+
+/// A partition of the states into contiguous diagonal blocks with no coupling between them:
+/// the two axes of the UAV, which neither the dynamics, the noise nor the paper's updates
+/// couple. Products that respect the blocks skip the zeros between them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DiagonalBlocks {
+    /// `(start, end)` of the block holding state i.
+    ranges: [(usize, usize); STATE_DIM],
+}
+
+impl DiagonalBlocks {
+    /// One block of all states: the partition every matrix respects.
+    pub fn whole() -> Self {
+        Self {
+            ranges: [(0, STATE_DIM); STATE_DIM],
+        }
+    }
+
+    /// The finest contiguous partition that every matrix in `matrices` respects: a cut
+    /// between states c − 1 and c where no matrix has a non-zero entry linking `..c` to
+    /// `c..`.
+    pub fn of(matrices: &[&StateMatrix]) -> Self {
+        let separates = |c: usize| {
+            matrices.iter().all(|m| {
+                (0..c).all(|i| (c..STATE_DIM).all(|j| m[(i, j)] == 0.0 && m[(j, i)] == 0.0))
+            })
+        };
+        let mut ranges = [(0, STATE_DIM); STATE_DIM];
+        let mut start = 0;
+        for c in 1..=STATE_DIM {
+            if c == STATE_DIM || separates(c) {
+                for range in &mut ranges[start..c] {
+                    *range = (start, c);
+                }
+                start = c;
+            }
+        }
+        Self { ranges }
+    }
+
+    /// `(start, end)` of the block holding state i.
+    #[inline(always)]
+    pub fn range(&self, i: usize) -> (usize, usize) {
+        self.ranges[i]
+    }
+
+    /// The common size of the blocks, if they all have one.
+    pub fn uniform_size(&self) -> Option<usize> {
+        let (lo, hi) = self.ranges[0];
+        let size = hi - lo;
+        self.ranges
+            .iter()
+            .all(|&(lo, hi)| hi - lo == size)
+            .then_some(size)
+    }
+
+    /// The number of blocks.
+    pub fn count(&self) -> usize {
+        (0..STATE_DIM).filter(|&i| self.ranges[i].0 == i).count()
+    }
+
+    /// Whether every entry of `m` outside the blocks is exactly zero.
+    pub fn respected_by(&self, m: &StateMatrix) -> bool {
+        (0..STATE_DIM).all(|j| {
+            let (lo, hi) = self.ranges[j];
+            (0..lo).chain(hi..STATE_DIM).all(|i| m[(i, j)] == 0.0)
+        })
     }
 }
 
@@ -449,13 +665,62 @@ mod tests {
             );
             let expected = m * s * m.transpose();
             let q = l.transpose() * l;
-            let symmetric = sparse.symmetric_congruence(&s, &q);
+            let symmetric = sparse.symmetric_congruence(&s, &q, &DiagonalBlocks::whole());
             assert_eq!(symmetric, symmetric.transpose());
             assert!(
                 (symmetric - (expected + q)).norm() <= 1e-13 * (1.0 + expected.norm() + q.norm())
             );
         }
         assert_eq!(SparseMatrix::new(&model.a).non_zeros(), 20);
+    }
+
+    /// The axes of the paper's model form two blocks; a product that respects them equals
+    /// the whole one bit for bit, and one coupling entry anywhere merges the blocks.
+    #[test]
+    fn diagonal_blocks_skip_only_exact_zeros() {
+        let mut next = lcg(29);
+        let model = crate::model::Model::paper();
+        let w = model.filter_process_noise;
+        let blocks = DiagonalBlocks::of(&[&model.a, &w]);
+        assert_eq!(blocks.count(), 2);
+        assert_eq!(blocks.uniform_size(), Some(4));
+        assert_eq!(blocks.range(5), (4, 8));
+        assert_eq!(DiagonalBlocks::whole().count(), 1);
+        let sparse = SparseMatrix::new(&model.a);
+        for case in 0..200 {
+            // A random covariance of the blocks' pattern.
+            let l = StateMatrix::from_fn(|i, j| {
+                if blocks.range(i) == blocks.range(j) {
+                    next()
+                } else {
+                    0.0
+                }
+            });
+            let s = l * l.transpose() * 10f64.powi(case % 12);
+            assert!(blocks.respected_by(&s));
+            let blocked = sparse.symmetric_congruence(&s, &w, &blocks);
+            let whole = sparse.symmetric_congruence(&s, &w, &DiagonalBlocks::whole());
+            assert_eq!(blocked, whole, "case {case}");
+            assert!(blocks.respected_by(&blocked));
+            // One coupling entry, in either triangle, is seen and merges the partition.
+            let (i, j) = (case as usize % 4, 4 + case as usize % 4);
+            let mut coupled = s;
+            coupled[if case % 2 == 0 { (i, j) } else { (j, i) }] = 1e-300;
+            assert!(!blocks.respected_by(&coupled));
+            assert_eq!(DiagonalBlocks::of(&[&model.a, &coupled]).count(), 1);
+        }
+        // Unequal blocks (3 + 5) are found and take the whole-matrix passes.
+        let mut m = StateMatrix::identity();
+        m[(0, 2)] = 1.0;
+        m[(3, 7)] = 1.0;
+        let uneven = DiagonalBlocks::of(&[&m]);
+        assert_eq!((uneven.count(), uneven.uniform_size()), (2, None));
+        let s = m * m.transpose();
+        let sparse_m = SparseMatrix::new(&m);
+        assert_eq!(
+            sparse_m.symmetric_congruence(&s, &s, &uneven),
+            sparse_m.symmetric_congruence(&s, &s, &DiagonalBlocks::whole())
+        );
     }
 
     /// `A = Q T Qᴴ` with `Q` unitary and `T` the returned real tridiagonal, for random
@@ -481,7 +746,20 @@ mod tests {
                 });
             }
             let (mut d, mut e) = (vec![0.0; n], vec![0.0; n]);
-            let q = hermitian_tridiagonal(a.clone(), &mut d, &mut e);
+            // Only the lower triangle may be read: garbage above it changes nothing.
+            let mut upper_garbage = a.clone();
+            for j in 1..n {
+                for i in 0..j {
+                    upper_garbage[(i, j)] = C64::new(next() * 1e6, f64::NAN);
+                }
+            }
+            let compact = hermitian_tridiagonal(upper_garbage, &mut d, &mut e);
+            let q = compact.matrix();
+            // Applying Q to a few columns is the product with the formed Q.
+            let x = DMatrix::from_fn(n, 1 + case % 3, |_, _| C64::new(next(), next()));
+            let mut applied = x.clone();
+            compact.apply(applied.as_mut_slice());
+            assert!((applied - &q * &x).norm() <= 1e-14 * x.norm() * n as f64);
             let t = dense(&d, &e[..n - 1]).map(|x| C64::new(x, 0.0));
             let scale = a.norm().max(1e-300);
             assert!(

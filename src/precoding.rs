@@ -292,14 +292,15 @@ where
     DefaultAllocator: LinkAllocator<NF, NL>,
 {
     const WHAT: &str = "channel Gram matrix HᴴH";
-    let gram = h.ad_mul(h);
+    let gram = lower_gram(h);
     let trace = gram.trace().re;
     if !trace.is_finite() {
         return Err(PrecodingError::InvalidInput);
     }
     // HᴴH = Q T Qᴴ with T real tridiagonal (complex Householder reflections, phases folded
-    // into Q), then T = Z Λ Zᵀ by the real solver and V = QZ: the rotations of the
-    // eigenvalue iteration act on a real matrix, which is cheaper than on a complex one.
+    // into Q), then T = Z Λ Zᵀ by the real solver and vᵢ = Q zₖ: the rotations of the
+    // eigenvalue iteration act on a real matrix, which is cheaper than on a complex one, and
+    // the reflections only on the kept columns.
     let (dim, _) = gram.shape_generic();
     let mut values = OVector::<f64, NL>::zeros_generic(dim, U1);
     let mut coupling = OVector::<f64, NL>::zeros_generic(dim, U1);
@@ -315,24 +316,41 @@ where
         PrecoderMatrix::<NL>::from_element_generic(dim, nalgebra::Const, C64::new(0.0, 0.0));
     for (i, &k) in order[..streams].iter().enumerate() {
         squared_gains[i] = values[k].max(0.0);
-        // vᵢ = Q zₖ, column by column, scaling complex columns by real weights.
-        let rows = q.nrows();
-        let (q_data, v) = (
-            q.as_slice(),
-            &mut vectors.as_mut_slice()[i * rows..(i + 1) * rows],
-        );
-        for (j, &zj) in z.column(k).iter().enumerate() {
-            for (vr, qr) in v.iter_mut().zip(&q_data[j * rows..(j + 1) * rows]) {
-                vr.re += qr.re * zj;
-                vr.im += qr.im * zj;
-            }
+        for (vr, &zr) in vectors.column_mut(i).iter_mut().zip(z.column(k).iter()) {
+            *vr = C64::new(zr, 0.0);
         }
     }
+    let rows = vectors.nrows();
+    q.apply(&mut vectors.as_mut_slice()[..streams * rows]);
     Ok(ChannelModes {
         squared_gains,
         streams,
         vectors,
     })
+}
+
+/// The lower triangle of `HᴴH` (the upper one left zero): all that the tridiagonalisation
+/// reads, at a little over half the cost of the full product.
+fn lower_gram<NF: Dim, NL: Dim>(h: &ChannelMatrix<NF, NL>) -> OMatrix<C64, NL, NL>
+where
+    DefaultAllocator:
+        nalgebra::allocator::Allocator<NF, NL> + nalgebra::allocator::Allocator<NL, NL>,
+{
+    let (_, dim) = h.shape_generic();
+    let mut gram = OMatrix::<C64, NL, NL>::from_element_generic(dim, dim, C64::new(0.0, 0.0));
+    for j in 0..h.ncols() {
+        let hj = h.column(j);
+        for i in j..h.ncols() {
+            let hi = h.column(i);
+            // (HᴴH)ᵢⱼ = hᵢᴴhⱼ.
+            let mut sum = C64::new(0.0, 0.0);
+            for (a, b) in hi.iter().zip(hj.iter()) {
+                sum += a.conj() * b;
+            }
+            gram[(i, j)] = sum;
+        }
+    }
+    gram
 }
 
 /// `Σλᵢ = tr(M)` up to rounding of the `n` eigenvalues of a PSD matrix: the cheap check that
