@@ -580,10 +580,15 @@ mod tests {
         };
         update(&mut filter, &info).unwrap();
         check(filter.covariance());
-        assert!(
-            filter.covariance()[(0, 0)] < 1e-3,
-            "an observed state's variance falls to ~1/d"
-        );
+        // Σ⁺ᵢᵢ = Σᵢᵢ/(1 + dΣᵢᵢ) = 1/d to within 1/(d²Σᵢᵢ) ≈ 10⁻¹⁷ here; rounding in a
+        // covariance of norm ~10¹¹ leaves a few parts in 10⁶.
+        for i in [0, 4] {
+            let posterior = filter.covariance()[(i, i)];
+            assert!(
+                (posterior * 1e3 - 1.0).abs() < 1e-4,
+                "an observed state's variance falls to 1/d: {posterior}"
+            );
+        }
         assert!(filter.estimate().iter().all(|v| v.is_finite()));
     }
 
