@@ -131,6 +131,14 @@ mod transmission_parts {
         b.bench(|| channel_modes(black_box(&h)).unwrap());
     }
 
+    /// All eight `vᵢ = Q zₖ` of one decomposition (a precoder forms only its active ones).
+    #[divan::bench]
+    fn channel_vectors(b: Bencher) {
+        let (h, ..) = parts();
+        let modes = channel_modes(&h).unwrap();
+        b.bench(|| black_box(&modes).vectors());
+    }
+
     #[divan::bench]
     fn channel_gram(b: Bencher) {
         let (h, ..) = parts();
@@ -264,5 +272,13 @@ mod prediction {
         assert_eq!(blocks.count(), if kind == "whole" { 1 } else { 2 });
         let s = *filter.covariance();
         b.bench_local(|| a.symmetric_congruence(black_box(&s), &w, &blocks));
+    }
+
+    #[divan::bench]
+    fn dynamics_times_state(b: Bencher) {
+        let model = Model::paper();
+        let a = SparseMatrix::new(&model.a);
+        let x = StateVector::from_fn(|i, _| i as f64 + 0.5);
+        b.bench_local(|| a.mul_vector(black_box(&x)));
     }
 }

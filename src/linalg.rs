@@ -53,14 +53,17 @@ where
         let data = self.reflectors.as_slice();
         for column in x.chunks_exact_mut(n) {
             column[n - 1] *= self.phase;
-            // Innermost reflection first: Q x = H₀(H₁(⋯(H_{n−3} D x))).
-            for k in (0..n.saturating_sub(2)).rev() {
-                let tau = data[(k + 1) * n + k];
-                if tau == C64::new(0.0, 0.0) {
-                    continue;
-                }
-                let m0 = k + 1;
-                let tail = &data[k * n + m0 + 1..(k + 1) * n];
+        }
+        // Innermost reflection first: Q x = H₀(H₁(⋯(H_{n−3} D x))). The columns are
+        // independent, so each reflection visits all of them before the next one.
+        for k in (0..n.saturating_sub(2)).rev() {
+            let tau = data[(k + 1) * n + k];
+            if tau == C64::new(0.0, 0.0) {
+                continue;
+            }
+            let m0 = k + 1;
+            let tail = &data[k * n + m0 + 1..(k + 1) * n];
+            for column in x.chunks_exact_mut(n) {
                 // s = τ vᴴx, then x ← x − s v, with v = (1, tail).
                 let (head, rest) = column[m0..].split_first_mut().expect("m0 < n");
                 let mut dot = *head;

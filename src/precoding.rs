@@ -28,7 +28,7 @@
 
 use crate::channel::{C64, ChannelMatrix, LinkAllocator, PrecoderMatrix};
 use crate::estimation::{EstimationError, InformationMatrix, Prior};
-use crate::linalg::{hermitian_tridiagonal, tridiagonal_eigen};
+use crate::linalg::{HouseholderQ, hermitian_tridiagonal, tridiagonal_eigen};
 use crate::plant::{STATE_DIM, StateMatrix};
 use nalgebra::{DefaultAllocator, Dim, DimSub, OMatrix, OVector, U1};
 use thiserror::Error;
@@ -129,11 +129,13 @@ where
             power,
             &mut powers[..streams],
         );
+        let mut vectors = f.clone_owned();
+        modes.write_vectors(|i| powers[i] > 0.0, &mut vectors);
         f.fill(C64::new(0.0, 0.0));
         for (i, &p) in powers[..streams].iter().enumerate() {
             if p > 0.0 {
                 // F += √pᵢ vᵢ sᵢᵀ.
-                let v = modes.vectors.column(i);
+                let v = vectors.column(i);
                 let s = eigenvectors.column(i);
                 for col in 0..STATE_DIM {
                     let weight = C64::new(p.sqrt() * s[col], 0.0);
@@ -181,11 +183,10 @@ where
             power,
             &mut powers[..streams],
         );
-        f.fill(C64::new(0.0, 0.0));
+        // Stream i carries state component i: column i of F is √pᵢ vᵢ.
+        modes.write_vectors(|i| powers[i] > 0.0, f);
         for (i, &p) in powers[..streams].iter().enumerate() {
             if p > 0.0 {
-                // Stream i carries state component i: column i of F is √pᵢ vᵢ.
-                f.column_mut(i).copy_from(&modes.vectors.column(i));
                 f.column_mut(i).scale_mut(p.sqrt());
             }
         }
@@ -257,34 +258,84 @@ pub fn water_fill(gains: &[f64], floors: &[f64], power: f64, powers: &mut [f64])
 }
 
 /// The channel's strongest `r` eigenmodes: `HᴴH = V Π² Vᴴ` with `π₁² ≥ π₂² ≥ …` (module docs).
+/// The gains are explicit; the vectors `vᵢ = Q zₖ` are formed on request, and only for the
+/// streams a precoder powers (3.4 of 8 on average for the proposed precoder in the paper's
+/// sweeps, 5.9 for water-filling).
 #[derive(Debug, Clone)]
 pub struct ChannelModes<NL: Dim>
 where
-    DefaultAllocator: nalgebra::allocator::Allocator<NL, crate::channel::StateDim>,
+    DefaultAllocator: nalgebra::allocator::Allocator<NL, NL>,
 {
     /// `πᵢ²` for the first `streams` modes, descending (zero beyond).
     pub squared_gains: [f64; STATE_DIM],
     /// `r = min(N_L, N_F, n)`: the streams a precoder can use.
     pub streams: usize,
-    /// Column i is the right singular vector `vᵢ` for `i < r` (zero beyond).
-    pub vectors: PrecoderMatrix<NL>,
+    /// Eigenvectors of the tridiagonal `T = QᴴHᴴHQ`, column `order[i]` for mode i.
+    basis: OMatrix<f64, NL, NL>,
+    order: [usize; STATE_DIM],
+    q: HouseholderQ<NL>,
 }
 
 impl<NL: Dim> ChannelModes<NL>
 where
-    DefaultAllocator: nalgebra::allocator::Allocator<NL, crate::channel::StateDim>,
+    DefaultAllocator: nalgebra::allocator::Allocator<NL, NL>,
 {
     /// Whether mode i carries signal: `πᵢ²` above the eigensolver's rounding level
     /// `N_L·ε·π₁²`, so that a rank-deficient channel's null modes get no power.
     pub fn usable(&self, i: usize) -> bool {
-        let n = self.vectors.nrows() as f64;
+        let n = self.basis.nrows() as f64;
         let pi2 = self.squared_gains[i];
         pi2 > 0.0 && pi2 > n * f64::EPSILON * self.squared_gains[0]
     }
+
+    /// Writes the right singular vector `vᵢ` into column i of `out` for every mode i < r
+    /// with `wanted(i)`, and zeros into the other columns. The wanted columns are gathered
+    /// first so that the reflections of `Q` run over them alone.
+    pub fn write_vectors(&self, wanted: impl Fn(usize) -> bool, out: &mut PrecoderMatrix<NL>)
+    where
+        DefaultAllocator: nalgebra::allocator::Allocator<NL, crate::channel::StateDim>,
+    {
+        out.fill(C64::new(0.0, 0.0));
+        let mut target = [0usize; STATE_DIM];
+        let mut count = 0;
+        for i in (0..self.streams).filter(|&i| wanted(i)) {
+            for (v, &z) in out
+                .column_mut(count)
+                .iter_mut()
+                .zip(self.basis.column(self.order[i]).iter())
+            {
+                *v = C64::new(z, 0.0);
+            }
+            target[count] = i;
+            count += 1;
+        }
+        let rows = out.nrows();
+        self.q.apply(&mut out.as_mut_slice()[..count * rows]);
+        // target[c] ≥ c increases strictly, so moving the last column first only ever
+        // swaps into a column that is still zero.
+        for c in (0..count).rev() {
+            if target[c] != c {
+                out.swap_columns(c, target[c]);
+            }
+        }
+    }
+
+    /// Every `vᵢ`, `i < r` (column i; zero beyond).
+    pub fn vectors(&self) -> PrecoderMatrix<NL>
+    where
+        DefaultAllocator: nalgebra::allocator::Allocator<NL, crate::channel::StateDim>,
+    {
+        let (dim, _) = self.basis.shape_generic();
+        let mut out =
+            PrecoderMatrix::<NL>::from_element_generic(dim, nalgebra::Const, C64::new(0.0, 0.0));
+        self.write_vectors(|_| true, &mut out);
+        out
+    }
 }
 
-/// The right singular vectors and squared singular values of `h`, strongest first, from the
-/// Hermitian eigenproblem of `HᴴH` (module docs); `r = min(N_L, N_F, n)` modes are kept.
+/// The squared singular values of `h`, strongest first, and the means to form its right
+/// singular vectors, from the Hermitian eigenproblem of `HᴴH` (module docs);
+/// `r = min(N_L, N_F, n)` modes are kept.
 pub fn channel_modes<NF: Dim, NL: DimSub<U1>>(
     h: &ChannelMatrix<NF, NL>,
 ) -> Result<ChannelModes<NL>, PrecodingError>
@@ -300,32 +351,27 @@ where
     // HᴴH = Q T Qᴴ with T real tridiagonal (complex Householder reflections, phases folded
     // into Q), then T = Z Λ Zᵀ by the real solver and vᵢ = Q zₖ: the rotations of the
     // eigenvalue iteration act on a real matrix, which is cheaper than on a complex one, and
-    // the reflections only on the kept columns.
+    // the reflections only on the vectors a precoder uses.
     let (dim, _) = gram.shape_generic();
     let mut values = OVector::<f64, NL>::zeros_generic(dim, U1);
     let mut coupling = OVector::<f64, NL>::zeros_generic(dim, U1);
     let q = hermitian_tridiagonal(gram, values.as_mut_slice(), coupling.as_mut_slice());
-    let mut z = OMatrix::<f64, NL, NL>::identity_generic(dim, dim);
-    tridiagonal_eigen(values.as_mut_slice(), coupling.as_mut_slice(), &mut z)
+    let mut basis = OMatrix::<f64, NL, NL>::identity_generic(dim, dim);
+    tridiagonal_eigen(values.as_mut_slice(), coupling.as_mut_slice(), &mut basis)
         .map_err(|_| PrecodingError::NoConvergence(WHAT))?;
     check_trace(values.iter().sum(), trace, WHAT)?;
     let streams = h.nrows().min(h.ncols()).min(STATE_DIM);
     let order = largest(values.as_slice(), streams);
     let mut squared_gains = [0.0; STATE_DIM];
-    let mut vectors =
-        PrecoderMatrix::<NL>::from_element_generic(dim, nalgebra::Const, C64::new(0.0, 0.0));
-    for (i, &k) in order[..streams].iter().enumerate() {
-        squared_gains[i] = values[k].max(0.0);
-        for (vr, &zr) in vectors.column_mut(i).iter_mut().zip(z.column(k).iter()) {
-            *vr = C64::new(zr, 0.0);
-        }
+    for (gain, &k) in squared_gains.iter_mut().zip(&order[..streams]) {
+        *gain = values[k].max(0.0);
     }
-    let rows = vectors.nrows();
-    q.apply(&mut vectors.as_mut_slice()[..streams * rows]);
     Ok(ChannelModes {
         squared_gains,
         streams,
-        vectors,
+        basis,
+        order,
+        q,
     })
 }
 
@@ -475,6 +521,67 @@ mod tests {
         // Ties: two streams with equal floors share equally.
         water_fill(&[1.0, 1.0, 1.0], &[1.0, 1.0, 9.0], 4.0, &mut p);
         assert!(close(&p, &[2.0, 2.0, 0.0], 1e-15));
+    }
+
+    /// `HᴴH vᵢ = πᵢ² vᵢ` with orthonormal `vᵢ` and descending `πᵢ²` that sum to `‖H‖²` (all
+    /// modes kept), for square, wide, tall and rank-deficient channels; any subset written
+    /// alone is the same columns, with zeros elsewhere.
+    #[test]
+    fn channel_modes_are_the_eigenpairs_and_subsets_match() {
+        use nalgebra::{DMatrix, Dyn};
+        let mut s = 41u64;
+        let mut next = || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for case in 0..300 {
+            let (nf, nl) = (1 + case % 9, 1 + (case / 9) % 9);
+            let rank = 1 + case % nf.min(nl);
+            let b = DMatrix::from_fn(nf, rank, |_, _| C64::new(next(), next()));
+            let c = DMatrix::from_fn(rank, nl, |_, _| C64::new(next(), next()));
+            let h: ChannelMatrix<Dyn, Dyn> = b * c;
+            let modes = channel_modes(&h).unwrap();
+            let v = modes.vectors();
+            let gram = h.ad_mul(&h);
+            let scale = gram.norm();
+            let r = modes.streams;
+            assert_eq!(r, nf.min(nl).min(STATE_DIM));
+            for i in 0..r {
+                let vi = v.column(i).into_owned();
+                let residual = &gram * &vi - &vi * C64::new(modes.squared_gains[i], 0.0);
+                assert!(residual.norm() <= 1e-13 * scale, "case {case} mode {i}");
+                for j in 0..r {
+                    let dot = v.column(j).dotc(&v.column(i));
+                    let expected = if i == j { 1.0 } else { 0.0 };
+                    assert!(
+                        (dot - C64::new(expected, 0.0)).norm() <= 1e-13,
+                        "case {case}"
+                    );
+                }
+                if i > 0 {
+                    assert!(modes.squared_gains[i] <= modes.squared_gains[i - 1]);
+                }
+            }
+            if nl <= STATE_DIM {
+                let total: f64 = modes.squared_gains[..r].iter().sum();
+                let expected = gram.trace().re;
+                if r == nl {
+                    assert!((total - expected).abs() <= 1e-12 * expected, "case {case}");
+                }
+            }
+            let wanted = |i: usize| (case >> (i % 5)) % 2 == 1;
+            let mut subset = v.clone();
+            modes.write_vectors(wanted, &mut subset);
+            for i in 0..STATE_DIM {
+                if i < r && wanted(i) {
+                    assert_eq!(subset.column(i), v.column(i), "case {case}");
+                } else {
+                    assert!(subset.column(i).iter().all(|z| *z == C64::new(0.0, 0.0)));
+                }
+            }
+        }
     }
 
     #[test]
