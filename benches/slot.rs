@@ -224,31 +224,44 @@ mod transmission_parts {
 }
 
 /// The random numbers of a slot: the plant noise of an idle slot (16 normals) and the
-/// channel of a transmission (64 complex normals), from the ChaCha8 streams.
+/// channel of a transmission (64 complex normals), from the ChaCha8 key streams alone (the
+/// former design) and from the xoshiro256++ generators they seed (the simulator's).
 mod random_numbers {
     use super::*;
+    use rand::Rng;
     use rand_distr::{Distribution, StandardNormal};
+    use rand_xoshiro::Xoshiro256PlusPlus;
 
-    #[divan::bench]
-    fn plant_noise_16_normals(b: Bencher) {
-        let mut rng = ChaCha8Rng::seed_from_u64(5);
-        b.bench_local(|| {
-            let mut sum = 0.0;
-            for _ in 0..16 {
-                let x: f64 = StandardNormal.sample(&mut rng);
-                sum += x;
-            }
-            sum
-        });
+    fn sixteen_normals(rng: &mut impl Rng) -> f64 {
+        (0..16)
+            .map(|_| -> f64 { StandardNormal.sample(&mut *rng) })
+            .sum()
     }
 
-    #[divan::bench]
-    fn channel_draw(b: Bencher) {
-        let mut rng = ChaCha8Rng::seed_from_u64(5);
+    #[divan::bench(args = ["chacha8", "xoshiro256++"])]
+    fn plant_noise_16_normals(b: Bencher, generator: &str) {
+        let mut chacha = ChaCha8Rng::seed_from_u64(5);
+        let mut xoshiro = Xoshiro256PlusPlus::seed_from_u64(5);
+        match generator {
+            "chacha8" => b.bench_local(|| sixteen_normals(&mut chacha)),
+            _ => b.bench_local(|| sixteen_normals(&mut xoshiro)),
+        }
+    }
+
+    /// One slot's channel: seek the key stream to the slot, then draw `H`.
+    #[divan::bench(args = ["chacha8", "xoshiro256++"])]
+    fn channel_draw(b: Bencher, generator: &str) {
+        let mut key = ChaCha8Rng::seed_from_u64(5);
         let mut h = ChannelMatrix::<U8, U8>::zeros();
         b.bench_local(|| {
-            rng.set_word_pos(1 << 20);
-            RayleighFading.draw(&mut rng, &mut h);
+            key.set_word_pos(1 << 20);
+            if generator == "chacha8" {
+                RayleighFading.draw(&mut key, &mut h);
+            } else {
+                let mut seed = [0u8; 32];
+                key.fill_bytes(&mut seed);
+                RayleighFading.draw(&mut Xoshiro256PlusPlus::from_seed(seed), &mut h);
+            }
             h[(0, 0)]
         });
     }

@@ -12,7 +12,9 @@
 //! realization, purpose), so a realization is reproducible on its own and the schemes of one
 //! realization share their plant noise. The channel and receiver-noise streams are positioned
 //! by slot, so both schemes also see the same `H_k` in every slot where they transmit, and a
-//! slot without a transmission draws nothing. The loop allocates nothing for the paper's
+//! slot without a transmission draws nothing. ChaCha only keys: each stream, and each slot's
+//! position in the slot-positioned ones, seeds a xoshiro256++ generator that draws the
+//! numbers at a third of ChaCha's cost per normal (Blackman & Vigna 2021). The loop allocates nothing for the paper's
 //! 8×8 arrays (all matrices are on the stack); other array sizes use dynamic matrices.
 
 use crate::channel::{
@@ -30,6 +32,7 @@ use nalgebra::{DefaultAllocator, Dim, DimSub, Dyn, OMatrix, OVector, U1, U8};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
+use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -363,6 +366,15 @@ impl RealizationSeed {
     }
 }
 
+/// The generator that draws a stream's numbers, seeded with 256 bits of its ChaCha key
+/// stream (at the current position): the keys stay ChaCha's, collision-free by
+/// construction, and the bulk of the numbers comes cheaply.
+fn drawing_generator(key_stream: &mut ChaCha8Rng) -> Xoshiro256PlusPlus {
+    let mut seed = [0u8; 32];
+    rand::Rng::fill_bytes(key_stream, &mut seed);
+    Xoshiro256PlusPlus::from_seed(seed)
+}
+
 /// A failure during a run.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum SimError {
@@ -536,9 +548,9 @@ where
     let effective_noise = complex_noise / 2.0;
     let budget = config.link.power_budget();
 
-    let mut plant_rng = seed.stream(Purpose::PlantNoise);
-    let mut channel_rng = seed.stream(Purpose::Channel);
-    let mut receiver_rng = seed.stream(Purpose::ReceiverNoise);
+    let mut plant_rng = drawing_generator(&mut seed.stream(Purpose::PlantNoise));
+    let mut channel_key = seed.stream(Purpose::Channel);
+    let mut receiver_key = seed.stream(Purpose::ReceiverNoise);
 
     let mut leader = scenario.leader_initial();
     let mut follower = scenario.follower_initial(selector, offset);
@@ -569,8 +581,10 @@ where
             },
         );
         if transmitted {
-            channel_rng.set_word_pos(u128::from(slot) * WORDS_PER_SLOT);
-            receiver_rng.set_word_pos(u128::from(slot) * WORDS_PER_SLOT);
+            channel_key.set_word_pos(u128::from(slot) * WORDS_PER_SLOT);
+            receiver_key.set_word_pos(u128::from(slot) * WORDS_PER_SLOT);
+            let mut channel_rng = drawing_generator(&mut channel_key);
+            let mut receiver_rng = drawing_generator(&mut receiver_key);
             RayleighFading.draw(&mut channel_rng, &mut h);
             // The prior's decompositions are computed once, and only if the precoder or the
             // update asks for them.
@@ -668,7 +682,7 @@ where
 }
 
 /// Draws `w = W^{1/2} ξ`, `ξ ~ N(0, I)` (SPEC 1's plant noise).
-fn plant_noise(root: &SparseMatrix, rng: &mut ChaCha8Rng) -> StateVector {
+fn plant_noise(root: &SparseMatrix, rng: &mut Xoshiro256PlusPlus) -> StateVector {
     let xi = StateVector::from_fn(|_, _| StandardNormal.sample(rng));
     root.mul_vector(&xi)
 }
