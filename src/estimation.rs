@@ -28,7 +28,7 @@
 //! `I + WᵀJW` instead fails after long gaps: its entries reach 10²² and rounding swamps its
 //! unit eigenvalues.
 
-use crate::linalg::{DiagonalBlocks, SparseMatrix, tridiagonal_eigen};
+use crate::linalg::{DiagonalBlocks, SparseMatrix, all_finite, tridiagonal_eigen};
 use crate::plant::{STATE_DIM, StateMatrix, StateVector};
 use nalgebra::allocator::Allocator;
 use nalgebra::linalg::SymmetricTridiagonal;
@@ -121,7 +121,7 @@ impl Prior {
         if let Some(modes) = self.modes.get() {
             return Ok(modes.root());
         }
-        if !self.covariance.iter().all(|v| v.is_finite()) {
+        if !all_finite(self.covariance.as_slice()) {
             return Err(EstimationError::NonFinite);
         }
         match self.covariance.cholesky() {
@@ -175,7 +175,7 @@ impl PriorModes {
     /// is smaller, so cheaper, and its eigenvectors stay inside it, so the groups stay
     /// uncoupled after an update in this basis.
     pub fn new(covariance: &StateMatrix) -> Result<Self, EstimationError> {
-        if !covariance.iter().all(|v| v.is_finite()) {
+        if !all_finite(covariance.as_slice()) {
             return Err(EstimationError::NonFinite);
         }
         let mut values = [0.0; STATE_DIM];
@@ -299,12 +299,12 @@ impl KalmanFilter {
         observation: &Information,
         prior: &Prior,
     ) -> Result<(), EstimationError> {
-        let finite = observation.vector.iter().all(|v| v.is_finite())
+        let finite = all_finite(observation.vector.as_slice())
             && match &observation.matrix {
                 InformationMatrix::PriorEigenbasis(d) | InformationMatrix::Diagonal(d) => {
-                    d.iter().all(|v| v.is_finite())
+                    all_finite(d)
                 }
-                InformationMatrix::Full(j) => j.iter().all(|v| v.is_finite()),
+                InformationMatrix::Full(j) => all_finite(j.as_slice()),
             };
         if !finite {
             return Err(EstimationError::NonFinite);

@@ -367,6 +367,22 @@ fn hypot(a: f64, b: f64) -> f64 {
     }
 }
 
+/// Whether every entry is finite: an OR over the whole slice, without the early exit that
+/// keeps a short-circuiting `all` from vectorising (the slot loop checks every matrix it
+/// receives).
+#[inline]
+pub fn all_finite(values: &[f64]) -> bool {
+    !values.iter().fold(false, |bad, v| bad | !v.is_finite())
+}
+
+/// [`all_finite`] for complex entries.
+#[inline]
+pub fn all_finite_complex(values: &[C64]) -> bool {
+    !values
+        .iter()
+        .fold(false, |bad, z| bad | !z.re.is_finite() | !z.im.is_finite())
+}
+
 /// An n×n matrix as its non-zero entries, for the model's matrices: the UAV's dynamics have
 /// 20 non-zeros of 64, its Lyapunov and noise weights are diagonal, so products with them
 /// cost a fraction of the dense ones. Exact for any matrix: a dense one simply has 64
@@ -690,6 +706,29 @@ mod tests {
         expected.sort_by(f64::total_cmp);
         for (a, b) in d.iter().zip(&expected) {
             assert!((a - b).abs() < 1e-14);
+        }
+    }
+
+    /// One non-finite entry anywhere, real or imaginary, is found; finite extremes are not
+    /// mistaken for it.
+    #[test]
+    fn finiteness_checks_find_any_bad_entry() {
+        assert!(all_finite(&[]) && all_finite_complex(&[]));
+        let good = [0.0, -0.0, f64::MAX, f64::MIN, f64::MIN_POSITIVE, 1e-310];
+        assert!(all_finite(&good));
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            for at in 0..17 {
+                let mut v = vec![1.0; 17];
+                v[at] = bad;
+                assert!(!all_finite(&v));
+                let mut z = vec![C64::new(1.0, -1.0); 17];
+                if at % 2 == 0 {
+                    z[at].re = bad;
+                } else {
+                    z[at].im = bad;
+                }
+                assert!(!all_finite_complex(&z));
+            }
         }
     }
 

@@ -28,7 +28,7 @@
 
 use crate::channel::{C64, ChannelMatrix, LinkAllocator, PrecoderMatrix};
 use crate::estimation::{EstimationError, InformationMatrix, Prior};
-use crate::linalg::{HouseholderQ, hermitian_tridiagonal, tridiagonal_eigen};
+use crate::linalg::{HouseholderQ, all_finite_complex, hermitian_tridiagonal, tridiagonal_eigen};
 use crate::plant::{STATE_DIM, StateMatrix};
 use nalgebra::{DefaultAllocator, Dim, DimSub, OMatrix, OVector, U1};
 use thiserror::Error;
@@ -455,7 +455,7 @@ fn check_inputs<NF: Dim, NL: Dim>(
 where
     DefaultAllocator: nalgebra::allocator::Allocator<NF, NL>,
 {
-    let finite = h.iter().all(|z| z.re.is_finite() && z.im.is_finite());
+    let finite = all_finite_complex(h.as_slice());
     if finite
         && noise_variance > 0.0
         && noise_variance.is_finite()

@@ -22,7 +22,7 @@ use crate::channel::{
 };
 use crate::control::{formation_input, tracking_input};
 use crate::estimation::{EstimationError, Information, KalmanFilter, Prior};
-use crate::linalg::SparseMatrix;
+use crate::linalg::{SparseMatrix, all_finite};
 use crate::model::Model;
 use crate::plant::{StateMatrix, StateVector};
 use crate::precoding::{Allocation, LyapunovDrift, Precoder, PrecodingError, WaterFilling};
@@ -635,7 +635,7 @@ where
             });
         }
         // eᵀPe weighs only some states; every state must stay finite.
-        let finite = |x: &StateVector| x.iter().all(|v| v.is_finite());
+        let finite = |x: &StateVector| all_finite(x.as_slice());
         if !(finite(&leader)
             && finite(&follower)
             && finite(filter.estimate())
