@@ -295,3 +295,19 @@ mod prediction {
         b.bench_local(|| a.mul_vector(black_box(&x)));
     }
 }
+
+mod zz_probe {
+    use super::*;
+    #[divan::bench]
+    fn ql_values_only(b: Bencher) {
+        let (h, ..) = parts();
+        let (mut d0, mut e0) = ([0.0; 8], [0.0; 8]);
+        hermitian_tridiagonal(h.ad_mul(&h), &mut d0, &mut e0);
+        b.bench(|| {
+            let (mut d, mut e) = black_box((d0, e0));
+            let mut z = nalgebra::SMatrix::<f64, 0, 8>::zeros();
+            tridiagonal_eigen(&mut d, &mut e, &mut z).unwrap();
+            d
+        });
+    }
+}

@@ -65,6 +65,20 @@ pub enum InformationMatrix {
 }
 
 impl InformationMatrix {
+    /// `J x` by the structure of `J`: `S(D(Sᵀx))`, `d ∘ x` or the dense product.
+    pub fn times(&self, prior: &Prior, x: &StateVector) -> Result<StateVector, EstimationError> {
+        Ok(match self {
+            InformationMatrix::PriorEigenbasis(d) => {
+                let modes = prior.modes()?;
+                let mut y = modes.vectors.tr_mul(x);
+                y.iter_mut().zip(d).for_each(|(y, d)| *y *= d);
+                modes.vectors * y
+            }
+            InformationMatrix::Diagonal(d) => StateVector::from_fn(|i, _| d[i] * x[i]),
+            InformationMatrix::Full(j) => j * x,
+        })
+    }
+
     /// `J` as a dense matrix (the prior's eigenvectors resolve [`Self::PriorEigenbasis`]).
     pub fn dense(&self, prior: &Prior) -> Result<StateMatrix, EstimationError> {
         Ok(match self {
@@ -309,7 +323,6 @@ impl KalmanFilter {
         if !finite {
             return Err(EstimationError::NonFinite);
         }
-        let j = observation.matrix.dense(prior)?;
         let posterior_root = match &observation.matrix {
             InformationMatrix::PriorEigenbasis(d) => {
                 // M = I + Λ^{1/2} D Λ^{1/2} is diagonal: T = S diag(√(λᵢ/(1 + λᵢdᵢ))).
@@ -328,9 +341,9 @@ impl KalmanFilter {
                 // Each state component is a scalar measurement √dᵢ·xᵢ with unit noise.
                 let mut root = prior.root()?;
                 for (i, &di) in d.iter().enumerate().filter(|(_, di)| **di > 0.0) {
-                    let mut h = StateVector::zeros();
-                    h[i] = di.sqrt();
-                    potter_update(&mut root, &h);
+                    // a = Wᵀh for h = √dᵢ·eᵢ is row i of W, scaled.
+                    let a = root.row(i).transpose() * di.sqrt();
+                    potter_step(&mut root, &a);
                 }
                 root
             }
@@ -344,9 +357,19 @@ impl KalmanFilter {
                 root
             }
         };
-        let innovation = observation.vector - j * self.estimate;
+        let innovation = observation.vector - observation.matrix.times(prior, &self.estimate)?;
         self.estimate += posterior_root * posterior_root.tr_mul(&innovation);
-        self.covariance = symmetric_part(&(posterior_root * posterior_root.transpose()));
+        // Each column of a structured update's root stays inside one block of a prior that
+        // respects the blocks (eigenvectors of a block, a block-diagonal Cholesky factor,
+        // Potter steps along one state), so T Tᵀ has no entry between blocks.
+        let structured = !matches!(observation.matrix, InformationMatrix::Full(_))
+            && self.blocks.respected_by(prior.covariance());
+        let blocks = if structured {
+            self.blocks
+        } else {
+            DiagonalBlocks::whole()
+        };
+        self.covariance = root_product(&posterior_root, &blocks);
         if !self.blocks.respected_by(&self.covariance) {
             self.blocks = DiagonalBlocks::whole();
         }
@@ -360,11 +383,32 @@ impl KalmanFilter {
 /// never a difference of covariances formed, so the result stays positive semidefinite
 /// however large `hᵀΣh` is.
 fn potter_update(root: &mut StateMatrix, h: &StateVector) {
-    let a = root.tr_mul(h);
+    potter_step(root, &root.tr_mul(h));
+}
+
+/// [`potter_update`] given `a = Wᵀh`.
+fn potter_step(root: &mut StateMatrix, a: &StateVector) {
     let b = 1.0 / (a.norm_squared() + 1.0);
     let gamma = 1.0 / (1.0 + b.sqrt());
     let wa = *root * a;
-    root.ger(-gamma * b, &wa, &a, 1.0);
+    root.ger(-gamma * b, &wa, a, 1.0);
+}
+
+/// `T Tᵀ`, exactly symmetric, computed on the diagonal `blocks` only: the caller knows that
+/// every column of `T` lies inside one block, so the entries between blocks are zero.
+/// Rows of `T` are columns of `Tᵀ`, so each entry is one contiguous dot product.
+fn root_product(t: &StateMatrix, blocks: &DiagonalBlocks) -> StateMatrix {
+    let rows = t.transpose();
+    let mut out = StateMatrix::zeros();
+    for j in 0..STATE_DIM {
+        let (_, hi) = blocks.range(j);
+        for r in j..hi {
+            let value = rows.column(r).dot(&rows.column(j));
+            out[(r, j)] = value;
+            out[(j, r)] = value;
+        }
+    }
+    out
 }
 
 /// A set of states whose covariance with every other state is exactly zero.
@@ -443,11 +487,6 @@ where
         }
     }
     Ok(())
-}
-
-/// `(M + Mᵀ)/2`: removes the asymmetry rounding leaves in a covariance product.
-pub fn symmetric_part(m: &StateMatrix) -> StateMatrix {
-    (m + m.transpose()) * 0.5
 }
 
 #[cfg(test)]
@@ -592,11 +631,11 @@ mod tests {
         assert!(filter.estimate().iter().all(|v| v.is_finite()));
     }
 
-    /// The prediction by axis blocks is the dense `A Σ Aᵀ + W` while the axes stay
-    /// uncoupled, and still is after an observation couples them (the filter then predicts
-    /// over the whole matrix).
+    /// The prediction and the updates by axis blocks equal the dense `A Σ Aᵀ + W` and
+    /// `(Σ⁻¹ + J)⁻¹` while the axes stay uncoupled, and still do after an observation
+    /// couples them (the filter then works on the whole matrix).
     #[test]
-    fn prediction_is_dense_before_and_after_a_coupling_update() {
+    fn prediction_and_updates_by_blocks_equal_the_dense_ones() {
         let model = Model::paper();
         let (a, w) = (model.a, model.filter_process_noise);
         let mut filter =
@@ -621,13 +660,40 @@ mod tests {
             matrix: InformationMatrix::Diagonal(d),
             vector: StateVector::repeat(0.1),
         };
-        update(&mut filter, &diagonal).unwrap();
-        assert_eq!(filter.blocks.count(), 2);
+        // Updates computed by blocks equal the dense information form (Σ⁻¹ + J)⁻¹, for the
+        // baseline's diagonal J and the proposed precoder's J in the prior's eigenbasis.
+        let mut eigen_d = [0.0; STATE_DIM];
+        eigen_d[0] = 2.0;
+        eigen_d[3] = 0.5;
+        let in_eigenbasis = Information {
+            matrix: InformationMatrix::PriorEigenbasis(eigen_d),
+            vector: StateVector::repeat(-0.2),
+        };
+        for info in [&diagonal, &in_eigenbasis, &diagonal] {
+            let prior = *filter.covariance();
+            let x = *filter.estimate();
+            let j = info.matrix.dense(&Prior::new(prior)).unwrap();
+            let expected = (prior.try_inverse().unwrap() + j).try_inverse().unwrap();
+            let expected_x = expected * (prior.try_inverse().unwrap() * x + info.vector);
+            update(&mut filter, info).unwrap();
+            assert_eq!(filter.blocks.count(), 2);
+            close(filter.covariance(), &expected);
+            assert!((filter.estimate() - expected_x).norm() <= 1e-9 * expected_x.norm());
+            assert_eq!(*filter.covariance(), filter.covariance().transpose());
+            for _ in 0..5 {
+                filter.predict();
+            }
+        }
         // A measurement of s_x + s_y couples them.
         let mut h = StateVector::zeros();
         h[0] = 1.0;
         h[4] = 1.0;
+        let prior = *filter.covariance();
+        let expected = (prior.try_inverse().unwrap() + h * h.transpose())
+            .try_inverse()
+            .unwrap();
         update(&mut filter, &Information::full(h * h.transpose(), h)).unwrap();
+        close(filter.covariance(), &expected);
         assert_eq!(filter.blocks.count(), 1);
         assert!(filter.covariance()[(0, 4)] != 0.0);
         for _ in 0..50 {
