@@ -28,11 +28,11 @@
 //! `I + WᵀJW` instead fails after long gaps: its entries reach 10²² and rounding swamps its
 //! unit eigenvalues.
 
-use crate::linalg::{DiagonalBlocks, SparseMatrix, all_finite, tridiagonal_eigen};
+use crate::linalg::{
+    DiagonalBlocks, SparseMatrix, all_finite, symmetric_tridiagonal, tridiagonal_eigen,
+};
 use crate::plant::{STATE_DIM, StateMatrix, StateVector};
-use nalgebra::allocator::Allocator;
-use nalgebra::linalg::SymmetricTridiagonal;
-use nalgebra::{Const, DefaultAllocator, DimDiff, DimSub, OMatrix, U1};
+use nalgebra::SMatrix;
 use thiserror::Error;
 
 /// Iteration limit for nalgebra's symmetric eigensolver where the setup uses it (checking
@@ -464,20 +464,12 @@ fn block_modes<const N: usize>(
     values: &mut [f64],
     vectors: &mut StateMatrix,
     first: usize,
-) -> Result<(), EstimationError>
-where
-    Const<N>: DimSub<U1>,
-    DefaultAllocator:
-        Allocator<Const<N>, Const<N>> + Allocator<Const<N>> + Allocator<DimDiff<Const<N>, U1>>,
-{
-    let block =
-        OMatrix::<f64, Const<N>, Const<N>>::from_fn(|i, j| covariance[(states[i], states[j])]);
+) -> Result<(), EstimationError> {
+    let block = SMatrix::<f64, N, N>::from_fn(|i, j| covariance[(states[i], states[j])]);
     // Block = Q T Qᵀ (Householder), then the QL iteration on T rotates Q into the eigenvectors.
-    let (mut z, diagonal, off_diagonal) = SymmetricTridiagonal::new(block).unpack();
     let mut d = [0.0; STATE_DIM];
     let mut e = [0.0; STATE_DIM];
-    d[..N].copy_from_slice(diagonal.as_slice());
-    e[..N - 1].copy_from_slice(off_diagonal.as_slice());
+    let mut z = symmetric_tridiagonal(block, &mut d[..N], &mut e[..N]);
     tridiagonal_eigen(&mut d[..N], &mut e[..N], &mut z)
         .map_err(|_| EstimationError::NoConvergence)?;
     for k in 0..N {

@@ -16,7 +16,7 @@
 use crate::channel::C64;
 use crate::plant::{STATE_DIM, StateMatrix, StateVector};
 use nalgebra::allocator::Allocator;
-use nalgebra::{DefaultAllocator, Dim, OMatrix, OVector, U1};
+use nalgebra::{DefaultAllocator, Dim, OMatrix, OVector, SMatrix, U1};
 
 /// Sweeps per eigenvalue before giving up (a handful suffice: convergence is cubic).
 const MAX_SWEEPS: usize = 60;
@@ -185,6 +185,97 @@ where
         reflectors: a,
         phase,
     }
+}
+
+/// Reduces the real symmetric `N×N` matrix `a`, of which only the lower triangle is read,
+/// to tridiagonal form `A = Q T Qᵀ` by Householder reflections (LAPACK `dsytd2`, lower,
+/// with `dorgtr`), returning `Q` explicitly (the eigenvalue iteration rotates it into the
+/// eigenvectors) and writing `T`'s diagonal into `d` and off-diagonal into `e[..N−1]`: the
+/// real counterpart of [`hermitian_tridiagonal`], for the covariance blocks, fixed-size so
+/// that a 4×4 block's two reflections unroll.
+pub fn symmetric_tridiagonal<const N: usize>(
+    mut a: SMatrix<f64, N, N>,
+    d: &mut [f64],
+    e: &mut [f64],
+) -> SMatrix<f64, N, N> {
+    assert!(
+        d.len() == N && e.len() >= N.saturating_sub(1),
+        "dimensions of a, d and e must agree"
+    );
+    let mut taus = [0.0; N];
+    let mut v = [0.0; N];
+    let mut u = [0.0; N];
+    for k in 0..N.saturating_sub(2) {
+        let m0 = k + 1;
+        let alpha = a[(m0, k)];
+        let sigma: f64 = (m0 + 1..N).map(|i| a[(i, k)] * a[(i, k)]).sum();
+        if sigma == 0.0 {
+            // Already reduced: H = I, recorded as τ = 0.
+            e[k] = alpha;
+            continue;
+        }
+        let norm = (alpha * alpha + sigma).sqrt();
+        let beta = if alpha >= 0.0 { -norm } else { norm };
+        let tau = (beta - alpha) / beta;
+        let scale = 1.0 / (alpha - beta);
+        v[m0] = 1.0;
+        for i in m0 + 1..N {
+            v[i] = a[(i, k)] * scale;
+            // The reflection is kept where the zeroed entries were.
+            a[(i, k)] = v[i];
+        }
+        taus[k] = tau;
+        // u = A₂₂ v from the lower triangle, then u ← τu − ½τ²(vᵀA₂₂v)v.
+        u[m0..].fill(0.0);
+        for j in m0..N {
+            let mut dot = a[(j, j)] * v[j];
+            for i in j + 1..N {
+                u[i] += a[(i, j)] * v[j];
+                dot += a[(i, j)] * v[i];
+            }
+            u[j] += dot;
+        }
+        let vav: f64 = (m0..N).map(|i| v[i] * u[i]).sum();
+        let shift = 0.5 * tau * tau * vav;
+        for i in m0..N {
+            u[i] = tau * u[i] - shift * v[i];
+        }
+        // A₂₂ ← A₂₂ − uvᵀ − vuᵀ on the lower triangle.
+        for j in m0..N {
+            for i in j..N {
+                a[(i, j)] -= u[i] * v[j] + v[i] * u[j];
+            }
+        }
+        e[k] = beta;
+    }
+    if N >= 2 {
+        e[N - 2] = a[(N - 1, N - 2)];
+    }
+    for (i, di) in d.iter_mut().enumerate() {
+        *di = a[(i, i)];
+    }
+    // Q = H₀H₁⋯H_{N−3}, accumulated from the innermost reflection outwards; H_k acts on
+    // rows and columns k+1.. only, so each step touches the trailing block alone.
+    let mut q = SMatrix::<f64, N, N>::identity();
+    for k in (0..N.saturating_sub(2)).rev() {
+        let tau = taus[k];
+        if tau == 0.0 {
+            continue;
+        }
+        let m0 = k + 1;
+        for c in m0..N {
+            let mut dot = q[(m0, c)];
+            for i in m0 + 1..N {
+                dot += a[(i, k)] * q[(i, c)];
+            }
+            let s = tau * dot;
+            q[(m0, c)] -= s;
+            for i in m0 + 1..N {
+                q[(i, c)] -= s * a[(i, k)];
+            }
+        }
+    }
+    q
 }
 
 /// Diagonalises the symmetric tridiagonal matrix with diagonal `d` and off-diagonal `e`
@@ -895,6 +986,68 @@ mod tests {
             sparse_m.symmetric_congruence(&s, &s, &uneven),
             sparse_m.symmetric_congruence(&s, &s, &DiagonalBlocks::whole())
         );
+    }
+
+    /// `A = Q T Qᵀ` with `Q` orthogonal and `T` tridiagonal for the real reduction, on
+    /// random, graded (covariance-like), rank-deficient and already-tridiagonal symmetric
+    /// matrices of sizes 1–8; the upper triangle is never read.
+    #[test]
+    fn symmetric_tridiagonalisation_reconstructs() {
+        fn check<const N: usize>(next: &mut impl FnMut() -> f64, case: usize) {
+            let rank = 1 + case % N;
+            let b = SMatrix::<f64, N, N>::from_fn(|i, j| {
+                if j < rank {
+                    next()
+                        * 10f64.powi(if case.is_multiple_of(3) {
+                            -(i as i32)
+                        } else {
+                            0
+                        })
+                } else {
+                    0.0
+                }
+            });
+            let mut a = b * b.transpose();
+            if case.is_multiple_of(7) {
+                a = SMatrix::from_fn(|i, j| if i.abs_diff(j) <= 1 { a[(i, j)] } else { 0.0 });
+            }
+            let mut garbage = a;
+            for j in 1..N {
+                for i in 0..j {
+                    garbage[(i, j)] = f64::NAN;
+                }
+            }
+            let (mut d, mut e) = ([0.0; N], [0.0; N]);
+            let q = symmetric_tridiagonal(garbage, &mut d, &mut e);
+            let t = SMatrix::<f64, N, N>::from_fn(|i, j| {
+                if i == j {
+                    d[i]
+                } else if i + 1 == j {
+                    e[i]
+                } else if j + 1 == i {
+                    e[j]
+                } else {
+                    0.0
+                }
+            });
+            let scale = a.norm().max(1e-300);
+            assert!(
+                (q * t * q.transpose() - a).norm() <= 1e-14 * scale * N as f64,
+                "case {case}"
+            );
+            assert!(
+                (q.transpose() * q - SMatrix::<f64, N, N>::identity()).norm() <= 1e-14 * N as f64
+            );
+        }
+        let mut next = lcg(37);
+        for case in 0..200 {
+            check::<1>(&mut next, case);
+            check::<2>(&mut next, case);
+            check::<3>(&mut next, case);
+            check::<4>(&mut next, case);
+            check::<5>(&mut next, case);
+            check::<8>(&mut next, case);
+        }
     }
 
     /// `A = Q T Qᴴ` with `Q` unitary and `T` the returned real tridiagonal, for random
