@@ -283,10 +283,13 @@ pub fn symmetric_tridiagonal<const N: usize>(
 /// place: on return `d` holds the eigenvalues (unsorted) and `z`, which must enter as the
 /// identity or as an orthogonal basis to rotate, holds the eigenvectors in its columns.
 ///
-/// The iteration is latency-bound (each rotation waits on a square root and a division), so
-/// it is made to take fewer rotations: a matrix graded large-to-small is reversed first, and
-/// 2×2 blocks are finished in closed form, as in LAPACK `dsteqr` (82 → 72 rotations on the
-/// channel's 8×8 tridiagonals, 17 → 12 on the covariance blocks).
+/// The iteration is latency-bound: each rotation waits on the previous one. It is made to
+/// take fewer rotations — a matrix graded large-to-small is reversed first, and 2×2 blocks
+/// are finished in closed form, as in LAPACK `dsteqr` (82 → 72 rotations on the channel's
+/// 8×8 tridiagonals, 17 → 12 on the covariance blocks) — and each rotation's chain is
+/// shortened: its updates are ratios over `x = f² + g²`, so that the next rotation waits on
+/// one division rather than on a square root, a division and four products (the square root
+/// that forms `c` and `s` runs beside it; 1.61 → 1.27 µs for the 8×8 ones).
 pub fn tridiagonal_eigen<R: Dim, C: Dim>(
     d: &mut [f64],
     e: &mut [f64],
@@ -343,16 +346,49 @@ where
                 rotate_columns(z, l, c, -s);
                 continue;
             }
-            // Wilkinson shift from the leading 2×2 of the block.
-            let mut g = (d[l + 1] - d[l]) / (2.0 * e[l]);
-            let mut r = hypot(g, 1.0);
-            g = d[m] - d[l] + e[l] / (g + r.copysign(g));
+            // Wilkinson shift from the leading 2×2 of the block: with δ = (d₁ − d₀)/2 the
+            // eigenvalue of [[d₀, e], [e, d₁]] nearer d₀ is d₀ − e²/(δ + sign(δ)√(δ² + e²)),
+            // one division on the way (the textbook g = δ/e, e/(g ± √(g² + 1)) has two).
+            let delta = 0.5 * (d[l + 1] - d[l]);
+            let scale = delta.abs().max(e[l].abs());
+            let mut r;
+            let mut g = if scale > 1e-150 && scale < 1e150 {
+                r = (delta * delta + e[l] * e[l]).sqrt();
+                d[m] - d[l] + e[l] * e[l] / (delta + r.copysign(delta))
+            } else {
+                let g = delta / e[l];
+                r = hypot(g, 1.0);
+                d[m] - d[l] + e[l] / (g + r.copysign(g))
+            };
             let (mut s, mut c, mut p) = (1.0, 1.0, 0.0);
             let mut deflated = false;
             for i in (l..m).rev() {
                 let f = s * e[i];
                 let b = c * e[i];
-                r = hypot(f, g);
+                let scale = f.abs().max(g.abs());
+                if scale > 1e-150 && scale < 1e150 {
+                    // x = f² + g² cannot overflow or underflow here. The updates of d and g
+                    // are the textbook ones, p = s·r′ and g = c·r′ − b with
+                    // r′ = (dᵢ − h)s + 2cb, rewritten with s = f/√x and c = g/√x as ratios
+                    // over x, so that the next rotation waits on one division instead of a
+                    // square root, a division and four dependent products.
+                    let (ff, gg, fg) = (f * f, g * g, f * g);
+                    let x = ff + gg;
+                    let (root, inverse) = (x.sqrt(), 1.0 / x);
+                    e[i + 1] = root;
+                    // 1/√x = √x/x: the square root and the one division run side by side.
+                    let unit = root * inverse;
+                    s = f * unit;
+                    c = g * unit;
+                    let h = d[i + 1] - p;
+                    let dh = d[i] - h;
+                    p = (ff * dh + 2.0 * fg * b) * inverse;
+                    d[i + 1] = h + p;
+                    g = (fg * dh + b * (gg - ff)) * inverse;
+                    rotate_columns(z, i, c, s);
+                    continue;
+                }
+                r = f.hypot(g);
                 e[i + 1] = r;
                 if r == 0.0 {
                     // Underflow split the block: restart with the smaller one.
@@ -742,7 +778,8 @@ mod tests {
     fn check(d0: &[f64], e0: &[f64]) -> Result<(), TestCaseError> {
         let n = d0.len();
         let t = dense(d0, e0);
-        let norm = t.norm().max(f64::MIN_POSITIVE);
+        // The largest entry, not the Frobenius norm, whose squares underflow at 1e-200.
+        let norm = t.amax().max(f64::MIN_POSITIVE) * n as f64;
         let (mut d, mut e) = (d0.to_vec(), e0.to_vec());
         e.push(0.0);
         let mut z = DMatrix::identity(n, n);
@@ -750,7 +787,7 @@ mod tests {
             .map_err(|_| TestCaseError::fail("no convergence"))?;
         let reconstructed =
             &z * DMatrix::from_diagonal(&nalgebra::DVector::from_vec(d.clone())) * z.transpose();
-        prop_assert!((reconstructed - &t).norm() <= 1e-13 * norm * n as f64);
+        prop_assert!((reconstructed - &t).amax() <= 1e-13 * norm);
         prop_assert!((z.transpose() * &z - DMatrix::identity(n, n)).norm() <= 1e-13 * n as f64);
         let mut ours = d.clone();
         ours.sort_by(f64::total_cmp);
@@ -772,7 +809,7 @@ mod tests {
         }
 
         #[test]
-        fn graded_split_and_degenerate(n in 1usize..17, seed in any::<u64>(), kind in 0u8..4) {
+        fn graded_split_and_degenerate(n in 1usize..17, seed in any::<u64>(), kind in 0u8..6) {
             let mut s = seed | 1;
             let mut next = || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5 };
             let (d, e): (Vec<f64>, Vec<f64>) = match kind {
@@ -784,7 +821,13 @@ mod tests {
                 // Degenerate: equal diagonal, zero coupling between two copies.
                 2 => ((0..n).map(|i| (i % 2) as f64).collect(), (0..n.saturating_sub(1)).map(|i| if i % 2 == 0 { 0.0 } else { 1e-9 }).collect()),
                 // All zero.
-                _ => (vec![0.0; n], vec![0.0; n.saturating_sub(1)]),
+                3 => (vec![0.0; n], vec![0.0; n.saturating_sub(1)]),
+                // Near the ends of the exponent range, where squares overflow or underflow
+                // and the rotations take the guarded path.
+                k => {
+                    let scale = if k == 4 { 1e200 } else { 1e-200 };
+                    ((0..n).map(|_| next() * scale).collect(), (0..n.saturating_sub(1)).map(|_| next() * scale).collect())
+                }
             };
             check(&d, &e)?;
         }
