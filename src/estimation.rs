@@ -293,9 +293,11 @@ impl KalmanFilter {
     /// The time update `x̂ ← A x̂`, `Σ ← A Σ Aᵀ + W` (eq. sigma_apri), kept exactly symmetric.
     pub fn predict(&mut self) {
         self.estimate = self.dynamics.mul_vector(&self.estimate);
-        self.covariance =
-            self.dynamics
-                .symmetric_congruence(&self.covariance, &self.process_noise, &self.blocks);
+        self.dynamics.symmetric_congruence_in_place(
+            &mut self.covariance,
+            &self.process_noise,
+            &self.blocks,
+        );
     }
 
     /// The current covariance as the prior of a transmission ([`Prior`]), for

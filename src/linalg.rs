@@ -141,18 +141,18 @@ where
             *x = *vi;
         }
         data[(k + 1) * n + k] = tau;
-        // u = A₂₂ v from the lower triangle: column j adds A[j+1.., j]·vⱼ below the diagonal
-        // and its conjugate's dot with v[j+1..] to entry j.
-        u[m0..].fill(zero);
-        for j in m0..n {
-            let column = &data[j * n + j..(j + 1) * n];
-            let vj = v[j];
-            let mut dot = v[j] * column[0].re;
-            for ((aij, ui), vi) in column[1..].iter().zip(&mut u[j + 1..]).zip(&v[j + 1..]) {
-                *ui += aij * vj;
-                dot += aij.conj() * vi;
+        // u = A₂₂ v from the lower triangle, entry by entry so that each sums in a register:
+        // uᵢ = Σ_{j<i} Aᵢⱼvⱼ (row i, left of the diagonal) + Aᵢᵢvᵢ + Σ_{j>i} conj(Aⱼᵢ)vⱼ
+        // (column i, below it).
+        for i in m0..n {
+            let mut sum = v[i] * data[i * n + i].re;
+            for j in m0..i {
+                sum += data[j * n + i] * v[j];
             }
-            u[j] += dot;
+            for (aji, vj) in data[i * n + i + 1..(i + 1) * n].iter().zip(&v[i + 1..]) {
+                sum += aji.conj() * vj;
+            }
+            u[i] = sum;
         }
         let vav: f64 = (m0..n).map(|i| (v[i].conj() * u[i]).re).sum();
         let shift = 0.5 * tau.norm_sqr() * vav;
@@ -647,14 +647,27 @@ impl SparseMatrix {
         n_add: &StateMatrix,
         blocks: &DiagonalBlocks,
     ) -> StateMatrix {
+        let mut out = *s;
+        self.symmetric_congruence_in_place(&mut out, n_add, blocks);
+        out
+    }
+
+    /// [`symmetric_congruence`](Self::symmetric_congruence) in place, `S ← M S Mᵀ + N`, as
+    /// the filter's prediction needs it: the second pass writes every entry of the blocks
+    /// and those between them are zero before and after, so nothing is copied or cleared.
+    pub fn symmetric_congruence_in_place(
+        &self,
+        s: &mut StateMatrix,
+        n_add: &StateMatrix,
+        blocks: &DiagonalBlocks,
+    ) {
         let whole = DiagonalBlocks::whole();
         let mut u = StateMatrix::zeros();
-        let mut out = StateMatrix::zeros();
         // Each block size is its own unrolled loop; blocks of unequal sizes take the whole.
         macro_rules! passes {
             ($size:literal, $blocks:expr) => {{
                 self.combine_columns::<$size>(s, $blocks, &mut u);
-                self.combine_columns::<$size>(&u.transpose(), $blocks, &mut out);
+                self.combine_columns::<$size>(&u.transpose(), $blocks, s);
             }};
         }
         let blocks = match blocks.uniform_size() {
@@ -674,12 +687,11 @@ impl SparseMatrix {
         for j in 0..STATE_DIM {
             let (_, hi) = blocks.range(j);
             for r in j..hi {
-                let value = out[(r, j)] + 0.5 * (n_add[(r, j)] + n_add[(j, r)]);
-                out[(r, j)] = value;
-                out[(j, r)] = value;
+                let value = s[(r, j)] + 0.5 * (n_add[(r, j)] + n_add[(j, r)]);
+                s[(r, j)] = value;
+                s[(j, r)] = value;
             }
         }
-        out
     }
 }
 
