@@ -1,6 +1,7 @@
 //! Benchmarks of the simulation's cost (issue "Speed"): a slot without transmission, a slot
-//! with each precoder, their parts, one 600-slot realization of each scheme, and one sweep
-//! point with 50 realizations. Run: `cargo bench --bench slot`.
+//! with each precoder, their parts (decompositions, filter steps, random numbers), one
+//! 600-slot realization of each scheme, and one sweep point with 50 realizations. Run:
+//! `cargo bench --bench slot`.
 //!
 //! Per-slot costs come from whole realizations whose trigger never or always fires, divided
 //! by their slot count (divan's `items` counter prints them per slot).
@@ -296,10 +297,14 @@ mod prediction {
     }
 }
 
-mod zz_probe {
+/// What bounds the tridiagonal iteration: the same 8×8 problem with no eigenvectors to
+/// rotate (a zero-row basis), against `channel_tridiagonal_eigen`; the gap is the vector
+/// work, the rest is the chain of dependent rotations.
+mod diagnostics {
     use super::*;
+
     #[divan::bench]
-    fn ql_values_only(b: Bencher) {
+    fn tridiagonal_eigenvalues_only(b: Bencher) {
         let (h, ..) = parts();
         let (mut d0, mut e0) = ([0.0; 8], [0.0; 8]);
         hermitian_tridiagonal(h.ad_mul(&h), &mut d0, &mut e0);

@@ -82,7 +82,7 @@ where
     fn draw<R: Rng + ?Sized>(&self, rng: &mut R, h: &mut ChannelMatrix<NF, NL>) {
         // CN(0, 1): real and imaginary parts N(0, 1/2).
         let scale = std::f64::consts::FRAC_1_SQRT_2;
-        for entry in h.iter_mut() {
+        for entry in h.as_mut_slice() {
             let re: f64 = StandardNormal.sample(rng);
             let im: f64 = StandardNormal.sample(rng);
             *entry = C64::new(scale * re, scale * im);
