@@ -29,7 +29,8 @@
 //! unit eigenvalues.
 
 use crate::linalg::{
-    DiagonalBlocks, SparseMatrix, all_finite, symmetric_tridiagonal, tridiagonal_eigen,
+    DiagonalBlocks, SparseMatrix, all_finite, symmetric_part, symmetric_tridiagonal,
+    tridiagonal_eigen,
 };
 use crate::plant::{STATE_DIM, StateMatrix, StateVector};
 use nalgebra::SMatrix;
@@ -273,7 +274,8 @@ impl KalmanFilter {
         Self {
             dynamics: SparseMatrix::new(&dynamics),
             blocks: DiagonalBlocks::of(&[&dynamics, &process_noise, &sigma0]),
-            process_noise,
+            // The prediction adds the noise's lower triangle on both sides.
+            process_noise: symmetric_part(&process_noise),
             estimate: x0,
             covariance: sigma0,
         }

@@ -599,10 +599,11 @@ impl SparseMatrix {
     }
 
     /// `out[lo..lo + L, j] = Σₖ Mⱼₖ src[lo..lo + L, k]` for every j, with `lo` the start of
-    /// j's block, all of size `L`; entries outside the blocks are left alone. Each output
-    /// column is summed in registers and stored once.
+    /// j's block, all of size `L`, or with `TRANSPOSED` the same values into row j,
+    /// `out[j, lo..lo + L]`; entries outside the blocks are left alone. Each output is summed
+    /// in registers and stored once.
     #[inline(always)]
-    fn combine_columns<const L: usize>(
+    fn combine_columns<const L: usize, const TRANSPOSED: bool>(
         &self,
         src: &StateMatrix,
         blocks: &DiagonalBlocks,
@@ -621,7 +622,13 @@ impl SparseMatrix {
                     *a += v * s;
                 }
             }
-            dst[j * n + lo..][..L].copy_from_slice(&acc);
+            if TRANSPOSED {
+                for (r, a) in acc.iter().enumerate() {
+                    dst[(lo + r) * n + j] = *a;
+                }
+            } else {
+                dst[j * n + lo..][..L].copy_from_slice(&acc);
+            }
         }
     }
 
@@ -637,10 +644,12 @@ impl SparseMatrix {
 
     /// `M S Mᵀ + N` for symmetric `S` and `N`, exactly symmetric, where `M`, `S` and `N`
     /// have no entry outside the diagonal `blocks`: `U = S Mᵀ` column by column
-    /// (`U[:, j] = Σₖ Mⱼₖ S[:, k]`, over the rows of j's block only), then `M U = Uᵀ Mᵀ` the
-    /// same way on `Uᵀ`, whose lower triangle is mirrored to the upper one. The blocks (the
-    /// two axes of the UAV) halve both passes; the skipped terms are exact zeros, so the
-    /// result is the same, bit for bit, as with [`DiagonalBlocks::whole`].
+    /// (`U[:, j] = Σₖ Mⱼₖ S[:, k]`, over the rows of j's block only, stored as rows of
+    /// `Uᵀ`), then `M U = Uᵀ Mᵀ` the same way on `Uᵀ`, whose lower triangle plus `N`'s is
+    /// mirrored to the upper one. The blocks (the two axes of the UAV) halve both passes;
+    /// the skipped terms are exact zeros, so the result is the same, bit for bit, as with
+    /// [`DiagonalBlocks::whole`]. `N` must be exactly symmetric (only its lower triangle is
+    /// read); [`symmetric_part`] makes a computed one so.
     pub fn symmetric_congruence(
         &self,
         s: &StateMatrix,
@@ -662,12 +671,12 @@ impl SparseMatrix {
         blocks: &DiagonalBlocks,
     ) {
         let whole = DiagonalBlocks::whole();
-        let mut u = StateMatrix::zeros();
+        let mut ut = StateMatrix::zeros();
         // Each block size is its own unrolled loop; blocks of unequal sizes take the whole.
         macro_rules! passes {
             ($size:literal, $blocks:expr) => {{
-                self.combine_columns::<$size>(s, $blocks, &mut u);
-                self.combine_columns::<$size>(&u.transpose(), $blocks, s);
+                self.combine_columns::<$size, true>(s, $blocks, &mut ut);
+                self.combine_columns::<$size, false>(&ut, $blocks, s);
             }};
         }
         let blocks = match blocks.uniform_size() {
@@ -684,15 +693,22 @@ impl SparseMatrix {
                 &whole
             }
         };
+        let (out, noise) = (s.as_mut_slice(), n_add.as_slice());
         for j in 0..STATE_DIM {
             let (_, hi) = blocks.range(j);
             for r in j..hi {
-                let value = s[(r, j)] + 0.5 * (n_add[(r, j)] + n_add[(j, r)]);
-                s[(r, j)] = value;
-                s[(j, r)] = value;
+                let value = out[j * STATE_DIM + r] + noise[j * STATE_DIM + r];
+                out[j * STATE_DIM + r] = value;
+                out[r * STATE_DIM + j] = value;
             }
         }
     }
+}
+
+/// `(M + Mᵀ)/2`, exactly symmetric: a computed covariance such as `W + B Q Bᵀ` can differ from
+/// its transpose in the last bit.
+pub fn symmetric_part(m: &StateMatrix) -> StateMatrix {
+    StateMatrix::from_fn(|i, j| 0.5 * (m[(i, j)] + m[(j, i)]))
 }
 
 /// A partition of the states into contiguous diagonal blocks with no coupling between them:
@@ -975,6 +991,7 @@ mod tests {
             );
             let expected = m * s * m.transpose();
             let q = l.transpose() * l;
+            let q = symmetric_part(&q);
             let symmetric = sparse.symmetric_congruence(&s, &q, &DiagonalBlocks::whole());
             assert_eq!(symmetric, symmetric.transpose());
             assert!(
