@@ -1,12 +1,18 @@
-//! Linear algebra the slot loop needs and no crate does cheaply enough: the eigenproblem of a
-//! real symmetric tridiagonal matrix, the second half of every eigendecomposition here, and
-//! products with the model's sparse matrices.
+//! Linear algebra the slot loop needs and no crate does cheaply enough: the Householder
+//! reductions to tridiagonal form (Hermitian for the channel, real for the covariance
+//! blocks), the eigenproblem of a real symmetric tridiagonal matrix, the second half of
+//! every eigendecomposition here, and products with the model's sparse, block-diagonal
+//! matrices.
 //!
 //! ```text
-//! A = Q T Qᴴ,   A Hermitian, T real symmetric tridiagonal, Q unitary (Householder)
+//! A = Q T Qᴴ,   A Hermitian (or real symmetric), T real symmetric tridiagonal, Q Householder
 //! T = Z Λ Zᵀ,   T = tridiag(e, d, e),   Z orthogonal (accumulated rotations)
-//! A x,  A Σ Aᵀ + Q,  ⟨W, Σ⟩ = Σᵢⱼ Wᵢⱼ Σᵢⱼ   with A, W stored as their non-zero entries
+//! A x,  A Σ Aᵀ + W,  ⟨W, Σ⟩ = Σᵢⱼ Wᵢⱼ Σᵢⱼ   with A, W stored as their non-zero entries
 //! ```
+//!
+//! Matrices this small are bound by latency and memory traffic, not arithmetic: each loop
+//! here sums in registers rather than through memory, skips the exact zeros between the
+//! UAV's two axis blocks, and keeps chains of dependent operations short.
 //!
 //! The implicit QL iteration with Wilkinson shifts (EISPACK `tql2`; Numerical Recipes
 //! `tqli`): each sweep chases a bulge from the bottom of the unreduced block to its top with
@@ -1091,17 +1097,9 @@ mod tests {
             }
             let (mut d, mut e) = ([0.0; N], [0.0; N]);
             let q = symmetric_tridiagonal(garbage, &mut d, &mut e);
-            let t = SMatrix::<f64, N, N>::from_fn(|i, j| {
-                if i == j {
-                    d[i]
-                } else if i + 1 == j {
-                    e[i]
-                } else if j + 1 == i {
-                    e[j]
-                } else {
-                    0.0
-                }
-            });
+            let t = SMatrix::<f64, N, N>::from_column_slice(
+                dense(&d, &e[..N.saturating_sub(1)]).as_slice(),
+            );
             let scale = a.norm().max(1e-300);
             assert!(
                 (q * t * q.transpose() - a).norm() <= 1e-14 * scale * N as f64,

@@ -22,9 +22,10 @@
 //! rank-deficient channels here), while its Hermitian eigensolver passed 200 000 such cases
 //! with reconstruction error below 10⁻¹⁴. The Hermitian problem is solved the same way —
 //! Householder tridiagonalisation, then the eigenvalue iteration on the real tridiagonal —
-//! by [`crate::linalg`], with the iteration's rotations applied to a real matrix and `V = QZ`
-//! formed once, at less than half nalgebra's cost. Every decomposition is also checked at run time
-//! against the trace identity `Σλᵢ = tr(M)`, so a silent failure becomes an error.
+//! by [`crate::linalg`], with the iteration's rotations applied to a real matrix and
+//! `vᵢ = Q zᵢ` formed only for the streams a precoder powers, at about a third of nalgebra's
+//! cost. Every decomposition is also checked at run time against the trace identity
+//! `Σλᵢ = tr(M)`, so a silent failure becomes an error.
 
 use crate::channel::{C64, ChannelMatrix, LinkAllocator, PrecoderMatrix};
 use crate::estimation::{EstimationError, InformationMatrix, Prior};
