@@ -122,6 +122,14 @@ fn parts() -> (ChannelMatrix<U8, U8>, KalmanFilter, Prior) {
     (h, filter, prior)
 }
 
+/// The tridiagonal `(d, e)` of the benchmark channel's Gram matrix.
+fn channel_tridiagonal() -> ([f64; 8], [f64; 8]) {
+    let (h, ..) = parts();
+    let (mut d, mut e) = ([0.0; 8], [0.0; 8]);
+    hermitian_tridiagonal(h.ad_mul(&h), &mut d, &mut e);
+    (d, e)
+}
+
 /// The parts of a transmission slot.
 mod transmission_parts {
     use super::*;
@@ -159,9 +167,7 @@ mod transmission_parts {
 
     #[divan::bench]
     fn channel_tridiagonal_eigen(b: Bencher) {
-        let (h, ..) = parts();
-        let (mut d0, mut e0) = ([0.0; 8], [0.0; 8]);
-        hermitian_tridiagonal(h.ad_mul(&h), &mut d0, &mut e0);
+        let (d0, e0) = channel_tridiagonal();
         b.bench(|| {
             let (mut d, mut e) = black_box((d0, e0));
             let mut z = nalgebra::SMatrix::<f64, 8, 8>::identity();
@@ -305,9 +311,7 @@ mod diagnostics {
 
     #[divan::bench]
     fn tridiagonal_eigenvalues_only(b: Bencher) {
-        let (h, ..) = parts();
-        let (mut d0, mut e0) = ([0.0; 8], [0.0; 8]);
-        hermitian_tridiagonal(h.ad_mul(&h), &mut d0, &mut e0);
+        let (d0, e0) = channel_tridiagonal();
         b.bench(|| {
             let (mut d, mut e) = black_box((d0, e0));
             let mut z = nalgebra::SMatrix::<f64, 0, 8>::zeros();

@@ -363,7 +363,7 @@ where
                 d[m] - d[l] + e[l] * e[l] / (delta + r.copysign(delta))
             } else {
                 let g = delta / e[l];
-                r = hypot(g, 1.0);
+                r = g.hypot(1.0);
                 d[m] - d[l] + e[l] / (g + r.copysign(g))
             };
             let (mut s, mut c, mut p) = (1.0, 1.0, 0.0);
@@ -486,17 +486,6 @@ where
         let f = *b;
         *b = s * *a + c * f;
         *a = c * *a - s * f;
-    }
-}
-
-/// `√(a² + b²)` without the cost of libm's `hypot` when no overflow or underflow threatens.
-#[inline(always)]
-fn hypot(a: f64, b: f64) -> f64 {
-    let m = a.abs().max(b.abs());
-    if m < 1e150 && m > 1e-150 {
-        (a * a + b * b).sqrt()
-    } else {
-        a.hypot(b)
     }
 }
 
