@@ -149,6 +149,9 @@ pub struct Model {
     pub leader_noise_root: SparseMatrix,
     /// `W_F^{1/2}`.
     pub follower_noise_root: SparseMatrix,
+    /// `Q_u^{1/2}`: the white leader input `u_L = Q_u^{1/2} ξ` of the model-matched setting
+    /// (SPEC 5; [`crate::scenario::LeaderInput::WhiteNoise`]).
+    pub leader_input_root: InputSquare,
 }
 
 /// The model's matrices that every slot multiplies with, stored as their non-zero entries
@@ -214,6 +217,7 @@ impl Model {
             drift_covariance_weight: SparseMatrix::new(&drift_covariance_weight),
         };
         Ok(Self {
+            leader_input_root: input_root(&params.leader_input_covariance)?,
             leader_noise_root: noise_root("leader_noise", &params.leader_noise)?,
             follower_noise_root: noise_root("follower_noise", &params.follower_noise)?,
             sparse,
@@ -280,6 +284,21 @@ fn noise_root(field: &'static str, w: &StateMatrix) -> Result<SparseMatrix, Mode
     Ok(SparseMatrix::new(&root))
 }
 
+/// A square root `R` with `R Rᵀ = Q_u` of the leader-input covariance (PSD, validated).
+fn input_root(q: &InputSquare) -> Result<InputSquare, ModelError> {
+    let eigen = q
+        .try_symmetric_eigen(f64::EPSILON, crate::estimation::EIGEN_MAX_ITERATIONS)
+        .ok_or(ModelError::OutOfRange {
+            field: "leader_input_covariance",
+            message: "its eigenvalues did not converge".into(),
+        })?;
+    let mut root = eigen.eigenvectors;
+    for (mut column, &lambda) in root.column_iter_mut().zip(eigen.eigenvalues.iter()) {
+        column *= lambda.max(0.0).sqrt();
+    }
+    Ok(root)
+}
+
 fn to_dynamic(m: &StateMatrix) -> DMatrix<f64> {
     DMatrix::from_column_slice(STATE_DIM, STATE_DIM, m.as_slice())
 }
@@ -299,6 +318,9 @@ fn validate(p: &ModelParams) -> Result<(), ModelError> {
     if !p.gravity.is_finite() {
         return Err(ModelError::NonFinite { field: "gravity" });
     }
+    // The scenario's tilt references divide by g, and g ≤ 0 turns the tilt coupling of
+    // Sec. II-D upside down (or off): no physical UAV.
+    positive("gravity", p.gravity)?;
     let finite = |field: &'static str, values: &[f64]| {
         if values.iter().all(|v| v.is_finite()) {
             Ok(())

@@ -34,6 +34,24 @@ pub struct Scenario {
     pub horizon: f64,
     /// The filter's initial covariance `Σ₀ = σ₀·I` (it starts at the true initial state).
     pub initial_covariance: f64,
+    /// What drives the leader: its tracking controller along the path (the paper's
+    /// scenario) or white noise, the filter's own model (SPEC 5's model-matched setting).
+    pub leader_input: LeaderInput,
+}
+
+/// The leader's input `u_L`, which the follower does not know and its filter models as white
+/// noise of covariance `Q_u` (SPEC 2, 5).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LeaderInput {
+    /// `u_L = −K(x_L − x_ref(t))`: the leader flies the path of this scenario (SPEC 3).
+    #[default]
+    Tracking,
+    /// `u_L ~ N(0, Q_u)` white, and the leader's initial state drawn from the filter's prior
+    /// `N(x̂₀, Σ₀)`: the setting in which the filter's model is true, so its covariance equals
+    /// the error covariance exactly (SPEC 5). The path is ignored; the draws come from a
+    /// stream of their own, so no other number of the realization changes.
+    WhiteNoise,
 }
 
 impl Default for Scenario {
@@ -46,6 +64,7 @@ impl Default for Scenario {
             swerve_end: 40.0,
             horizon: 50.0,
             initial_covariance: 1e-3,
+            leader_input: LeaderInput::Tracking,
         }
     }
 }

@@ -24,10 +24,10 @@ use crate::control::{formation_input, tracking_input};
 use crate::estimation::{EstimationError, Information, KalmanFilter, Prior};
 use crate::linalg::{SparseMatrix, all_finite};
 use crate::model::Model;
-use crate::plant::{StateMatrix, StateVector};
+use crate::plant::{InputVector, StateMatrix, StateVector};
 use crate::precoding::{Allocation, LyapunovDrift, Precoder, PrecodingError, WaterFilling};
-use crate::scenario::{Scenario, ScenarioError};
-use crate::trigger::{DriftForm, EventTrigger, PeriodicSchedule, SlotState, Trigger};
+use crate::scenario::{LeaderInput, Scenario, ScenarioError};
+use crate::trigger::{self, DriftForm, EventTrigger, PeriodicSchedule, SlotState, Trigger};
 use nalgebra::{DefaultAllocator, Dim, DimSub, Dyn, OMatrix, OVector, U1, U8};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -348,6 +348,7 @@ enum Purpose {
     PlantNoise = 1,
     Channel = 2,
     ReceiverNoise = 3,
+    LeaderInput = 4,
 }
 
 /// 32-bit words reserved per slot in the slot-positioned streams; a channel and its noise
@@ -422,6 +423,14 @@ pub struct SlotRecord {
     pub estimate: StateVector,
     /// Whether the leader transmitted in this slot.
     pub transmitted: bool,
+    /// The expected Lyapunov function `E[L_k] = êᵀPê + tr(CᵀPCΣ)` that the trigger saw,
+    /// before this slot's transmission (Sec. III-B).
+    pub expected_lyapunov: f64,
+    /// The exact expected drift `E[ΔL_k]` without a transmission (SPEC 7), as the event
+    /// trigger saw it.
+    pub expected_drift: f64,
+    /// The radiated power `‖F x_L‖²` of this slot's transmission; 0 without one.
+    pub transmit_power: f64,
     /// `eᵀPe` of the true deviation.
     pub lyapunov: f64,
     /// `‖u_F‖²`.
@@ -451,14 +460,20 @@ impl RunMetrics {
     }
 }
 
-/// The result of [`simulate`]: the metrics, the filter's final covariance and, on request,
-/// the per-slot trace.
+/// The result of [`simulate`]: the metrics, the filter's final state and, on request, the
+/// per-slot trace.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunResult {
     /// The run's metrics.
     pub metrics: RunMetrics,
     /// The filter's covariance `Σ` after the last slot's prediction.
     pub final_covariance: StateMatrix,
+    /// The filter's estimate `x̂` after the last slot's prediction (a priori for the slot
+    /// after the horizon, as [`Self::final_covariance`]).
+    pub final_estimate: StateVector,
+    /// The leader's true state at the same time: with the two above, one sample of the
+    /// filter's error `x_L − x̂ ~ N(0, Σ)` where the filter's model holds (SPEC 5).
+    pub final_leader: StateVector,
     /// The per-slot trace (from [`simulate_with_trace`]).
     pub trace: Option<Vec<SlotRecord>>,
 }
@@ -469,10 +484,12 @@ pub fn simulate(
     scheme: &Scheme,
     seed: impl Into<RealizationSeed>,
 ) -> Result<RunResult, SimError> {
-    let (metrics, final_covariance) = dispatch(config, scheme, seed.into(), &mut ())?;
+    let (metrics, last) = dispatch(config, scheme, seed.into(), &mut ())?;
     Ok(RunResult {
         metrics,
-        final_covariance,
+        final_covariance: last.covariance,
+        final_estimate: last.estimate,
+        final_leader: last.leader,
         trace: None,
     })
 }
@@ -485,27 +502,41 @@ pub fn simulate_with_trace(
 ) -> Result<RunResult, SimError> {
     let mut trace =
         Vec::with_capacity(config.scenario.slots(config.model.params().sample_time) as usize);
-    let (metrics, final_covariance) = dispatch(config, scheme, seed.into(), &mut trace)?;
+    let (metrics, last) = dispatch(config, scheme, seed.into(), &mut trace)?;
     Ok(RunResult {
         metrics,
-        final_covariance,
+        final_covariance: last.covariance,
+        final_estimate: last.estimate,
+        final_leader: last.leader,
         trace: Some(trace),
     })
 }
 
-/// Receives each slot's record; `()` discards them, a `Vec` keeps them.
+/// Receives each slot's record; `()` discards them, a `Vec` keeps them. Quantities only the
+/// trace shows (the expected drift of a periodic scheme, say) are computed only when
+/// `ENABLED`, so an untraced run does no work for them.
 trait Recorder {
+    const ENABLED: bool;
     fn record(&mut self, record: SlotRecord);
 }
 
 impl Recorder for () {
+    const ENABLED: bool = false;
     fn record(&mut self, _: SlotRecord) {}
 }
 
 impl Recorder for Vec<SlotRecord> {
+    const ENABLED: bool = true;
     fn record(&mut self, record: SlotRecord) {
         self.push(record);
     }
+}
+
+/// The filter and the leader after the last slot's prediction.
+struct FinalState {
+    covariance: StateMatrix,
+    estimate: StateVector,
+    leader: StateVector,
 }
 
 /// The paper's array size, which runs on fixed-size (stack) matrices.
@@ -516,23 +547,25 @@ fn dispatch(
     scheme: &Scheme,
     seed: RealizationSeed,
     recorder: &mut impl Recorder,
-) -> Result<(RunMetrics, StateMatrix), SimError> {
+) -> Result<(RunMetrics, FinalState), SimError> {
     let link = &config.link;
     match (link.follower_antennas, link.leader_antennas) {
-        (PAPER_ANTENNAS, PAPER_ANTENNAS) => run::<U8, U8>(config, scheme, seed, U8, U8, recorder),
-        (nf, nl) => run::<Dyn, Dyn>(config, scheme, seed, Dyn(nf), Dyn(nl), recorder),
+        (PAPER_ANTENNAS, PAPER_ANTENNAS) => {
+            run::<U8, U8, _>(config, scheme, seed, U8, U8, recorder)
+        }
+        (nf, nl) => run::<Dyn, Dyn, _>(config, scheme, seed, Dyn(nf), Dyn(nl), recorder),
     }
 }
 
 /// The slot loop of the module docs, for `N_F × N_L` antennas.
-fn run<NF: Dim, NL: DimSub<U1>>(
+fn run<NF: Dim, NL: DimSub<U1>, R: Recorder>(
     config: &SimConfig,
     scheme: &Scheme,
     seed: RealizationSeed,
     nf: NF,
     nl: NL,
-    recorder: &mut impl Recorder,
-) -> Result<(RunMetrics, StateMatrix), SimError>
+    recorder: &mut R,
+) -> Result<(RunMetrics, FinalState), SimError>
 where
     DefaultAllocator: LinkAllocator<NF, NL>,
 {
@@ -552,6 +585,10 @@ where
     let mut channel_key = seed.stream(Purpose::Channel);
     let mut receiver_key = seed.stream(Purpose::ReceiverNoise);
 
+    // The model-matched leader draws its input (and its initial error) from a stream of
+    // its own, so that switching it on changes no other draw.
+    let mut leader_input_rng = (scenario.leader_input == LeaderInput::WhiteNoise)
+        .then(|| drawing_generator(&mut seed.stream(Purpose::LeaderInput)));
     let mut leader = scenario.leader_initial();
     let mut follower = scenario.follower_initial(selector, offset);
     let mut filter = KalmanFilter::new(
@@ -560,6 +597,14 @@ where
         leader,
         scenario.initial_covariance_matrix(),
     );
+    if let Some(rng) = &mut leader_input_rng {
+        // x_L,0 ~ N(x̂₀, σ₀I): the filter's prior is then the truth (SPEC 5).
+        let root = scenario.initial_covariance.sqrt();
+        leader += StateVector::from_fn(|_, _| {
+            let xi: f64 = StandardNormal.sample(rng);
+            root * xi
+        });
+    }
     let zero = C64::new(0.0, 0.0);
     let mut h: ChannelMatrix<NF, NL> = OMatrix::from_element_generic(nf, nl, zero);
     let mut f: PrecoderMatrix<NL> = OMatrix::from_element_generic(nl, nalgebra::Const, zero);
@@ -571,6 +616,20 @@ where
     let (mut sum_deviation, mut sum_input, mut energy, mut transmissions) = (0.0, 0.0, 0.0, 0u64);
     for slot in 0..slots {
         let prior_deviation = model.deviation(&follower, filter.estimate());
+        let (expected_lyapunov, expected_drift) = if R::ENABLED {
+            (
+                trigger::expected_lyapunov(model, &prior_deviation, filter.covariance()),
+                trigger::expected_drift(
+                    model,
+                    &prior_deviation,
+                    filter.estimate(),
+                    filter.covariance(),
+                ),
+            )
+        } else {
+            (0.0, 0.0)
+        };
+        let mut transmit_power = 0.0;
         let transmitted = trigger.decide(
             model,
             &SlotState {
@@ -609,7 +668,8 @@ where
                 .update(&information, &prior)
                 .map_err(|source| SimError::Estimation { slot, source })?;
             // The radiated power of this transmission is ‖F x_L‖².
-            energy += precoded.norm_squared();
+            transmit_power = precoded.norm_squared();
+            energy += transmit_power;
             transmissions += 1;
         }
         // Without a transmission the estimate, and so the deviation estimate, is unchanged.
@@ -655,12 +715,23 @@ where
             follower,
             estimate: *filter.estimate(),
             transmitted,
+            expected_lyapunov,
+            expected_drift,
+            transmit_power,
             lyapunov,
             input_power,
         });
 
-        let reference = scenario.leader_reference(slot as f64 * ts, gravity);
-        let leader_input = tracking_input(&model.gain, &leader, &reference);
+        let leader_input = match &mut leader_input_rng {
+            None => {
+                let reference = scenario.leader_reference(slot as f64 * ts, gravity);
+                tracking_input(&model.gain, &leader, &reference)
+            }
+            Some(rng) => {
+                model.leader_input_root
+                    * InputVector::from_fn(|_, _| StandardNormal.sample::<_>(&mut *rng))
+            }
+        };
         let a = &model.sparse.a;
         leader = a.mul_vector(&leader)
             + model.b * leader_input
@@ -678,7 +749,14 @@ where
         mean_input_power: sum_input / n,
         energy,
     };
-    Ok((metrics, *filter.covariance()))
+    Ok((
+        metrics,
+        FinalState {
+            covariance: *filter.covariance(),
+            estimate: *filter.estimate(),
+            leader,
+        },
+    ))
 }
 
 /// Draws `w = W^{1/2} ξ`, `ξ ~ N(0, I)` (SPEC 1's plant noise).
@@ -698,10 +776,10 @@ mod tests {
         let config = SimConfig::paper(5.0);
         for scheme in [Scheme::proposed(1.0), Scheme::baseline(6.5)] {
             let seed = RealizationSeed::from(3);
-            let fixed = run::<U8, U8>(&config, &scheme, seed, U8, U8, &mut ())
+            let fixed = run::<U8, U8, _>(&config, &scheme, seed, U8, U8, &mut ())
                 .unwrap()
                 .0;
-            let dynamic = run::<Dyn, Dyn>(&config, &scheme, seed, Dyn(8), Dyn(8), &mut ())
+            let dynamic = run::<Dyn, Dyn, _>(&config, &scheme, seed, Dyn(8), Dyn(8), &mut ())
                 .unwrap()
                 .0;
             assert_eq!(fixed.transmissions, dynamic.transmissions);
