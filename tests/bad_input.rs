@@ -307,6 +307,40 @@ fn values_out_of_range() {
         &["model.sample_time"],
     );
     rejects(
+        "gravity = 0",
+        &edit("[model]", "gravity", "0.0"),
+        &["model.gravity", "positive"],
+    );
+    rejects(
+        "gravity < 0",
+        &edit("[model]", "gravity", "-9.81"),
+        &["model.gravity", "positive"],
+    );
+    rejects(
+        "Σ₀ < 0",
+        &edit("[scenario]", "initial_covariance", "-1e-3"),
+        &["scenario.initial_covariance", "negative"],
+    );
+    rejects(
+        "ramp of no duration",
+        &edit("[scenario]", "ramp_duration", "0.0"),
+        &["scenario.ramp_duration", "positive"],
+    );
+    rejects(
+        "swerve before the start",
+        &edit("[scenario]", "swerve_start", "-1.0"),
+        &["scenario.swerve_start", "negative"],
+    );
+    rejects(
+        "unknown leader input",
+        &edit(
+            "[scenario]",
+            "horizon",
+            "50.0\nleader_input = \"autopilot\"",
+        ),
+        &["leader_input", "autopilot"],
+    );
+    rejects(
         "swerve backwards",
         &edit("[scenario]", "swerve_end", "5.0"),
         &["scenario.swerve_end"],

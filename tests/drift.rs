@@ -34,7 +34,12 @@ fn monte_carlo(
 ) -> Sample {
     let p = model.params();
     let (c, s_bar) = (&p.formation_selector, &p.formation_offset);
-    let sigma_root = sigma.cholesky().unwrap().l();
+    // A root that also exists for Σ = 0 (no uncertainty about the leader).
+    let sigma_root = {
+        let eigen = sigma.symmetric_eigen();
+        eigen.eigenvectors
+            * StateMatrix::from_diagonal(&eigen.eigenvalues.map(|l| l.max(0.0).sqrt()))
+    };
     let input_root = p.leader_input_covariance.cholesky().unwrap().l();
     let wl_root = p.leader_noise.cholesky().unwrap().l();
     let wf_root = p.follower_noise.cholesky().unwrap().l();
@@ -126,4 +131,33 @@ fn drift_at_the_nominal_motion() {
     .trace();
     let paper = expected_drift_paper(&model, &e_hat, &sigma);
     assert!((paper - exact - noise_gap).abs() < 1e-12);
+}
+
+/// Where the plant-noise term `tr(P(CBQ_uBᵀCᵀ + W_F + CW_LCᵀ))` is everything: ê = 0, x̂ = 0,
+/// Σ = 0, so `a = (A − I)s̄ = 0` and the exact drift *is* the noise term (4·10⁻⁵). Each
+/// sample is a quadratic form of the noise alone, so 4·10⁵ samples resolve it to a few
+/// parts in 10³; a drift without the term (0) or with `W_L` in place of `CW_LCᵀ` misses by
+/// hundreds of standard errors.
+#[test]
+fn drift_noise_term_where_it_dominates() {
+    let model = Model::paper();
+    let zero = StateVector::zeros();
+    let sigma = StateMatrix::zeros();
+    assert_eq!(model.offset_drift, zero);
+    let mc = monte_carlo(&model, &zero, &zero, &sigma, 400_000);
+    let exact = expected_drift(&model, &zero, &zero, &sigma);
+    assert!(exact > 0.0 && exact == model.drift_noise_term);
+    assert!(
+        (mc.mean_drift - exact).abs() < 5.0 * mc.drift_se,
+        "exact {exact} vs Monte Carlo {} ± {}",
+        mc.mean_drift,
+        mc.drift_se
+    );
+    // The Monte Carlo resolves the term itself, not just a sum it hides in.
+    assert!(
+        exact > 100.0 * mc.drift_se,
+        "{exact} against SE {}",
+        mc.drift_se
+    );
+    assert_eq!(mc.mean_lyapunov, 0.0);
 }

@@ -124,24 +124,36 @@ proptest! {
 }
 
 /// The mutations do reach the validator and the runner, not only the parser: a fair share of
-/// mutants parse, some of those validate, and some are rejected by validation.
+/// mutants parse, some of those validate and run their first point to the end, and some
+/// are rejected by validation.
 #[test]
 fn mutations_exercise_every_stage() {
-    let (mut parsed, mut valid, mut invalid) = (0, 0, 0);
+    let (mut parsed, mut valid, mut invalid, mut ran) = (0, 0, 0, 0);
     for (line, value) in
         (0..PAPER_EXPERIMENT.lines().count()).flat_map(|l| (0..HOSTILE.len()).map(move |v| (l, v)))
     {
         let text = apply(PAPER_EXPERIMENT, &Mutation::ReplaceValue(line, value));
-        if let Ok(file) = ExperimentFile::parse(&text) {
+        if let Ok(mut file) = ExperimentFile::parse(&text) {
             parsed += 1;
+            file.runs = 1;
+            file.scenario.horizon = file.scenario.horizon.clamp(-1.0, 3.0);
+            if let Some(t) = &mut file.trajectory {
+                t.realization = 0;
+            }
             match file.resolve() {
-                Ok(_) => valid += 1,
+                Ok(experiment) => {
+                    valid += 1;
+                    if let Ok(point) = run_point(&experiment, 0, 0, &|_| {}) {
+                        ran += 1;
+                        assert!(point.schemes.iter().all(|s| s.slots > 0));
+                    }
+                }
                 Err(_) => invalid += 1,
             }
         }
     }
     assert!(
-        parsed > 200 && valid > 50 && invalid > 100,
-        "parsed {parsed}, valid {valid}, invalid {invalid}"
+        parsed > 200 && valid > 50 && invalid > 100 && ran > 50,
+        "parsed {parsed}, valid {valid}, invalid {invalid}, ran {ran}"
     );
 }

@@ -75,6 +75,80 @@ fn case(seed: u64, nf: usize, nl: usize, rank: usize, snr_db: f64, decades: f64)
     }
 }
 
+/// The conditions the proposed precoder's output must meet (SPEC 6): `tr(FᴴF) = P`;
+/// `FᴴHᴴHF = S Y Sᵀ` (the streams it claims, in the prior's eigenbasis); and the KKT
+/// conditions of (opt4): for active streams `μ = πᵢ²/(σ²(1/λᵢ + yᵢ/σ²)²)` is one common
+/// value, for inactive ones `πᵢ²λᵢ²/σ² ≤ μ`. Singular values and eigenvectors come from
+/// nalgebra, not from the precoder's own decompositions.
+fn assert_kkt(
+    c: &Case,
+    alloc: &eventmimo::precoding::Allocation,
+    f: &OMatrix<C64, Dyn, Const<STATE_DIM>>,
+) -> Result<(), String> {
+    let (nf, nl) = c.h.shape();
+    let fd = to_dynamic(f);
+    let fail = |what: String| Err(what);
+    if (power(&fd) - c.budget).abs() > 1e-12 * c.budget {
+        return fail(format!("power {} against {}", power(&fd), c.budget));
+    }
+    let h = DMatrix::from_fn(nf, nl, |i, j| c.h[(i, j)]);
+    let pis = h.clone().svd(false, false).singular_values;
+    let eig = c.prior.symmetric_eigen();
+    let mut order: Vec<usize> = (0..STATE_DIM).collect();
+    order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+    let streams = nf.min(nl).min(STATE_DIM);
+
+    // Realised information structure: GᴴG = Σᵢ yᵢ sᵢsᵢᵀ with yᵢ = πᵢ² pᵢ.
+    let g = h * &fd;
+    let gram = g.adjoint() * &g;
+    let mut expected = StateMatrix::zeros();
+    for i in 0..streams {
+        let s = eig.eigenvectors.column(order[i]);
+        expected += s * s.transpose() * (pis[i] * pis[i] * alloc.powers[i]);
+    }
+    let scale = gram
+        .iter()
+        .map(|z| z.norm())
+        .fold(0.0, f64::max)
+        .max(1e-300);
+    for i in 0..STATE_DIM {
+        for j in 0..STATE_DIM {
+            if (gram[(i, j)] - C64::new(expected[(i, j)], 0.0)).norm() > 1e-9 * scale {
+                return fail(format!("information structure at ({i}, {j})"));
+            }
+        }
+    }
+
+    let tiny = STATE_DIM as f64 * f64::EPSILON * pis[0];
+    let mut mu: Option<f64> = None;
+    for i in 0..streams {
+        let (pi, lambda) = (pis[i], eig.eigenvalues[order[i]]);
+        let y = pi * pi * alloc.powers[i];
+        if alloc.powers[i] > 0.0 {
+            let m = pi * pi / (c.sigma2 * (1.0 / lambda + y / c.sigma2).powi(2));
+            if let Some(mu) = mu
+                && (m - mu).abs() > 1e-8 * mu
+            {
+                return fail(format!("stationarity of stream {i}: {m} vs {mu}"));
+            }
+            mu = Some(m);
+        }
+    }
+    let Some(mu) = mu else {
+        return fail("a positive budget activates no stream".into());
+    };
+    for i in 0..streams {
+        let (pi, lambda) = (pis[i], eig.eigenvalues[order[i]]);
+        if alloc.powers[i] == 0.0
+            && pi > tiny
+            && pi * pi * lambda * lambda / c.sigma2 > mu * (1.0 + 1e-9)
+        {
+            return fail(format!("dual feasibility of stream {i}"));
+        }
+    }
+    Ok(())
+}
+
 fn dims() -> impl Strategy<Value = (usize, usize, usize)> {
     (1usize..=10, 1usize..=10).prop_flat_map(|(nf, nl)| (Just(nf), Just(nl), 1..=nf.min(nl)))
 }
@@ -82,59 +156,17 @@ fn dims() -> impl Strategy<Value = (usize, usize, usize)> {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(300))]
 
-    /// tr(FᴴF) = P exactly; FᴴHᴴHF = S Y Sᵀ (the streams it claims, in the prior's
-    /// eigenbasis); and the KKT conditions of (opt4): for active streams
-    /// μ = πᵢ²/(σ²(1/λᵢ + yᵢ/σ²)²) is one common value, for inactive ones πᵢ²λᵢ²/σ² ≤ μ.
+    /// The conditions of [`assert_kkt`] on random channels of every rank (rank-deficient
+    /// ones included, which the stratified test below does not draw) and random priors;
+    /// most of these cases have few active streams, which `kkt_holds_at_every_active_set_size`
+    /// makes up for.
     #[test]
     fn proposed_meets_power_and_kkt(seed in any::<u64>(), (nf, nl, rank) in dims(), snr_db in -10.0f64..40.0, decades in 0.0f64..6.0) {
         let c = case(seed, nf, nl, rank, snr_db, decades);
         let mut f = OMatrix::<C64, Dyn, Const<STATE_DIM>>::zeros(nl);
         let alloc = LyapunovDrift.precode(&c.h, &Prior::new(c.prior), c.sigma2, c.budget, &mut f).unwrap();
-        let fd = to_dynamic(&f);
-        prop_assert!((power(&fd) - c.budget).abs() <= 1e-12 * c.budget, "power {}", power(&fd));
-
-        let svd = DMatrix::from_fn(nf, nl, |i, j| c.h[(i, j)]).svd(false, false);
-        let pis = svd.singular_values;
-        let eig = c.prior.symmetric_eigen();
-        let mut order: Vec<usize> = (0..STATE_DIM).collect();
-        order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
-        let streams = nf.min(nl).min(STATE_DIM);
-
-        // Realised information structure: GᴴG = Σᵢ yᵢ sᵢsᵢᵀ with yᵢ = πᵢ² pᵢ.
-        let g = DMatrix::from_fn(nf, nl, |i, j| c.h[(i, j)]) * &fd;
-        let gram = g.adjoint() * &g;
-        let mut expected = StateMatrix::zeros();
-        for i in 0..streams {
-            let s = eig.eigenvectors.column(order[i]);
-            expected += s * s.transpose() * (pis[i] * pis[i] * alloc.powers[i]);
-        }
-        let scale = gram.iter().map(|z| z.norm()).fold(0.0, f64::max).max(1e-300);
-        for i in 0..STATE_DIM {
-            for j in 0..STATE_DIM {
-                prop_assert!((gram[(i, j)] - C64::new(expected[(i, j)], 0.0)).norm() <= 1e-9 * scale);
-            }
-        }
-
-        let tiny = STATE_DIM as f64 * f64::EPSILON * pis[0];
-        let mut mu: Option<f64> = None;
-        for i in 0..streams {
-            let (pi, lambda) = (pis[i], eig.eigenvalues[order[i]]);
-            let y = pi * pi * alloc.powers[i];
-            if alloc.powers[i] > 0.0 {
-                let m = pi * pi / (c.sigma2 * (1.0 / lambda + y / c.sigma2).powi(2));
-                if let Some(mu) = mu {
-                    prop_assert!((m - mu).abs() <= 1e-8 * mu, "stationarity: {m} vs {mu}");
-                }
-                mu = Some(m);
-            }
-        }
-        let mu = mu.expect("a positive budget activates at least one stream");
-        for i in 0..streams {
-            let (pi, lambda) = (pis[i], eig.eigenvalues[order[i]]);
-            if alloc.powers[i] == 0.0 && pi > tiny {
-                prop_assert!(pi * pi * lambda * lambda / c.sigma2 <= mu * (1.0 + 1e-9), "dual feasibility of stream {i}");
-            }
-        }
+        let verdict = assert_kkt(&c, &alloc, &f);
+        prop_assert!(verdict.is_ok(), "{:?}", verdict);
     }
 
     /// The proposed precoder's value of (opt2) is no larger than that of random feasible
@@ -221,34 +253,104 @@ proptest! {
     }
 }
 
-/// The fixed-size 8×8 path gives the same precoder as the dynamic path.
+/// The fixed-size 8×8 path gives the same precoder as the dynamic path, for each precoder
+/// in turn (and the two precoders differ, so the comparison is not of one with itself).
 #[test]
 fn fixed_and_dynamic_paths_agree() {
     let c = case(42, 8, 8, 8, 10.0, 3.0);
     let h8 = ChannelMatrix::<U8, U8>::from_fn(|i, j| c.h[(i, j)]);
-    let mut f8 = PrecoderMatrix::<U8>::zeros();
-    let mut fd = OMatrix::<C64, Dyn, Const<STATE_DIM>>::zeros(8);
-    for (fixed, dynamic) in [
-        (
-            LyapunovDrift
-                .precode(&h8, &Prior::new(c.prior), c.sigma2, c.budget, &mut f8)
-                .unwrap(),
-            LyapunovDrift
-                .precode(&c.h, &Prior::new(c.prior), c.sigma2, c.budget, &mut fd)
-                .unwrap(),
-        ),
-        (
-            WaterFilling
-                .precode(&h8, &Prior::new(c.prior), c.sigma2, c.budget, &mut f8)
-                .unwrap(),
-            WaterFilling
-                .precode(&c.h, &Prior::new(c.prior), c.sigma2, c.budget, &mut fd)
-                .unwrap(),
-        ),
-    ] {
+    let prior = Prior::new(c.prior);
+    let mut outputs = Vec::new();
+    for proposed in [true, false] {
+        let mut f8 = PrecoderMatrix::<U8>::zeros();
+        let mut fd = OMatrix::<C64, Dyn, Const<STATE_DIM>>::zeros(8);
+        let (fixed, dynamic) = if proposed {
+            (
+                LyapunovDrift.precode(&h8, &prior, c.sigma2, c.budget, &mut f8),
+                LyapunovDrift.precode(&c.h, &prior, c.sigma2, c.budget, &mut fd),
+            )
+        } else {
+            (
+                WaterFilling.precode(&h8, &prior, c.sigma2, c.budget, &mut f8),
+                WaterFilling.precode(&c.h, &prior, c.sigma2, c.budget, &mut fd),
+            )
+        };
+        let (fixed, dynamic) = (fixed.unwrap(), dynamic.unwrap());
         assert_eq!(fixed.active_streams, dynamic.active_streams);
+        for (a, b) in fixed.powers.iter().zip(&dynamic.powers) {
+            assert!((a - b).abs() <= 1e-14, "powers {a} vs {b}");
+        }
         for (a, b) in f8.iter().zip(fd.iter()) {
-            assert!((a - b).norm() < 1e-12);
+            assert!((a - b).norm() < 1e-12, "{a} vs {b}");
+        }
+        assert!((f8.norm_squared() - c.budget).abs() < 1e-12);
+        outputs.push(f8);
+    }
+    assert!(
+        (outputs[0] - outputs[1]).norm() > 0.1,
+        "the two precoders gave one F"
+    );
+}
+
+/// The KKT conditions of (opt4) at every size of the active set: the generator is
+/// stratified by it. For a random channel and prior, the thresholds `tᵢ = σ²/(λᵢπᵢ)` of the
+/// paired modes (from nalgebra's SVD and eigendecomposition, not the precoder's) increase
+/// with i, and exactly the first k streams are active when the water level ν lies in
+/// `(t_k, t_{k+1}]`; so a level is drawn there and the budget set to the power it implies.
+/// The precoder must then activate exactly k streams, give `pᵢ = ν/πᵢ − σ²/(λᵢπᵢ²)` and meet
+/// stationarity and dual feasibility. Every k from 1 to r is covered for every shape.
+#[test]
+fn kkt_holds_at_every_active_set_size() {
+    let mut coverage = std::collections::BTreeMap::<(usize, usize, usize), usize>::new();
+    let mut seed = 0u64;
+    for (nf, nl) in [(8, 8), (4, 8), (8, 3), (2, 2), (10, 9), (1, 6)] {
+        let r = nf.min(nl).min(STATE_DIM);
+        for k in 1..=r {
+            for _ in 0..6 {
+                seed += 1;
+                let c = case(seed, nf, nl, r, 10.0 + (seed % 5) as f64 * 6.0, 3.0);
+                let h = DMatrix::from_fn(nf, nl, |i, j| c.h[(i, j)]);
+                let pis = h.svd(false, false).singular_values;
+                let eig = c.prior.symmetric_eigen();
+                let mut lambdas: Vec<f64> = eig.eigenvalues.iter().copied().collect();
+                lambdas.sort_by(|a, b| b.total_cmp(a));
+                let threshold = |i: usize| c.sigma2 / (lambdas[i] * pis[i]);
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                let u: f64 = 0.05 + 0.9 * rand::RngExt::random::<f64>(&mut rng);
+                let level = if k < r {
+                    threshold(k - 1) + u * (threshold(k) - threshold(k - 1))
+                } else {
+                    threshold(k - 1) * (1.0 + 4.0 * u)
+                };
+                let expected: Vec<f64> = (0..r)
+                    .map(|i| {
+                        if i < k {
+                            level / pis[i] - c.sigma2 / (lambdas[i] * pis[i] * pis[i])
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect();
+                let budget: f64 = expected.iter().sum();
+                let mut f = OMatrix::<C64, Dyn, Const<STATE_DIM>>::zeros(nl);
+                let alloc = LyapunovDrift
+                    .precode(&c.h, &Prior::new(c.prior), c.sigma2, budget, &mut f)
+                    .unwrap();
+                assert_eq!(alloc.active_streams, k, "{nf}×{nl}, seed {seed}");
+                for (i, (got, want)) in alloc.powers.iter().zip(&expected).enumerate() {
+                    assert!(
+                        (got - want).abs() <= 1e-9 * budget,
+                        "{nf}×{nl} seed {seed} stream {i}: {got} vs {want}"
+                    );
+                }
+                assert!((alloc.water_level - level).abs() <= 1e-9 * level);
+                let check = Case { budget, ..c };
+                assert_kkt(&check, &alloc, &f).unwrap();
+                *coverage.entry((nf, nl, k)).or_default() += 1;
+            }
+        }
+        for k in 1..=r {
+            assert_eq!(coverage.get(&(nf, nl, k)), Some(&6), "{nf}×{nl}: k = {k}");
         }
     }
 }

@@ -31,9 +31,10 @@ fn reproduce(out: &Path, threads: usize) {
     );
 }
 
-/// With the paper's 50 realizations per point its claims 1, 3, 4 and 5 follow from the
-/// data: claim 4 (intervals grow with SNR) holds at every step; claims 1, 3 and 5 are
-/// contradicted at no point and supported (paired 95% interval above zero) at some. Fewer
+/// With the paper's 50 realizations per point and its seed, the README's findings follow
+/// from the data: claims 2 (equal performance above 20 dB), 3 (less input power) and 4
+/// (intervals grow with SNR) hold at every point; claims 1 and 5 are contradicted at no
+/// point and supported (paired 95% interval above zero) at some. Fewer
 /// realizations do not resolve the margins that sit near zero — claim 5's deviation at the
 /// shortest interval, claim 1 at −4.77 dB, where only rare runaway realizations make the
 /// baseline far worse — and then chance decides them either way (with 8, both come out
@@ -51,8 +52,11 @@ fn embedded_experiment_supports_the_papers_claims() {
         .unwrap();
     let claims = claims::evaluate(&results.sweeps).expect("both sweeps and both schemes");
     let claim = |n: u8| claims.iter().find(|c| c.number == n).unwrap();
-    assert_eq!(claim(4).verdict, Verdict::Holds, "{:#?}", claim(4));
-    for n in [1, 3, 5] {
+    for n in [2, 3, 4] {
+        assert_eq!(claim(n).verdict, Verdict::Holds, "{:#?}", claim(n));
+        assert!(!claim(n).checks.is_empty());
+    }
+    for n in [1, 5] {
         let c = claim(n);
         assert!(c.verdict.not_contradicted(), "claim {n}: {:#?}", c.checks);
         assert!(

@@ -286,3 +286,59 @@ fn simulate_writes_its_trace() {
     assert!(rows.iter().all(|r| r.split(',').count() == header.len()));
     assert!(rows.iter().any(|r| r.starts_with("baseline,")));
 }
+
+/// `--resume` reuses what the record holds rather than recomputing it (which, the runs being
+/// deterministic, would give the same bytes): a recorded result altered by hand is carried
+/// into the CSV, a deleted point is the only one simulated again, and the summary
+/// counts exactly its slots.
+#[test]
+fn a_resume_reuses_recorded_points_and_simulates_only_the_missing_ones() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("reuse.toml");
+    std::fs::write(&file, many_points("reuse", 3)).unwrap();
+    let out = tmp.path().join("out");
+    let args = [
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    assert!(eventmimo(&args).status.success());
+    let csv = |dir: &Path| std::fs::read_to_string(dir.join("snr.csv")).unwrap();
+    let before = csv(&out);
+
+    // Alter the proposed scheme's mean deviation at SNR point 1; delete L_max point 2.
+    let altered = out.join(".eventmimo/points/0-1.json");
+    let mut point: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&altered).unwrap()).unwrap();
+    let scheme = &mut point["schemes"][0];
+    assert_eq!(scheme["scheme"], "proposed");
+    let original = scheme["deviation"]["mean"].as_f64().unwrap();
+    scheme["deviation"]["mean"] = serde_json::json!(original + 1000.0);
+    std::fs::write(&altered, serde_json::to_string(&point).unwrap()).unwrap();
+    std::fs::remove_file(out.join(".eventmimo/points/1-2.json")).unwrap();
+
+    let mut resume = args.to_vec();
+    resume.push("--resume");
+    let r = eventmimo(&resume);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("resuming: 5 of 6 points"));
+    let after = csv(&out);
+    let mean_deviation = |text: &str, row: usize| -> f64 {
+        let line = text.lines().nth(1 + row).unwrap();
+        line.split(',').nth(5).unwrap().parse().unwrap()
+    };
+    // Row 2 is (point 1, proposed): it carries the altered mean; nothing else changed.
+    assert_eq!(mean_deviation(&before, 2), original);
+    assert_eq!(mean_deviation(&after, 2), original + 1000.0);
+    for (row, (a, b)) in before.lines().zip(after.lines()).enumerate() {
+        if row != 3 {
+            assert_eq!(a, b, "row {row}");
+        }
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    // One point of 20 realizations × 2 schemes × 500 slots, of six points.
+    assert_eq!(summary["simulated_slots"], 20 * 2 * 500);
+    assert_eq!(summary["total_slots"], 6 * 20 * 2 * 500);
+}

@@ -74,15 +74,39 @@ fn trace_agrees_with_the_metrics() {
             .windows(2)
             .all(|w| (w[1].time - w[0].time - 0.1).abs() < 1e-12)
     );
-    // Radiated energy never exceeds the budget P_max/q·‖x_L‖² per transmission.
-    let bound: f64 = trace
-        .iter()
-        .filter(|r| r.transmitted)
-        .map(|r| r.leader.norm_squared() / 3.0)
-        .sum();
-    assert!(m.energy > 0.0 && m.energy <= bound * (1.0 + 1e-12));
-    // The schemes' defining property: the proposed scheme sends only when E[L] > L_max;
-    // the periodic baseline sends at round(j·ΔT/Ts).
+    // Each transmission radiates ‖F x_L‖² ≤ (P_max/q)·‖x_L‖² (the budget on tr(FᴴF)), and
+    // the energy is their sum.
+    let mut energy = 0.0;
+    for r in &trace {
+        if r.transmitted {
+            assert!(r.transmit_power > 0.0);
+            assert!(r.transmit_power <= r.leader.norm_squared() / 3.0 * (1.0 + 1e-12));
+        } else {
+            assert_eq!(r.transmit_power, 0.0);
+        }
+        energy += r.transmit_power;
+    }
+    assert!(m.energy > 0.0 && (m.energy - energy).abs() <= 1e-12 * energy);
+    // The schemes' defining property: the proposed scheme sends exactly when E[L] > L_max
+    // and the expected drift is not negative (SPEC 7), both as the trigger saw them;
+    // both conditions are binding somewhere in the run.
+    for r in &trace {
+        let due = r.expected_lyapunov > 1.0 && r.expected_drift >= 0.0;
+        assert_eq!(r.transmitted, due, "slot {}", r.slot);
+    }
+    assert!(
+        trace
+            .iter()
+            .any(|r| r.expected_lyapunov > 1.0 && r.expected_drift < 0.0)
+    );
+    assert!(
+        trace
+            .iter()
+            .any(|r| r.expected_lyapunov <= 1.0 && r.expected_drift >= 0.0)
+    );
+    // E[L] = êᵀPê + tr(CᵀPCΣ): a quadratic form plus the trace of a PSD product.
+    assert!(trace.iter().all(|r| r.expected_lyapunov >= 0.0));
+    // The periodic baseline sends at round(j·ΔT/Ts).
     let baseline = simulate_with_trace(&c, &Scheme::baseline(4.5), 3).unwrap();
     let sent: Vec<u64> = baseline
         .trace
