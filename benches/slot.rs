@@ -14,7 +14,7 @@ use eventmimo::experiments::{Experiment, run_point};
 use eventmimo::linalg::{hermitian_tridiagonal, tridiagonal_eigen};
 use eventmimo::model::Model;
 use eventmimo::plant::{StateMatrix, StateVector};
-use eventmimo::precoding::{LyapunovDrift, Precoder, WaterFilling, channel_modes};
+use eventmimo::precoding::{Precoder, channel_modes};
 use eventmimo::scenario::Scenario;
 use eventmimo::simulation::{LinkParams, PrecoderKind, Scheme, SimConfig, TriggerPolicy, simulate};
 use nalgebra::U8;
@@ -182,17 +182,25 @@ mod transmission_parts {
         b.bench(|| PriorModes::new(black_box(filter.covariance())).unwrap());
     }
 
-    #[divan::bench(args = [PrecoderKind::LyapunovDrift, PrecoderKind::WaterFilling])]
+    const PRECODERS: [PrecoderKind; 5] = [
+        PrecoderKind::LyapunovDrift,
+        PrecoderKind::WaterFilling,
+        PrecoderKind::WidelyLinear,
+        PrecoderKind::EqualPower,
+        PrecoderKind::WaterFillingAligned,
+    ];
+
+    /// One precoder on a fixed channel, the prior's eigenmodes already known (as they are
+    /// after the first precoder that asks for them).
+    #[divan::bench(args = PRECODERS)]
     fn precode(b: Bencher, kind: PrecoderKind) {
         let (h, _, modes) = parts();
         let mut f = PrecoderMatrix::<U8>::zeros();
-        b.bench_local(|| match kind {
-            PrecoderKind::LyapunovDrift => LyapunovDrift
+        let mut precoder = kind;
+        b.bench_local(|| {
+            precoder
                 .precode(black_box(&h), &modes, 0.05, 1.0 / 3.0, &mut f)
-                .unwrap(),
-            PrecoderKind::WaterFilling => WaterFilling
-                .precode(black_box(&h), &modes, 0.05, 1.0 / 3.0, &mut f)
-                .unwrap(),
+                .unwrap()
         });
     }
 
@@ -200,14 +208,10 @@ mod transmission_parts {
     fn filter_update(b: Bencher, kind: PrecoderKind) {
         let (h, filter, modes) = parts();
         let mut f = PrecoderMatrix::<U8>::zeros();
-        let alloc = match kind {
-            PrecoderKind::LyapunovDrift => LyapunovDrift
-                .precode(&h, &modes, 0.05, 1.0 / 3.0, &mut f)
-                .unwrap(),
-            PrecoderKind::WaterFilling => WaterFilling
-                .precode(&h, &modes, 0.05, 1.0 / 3.0, &mut f)
-                .unwrap(),
-        };
+        let mut precoder = kind;
+        let alloc = precoder
+            .precode(&h, &modes, 0.05, 1.0 / 3.0, &mut f)
+            .unwrap();
         let info = Information {
             matrix: alloc.information,
             vector: StateVector::repeat(0.1),

@@ -305,7 +305,7 @@ fn scheme_at(spec: &SchemeSpec, p: &Point, earlier: &[SchemeResult]) -> Scheme {
 fn periodic_interval(scheme: &Scheme) -> Option<f64> {
     match scheme.trigger {
         TriggerPolicy::Periodic { interval } => Some(interval),
-        TriggerPolicy::Event { .. } => None,
+        _ => None,
     }
 }
 

@@ -1,0 +1,106 @@
+//! The exact weighted water level: `pᵢ = [ν aᵢ − bᵢ]⁺` with `Σ pᵢ = P`, which every
+//! precoder's power allocation is an instance of (SPEC 6, 8).
+
+/// The exact solution of the weighted water-filling problem
+/// `pᵢ = [ν aᵢ − bᵢ]⁺, Σ pᵢ = P` for gains `aᵢ > 0` and floors `bᵢ ≥ 0`; writes `pᵢ` into
+/// `powers` and returns the level `ν`.
+///
+/// Stream i is active iff `ν > tᵢ = bᵢ/aᵢ`. For the active set `{j : tⱼ ≤ tᵢ}` the level is
+/// `ν = (P + Σ bⱼ)/Σ aⱼ`, valid iff it lies in `(tᵢ, next threshold]`; exactly one set
+/// qualifies because `Σ pᵢ(ν)` is strictly increasing above the lowest threshold. Trying
+/// each of the K candidate sets is O(K²) for K ≤ n = 8 streams, needs no sorting buffer and
+/// leaves no tolerance. Streams with `aᵢ ≤ 0` or a non-finite floor are unusable and get
+/// zero power; with no usable stream or `P = 0` every power is zero and the level is 0.
+///
+/// With `aᵢ = 1` and `bᵢ = σ²/πᵢ²` this is the classic water-filling of Cover & Thomas.
+/// The powers are finally rescaled so that `Σ pᵢ = P` holds to rounding even when the floors
+/// are many times the budget and `ν aᵢ − bᵢ` cancels.
+pub fn water_fill(gains: &[f64], floors: &[f64], power: f64, powers: &mut [f64]) -> f64 {
+    assert!(gains.len() == floors.len() && powers.len() == gains.len());
+    let usable = |i: usize| gains[i] > 0.0 && gains[i].is_finite() && floors[i].is_finite();
+    let threshold = |i: usize| floors[i] / gains[i];
+    powers.fill(0.0);
+    if power.is_nan() || power <= 0.0 {
+        return 0.0;
+    }
+    let mut level = None;
+    for i in (0..gains.len()).filter(|&i| usable(i)) {
+        let t = threshold(i);
+        let (mut sum_a, mut sum_b, mut next) = (0.0, 0.0, f64::INFINITY);
+        for j in (0..gains.len()).filter(|&j| usable(j)) {
+            let tj = threshold(j);
+            if tj <= t {
+                sum_a += gains[j];
+                sum_b += floors[j];
+            } else {
+                next = next.min(tj);
+            }
+        }
+        let nu = (power + sum_b) / sum_a;
+        if nu > t && nu <= next {
+            level = Some(nu);
+            break;
+        }
+    }
+    let Some(nu) = level else { return 0.0 };
+    for (i, p) in powers.iter_mut().enumerate() {
+        if usable(i) {
+            *p = (nu * gains[i] - floors[i]).max(0.0);
+        }
+    }
+    // `ν·a − b` cancels when the floors dwarf the budget (relative error ε·b/P); rescaling
+    // the active powers restores Σ pᵢ = P to rounding, as the power constraint demands.
+    let total: f64 = powers.iter().sum();
+    if total > 0.0 {
+        let correction = power / total;
+        powers.iter_mut().for_each(|p| *p *= correction);
+    }
+    nu
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn close(a: &[f64], b: &[f64], tol: f64) -> bool {
+        a.iter().zip(b).all(|(x, y)| (x - y).abs() <= tol)
+    }
+
+    /// Textbook water-filling examples (noise levels, total power → powers).
+    #[test]
+    fn water_filling_textbook_examples() {
+        let cases: [(&[f64], f64, &[f64]); 3] = [
+            (&[1.0, 4.0, 6.0, 3.0], 10.0, &[5.0, 2.0, 0.0, 3.0]),
+            (&[5.0, 4.0, 3.0, 6.0], 10.0, &[2.0, 3.0, 4.0, 1.0]),
+            (
+                &[5.0, 4.0, 3.0, 6.0],
+                5.0,
+                &[2.0 / 3.0, 5.0 / 3.0, 8.0 / 3.0, 0.0],
+            ),
+        ];
+        for (noise, total, expected) in cases {
+            let mut p = vec![0.0; noise.len()];
+            water_fill(&vec![1.0; noise.len()], noise, total, &mut p);
+            assert!(
+                close(&p, expected, 1e-12),
+                "{noise:?} {total}: {p:?} vs {expected:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn water_filling_degenerate_cases() {
+        let mut p = [0.0; 3];
+        assert_eq!(
+            water_fill(&[1.0, 1.0, 1.0], &[1.0, 2.0, 3.0], 0.0, &mut p),
+            0.0
+        );
+        assert_eq!(p, [0.0; 3]);
+        // Unusable streams (zero gain, infinite floor) get nothing; the rest takes all.
+        water_fill(&[0.0, 1.0, 1.0], &[1.0, f64::INFINITY, 2.0], 3.0, &mut p);
+        assert_eq!(p, [0.0, 0.0, 3.0]);
+        // Ties: two streams with equal floors share equally.
+        water_fill(&[1.0, 1.0, 1.0], &[1.0, 1.0, 9.0], 4.0, &mut p);
+        assert!(close(&p, &[2.0, 2.0, 0.0], 1e-15));
+    }
+}

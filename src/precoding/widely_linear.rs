@@ -1,0 +1,89 @@
+//! The widely-linear precoder (SPEC 11): SPEC 6's closed form on the real channel that a
+//! complex link presents to a real state.
+//!
+//! ```text
+//! [Re y; Im y] = H̃ F̃ x + v,   H̃ = [[Re H, −Im H], [Im H, Re H]],   F̃ = [Re F; Im F],   v ~ N(0, σ²I)
+//! H̃'s right singular vectors: emb(vᵢ) and emb(j·vᵢ), both with πᵢ   (emb(z) = [Re z; Im z])
+//! F = Σ_{k<r̃} √p_k φ_k v_{⌊k/2⌋} s_kᵀ,   φ_k = 1 (k even), j (k odd),   r̃ = min(2N_L, 2N_F, n)
+//! p_k = [ν/π̃_k − σ²/(λ_kπ̃_k²)]⁺,   π̃_k = π_{⌊k/2⌋},   Σ p_k = P
+//! ```
+//!
+//! Every real-linear map of the real state is a complex `F` (`F x = (Re F)x + j(Im F)x`), so
+//! this is the optimum of (opt2) over all precoders with the exact real information
+//! `Re(FᴴHᴴHF)/σ²` (SPEC 4), a set that contains F*. F* sends one real direction per complex
+//! mode; this precoder sends two, along `vᵢ` and `j·vᵢ`, whose receptions `πᵢuᵢ` and `jπᵢuᵢ`
+//! are orthogonal in the real inner product. The pairs need no real 2N×2N eigenproblem: the
+//! complex modes of [`super::channel_modes`] give them, at F*'s cost.
+
+use super::lyapunov_drift::drift_optimal_powers;
+use super::{Allocation, Precoder, PrecodingError, allocation, channel_modes, check_inputs};
+use crate::channel::{C64, ChannelMatrix, LinkAllocator, PrecoderMatrix};
+use crate::estimation::{InformationMatrix, Prior};
+use crate::plant::STATE_DIM;
+use nalgebra::{DefaultAllocator, Dim, DimSub, U1};
+
+/// The optimum of (opt2) over all complex (real-linear) precoders: F*'s closed form on the
+/// real channel, each singular value used twice (SPEC 11).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct WidelyLinear;
+
+impl<NF: Dim, NL: Dim> Precoder<NF, NL> for WidelyLinear
+where
+    NL: DimSub<U1>,
+    DefaultAllocator: LinkAllocator<NF, NL>,
+{
+    fn precode(
+        &mut self,
+        h: &ChannelMatrix<NF, NL>,
+        prior: &Prior,
+        noise_variance: f64,
+        power: f64,
+        f: &mut PrecoderMatrix<NL>,
+    ) -> Result<Allocation, PrecodingError> {
+        check_inputs(h, noise_variance, power)?;
+        let modes_of_prior = prior.modes()?;
+        let modes = channel_modes(h)?;
+        let streams = (2 * h.nrows()).min(2 * h.ncols()).min(STATE_DIM);
+        let (level, powers) = drift_optimal_powers(
+            streams,
+            |k| (modes.usable(k / 2), modes.squared_gains[k / 2]),
+            &modes_of_prior.values,
+            noise_variance,
+            power,
+        );
+        let mut vectors = f.clone_owned();
+        modes.write_vectors(
+            |m| powers[2 * m] > 0.0 || powers.get(2 * m + 1).is_some_and(|&p| p > 0.0),
+            &mut vectors,
+        );
+        f.fill(C64::new(0.0, 0.0));
+        let s = &modes_of_prior.vectors;
+        for (k, &p) in powers[..streams].iter().enumerate() {
+            if p > 0.0 {
+                // F += √p_k φ_k v_m s_kᵀ, φ_k = 1 or j.
+                let v = vectors.column(k / 2);
+                let phase = if k % 2 == 0 {
+                    C64::new(1.0, 0.0)
+                } else {
+                    C64::new(0.0, 1.0)
+                };
+                for col in 0..STATE_DIM {
+                    let weight = phase * (p.sqrt() * s[(col, k)]);
+                    f.column_mut(col).axpy(weight, &v, C64::new(1.0, 0.0));
+                }
+            }
+        }
+        let information: [f64; STATE_DIM] = core::array::from_fn(|k| {
+            if k < streams {
+                powers[k] * modes.squared_gains[k / 2] / noise_variance
+            } else {
+                0.0
+            }
+        });
+        Ok(allocation(
+            level,
+            powers,
+            InformationMatrix::PriorEigenbasis(information),
+        ))
+    }
+}

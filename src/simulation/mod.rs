@@ -1,0 +1,445 @@
+//! Simulation: one realization of the closed loop of Fig. 1 — leader, link, filter, trigger,
+//! follower — slot by slot, and its metrics (SPEC 9).
+//!
+//! ```text
+//! slot k:  ê = x_F − Cx̂⁻ − s̄;   send = trigger(ê, x̂⁻, Σ⁻)
+//!          if send: H ~ CN(0,1), F = precoder(H, Σ⁻), y = HFx_L + z, filter update
+//!          u_F = −K(x_F − Cx̂ − s̄),   u_L = −K(x_L − x_ref(kT_s))
+//!          x ← Ax + Bu + w for both;  filter predict
+//! ```
+//!
+//! Randomness comes from independent ChaCha8 streams keyed by (seed, sweep point,
+//! realization, purpose), so a realization is reproducible on its own and the schemes of one
+//! realization share their plant noise. The channel and receiver-noise streams are positioned
+//! by slot, so both schemes also see the same `H_k` in every slot where they transmit, and a
+//! slot without a transmission draws nothing. ChaCha only keys: each stream, and each slot's
+//! position in the slot-positioned ones, seeds a xoshiro256++ generator that draws the
+//! numbers at a third of ChaCha's cost per normal (Blackman & Vigna 2021). The loop allocates
+//! nothing for the paper's 8×8 arrays (all matrices are on the stack); other array sizes use
+//! dynamic matrices.
+//!
+//! The loop is written once against the [`Precoder`], [`Trigger`] and [`ChannelModel`]
+//! traits. The experiment file's schemes reach it through [`simulate`] (a [`Scheme`] of
+//! built-in parts); a precoder, trigger or channel model of one's own reaches it through
+//! [`simulate_with`], with the same metrics and trace.
+
+mod scheme;
+mod slot_loop;
+mod streams;
+
+pub use scheme::{PrecoderKind, Scheme, TriggerPolicy};
+pub use streams::RealizationSeed;
+
+use crate::channel::{self, ChannelModel, RayleighFading};
+use crate::estimation::EstimationError;
+use crate::model::Model;
+use crate::plant::{StateMatrix, StateVector};
+use crate::precoding::{Precoder, PrecodingError};
+use crate::scenario::{Scenario, ScenarioError};
+use crate::trigger::Trigger;
+use nalgebra::{Dyn, U8};
+use serde::{Deserialize, Serialize};
+use slot_loop::{FinalState, Recorder, dispatch};
+use thiserror::Error;
+
+/// The most antennas on either side: larger arrays would not fit the matrices in memory
+/// long before they made sense for a UAV.
+pub const MAX_ANTENNAS: usize = 1024;
+/// The most slots one realization may simulate (10⁷ slots: ten seconds of computation, and a
+/// traced run of about 2 GB).
+pub const MAX_SLOTS: u64 = 10_000_000;
+
+/// The wireless link's parameters (Sec. II-B, Table I; SPEC 4).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LinkParams {
+    /// Transmit antennas `N_L` at the leader.
+    pub leader_antennas: usize,
+    /// Receive antennas `N_F` at the follower.
+    pub follower_antennas: usize,
+    /// `SNR = P_max/σ_z²` in dB.
+    pub snr_db: f64,
+    /// Maximum transmit power `P_max`.
+    pub max_power: f64,
+    /// The bound `q ≥ ‖x_L‖²` that scales the per-transmission budget `tr(FᴴF) ≤ P_max/q`.
+    pub state_bound: f64,
+}
+
+impl Default for LinkParams {
+    fn default() -> Self {
+        Self {
+            leader_antennas: 8,
+            follower_antennas: 8,
+            snr_db: 10.0,
+            max_power: 1.0,
+            state_bound: 3.0,
+        }
+    }
+}
+
+impl LinkParams {
+    /// The receiver noise variance `σ_z²` per complex entry.
+    pub fn noise_variance(&self) -> f64 {
+        channel::noise_variance(self.snr_db, self.max_power)
+    }
+
+    /// The per-transmission precoder budget `P_max/q`.
+    pub fn power_budget(&self) -> f64 {
+        self.max_power / self.state_bound
+    }
+
+    /// Checks every field, naming the offending one.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let err = |field, message: &str| {
+            Err(ConfigError::Link {
+                field,
+                message: message.into(),
+            })
+        };
+        for (field, n) in [
+            ("leader_antennas", self.leader_antennas),
+            ("follower_antennas", self.follower_antennas),
+        ] {
+            if n == 0 || n > MAX_ANTENNAS {
+                return err(
+                    field,
+                    &format!("must be between 1 and {MAX_ANTENNAS}, got {n}"),
+                );
+            }
+        }
+        if !self.snr_db.is_finite() {
+            return err("snr_db", "must be a finite number");
+        }
+        if !(self.max_power.is_finite() && self.max_power > 0.0) {
+            return err("max_power", "must be positive and finite");
+        }
+        if !(self.state_bound.is_finite() && self.state_bound > 0.0) {
+            return err("state_bound", "must be positive and finite");
+        }
+        let sigma2 = self.noise_variance();
+        if !(sigma2.is_finite() && sigma2 > 0.0) {
+            return err("snr_db", "gives a noise variance that is zero or infinite");
+        }
+        Ok(())
+    }
+}
+
+/// An invalid simulation configuration.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ConfigError {
+    /// A link parameter is out of range.
+    #[error("link.{field}: {message}")]
+    Link {
+        /// The offending field.
+        field: &'static str,
+        /// What is wrong.
+        message: String,
+    },
+    /// A scenario parameter is out of range.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// A scheme parameter is out of range.
+    #[error("scheme.{field}: {message}")]
+    Scheme {
+        /// The offending field.
+        field: &'static str,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// Everything one realization needs except the scheme and the seed.
+#[derive(Debug, Clone)]
+pub struct SimConfig {
+    /// The validated model of Table I.
+    pub model: Model,
+    /// The wireless link.
+    pub link: LinkParams,
+    /// The leader's path and the initial states.
+    pub scenario: Scenario,
+}
+
+impl SimConfig {
+    /// A configuration from its parts, validated.
+    pub fn new(model: Model, link: LinkParams, scenario: Scenario) -> Result<Self, ConfigError> {
+        let config = Self {
+            model,
+            link,
+            scenario,
+        };
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Checks the link, the scenario and that the horizon is between one slot and
+    /// [`MAX_SLOTS`] slots of the model's sample time.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.link.validate()?;
+        self.scenario.validate()?;
+        let ts = self.model.params().sample_time;
+        let slots = (self.scenario.horizon / ts).round();
+        if !(slots >= 1.0 && slots <= MAX_SLOTS as f64) {
+            return Err(ConfigError::Scenario(ScenarioError {
+                field: "horizon",
+                message: format!(
+                    "gives {slots} slots of {ts} s; it must give between 1 and {MAX_SLOTS}"
+                ),
+            }));
+        }
+        Ok(())
+    }
+
+    /// The paper's configuration at the given SNR (Table I, SPEC 3 and 4).
+    pub fn paper(snr_db: f64) -> Self {
+        Self::new(
+            Model::paper(),
+            LinkParams {
+                snr_db,
+                ..LinkParams::default()
+            },
+            Scenario::default(),
+        )
+        .expect("the paper's configuration is valid")
+    }
+}
+
+/// A failure during a run.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum SimError {
+    /// The configuration or scheme is invalid.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// A state, covariance or metric stopped being finite.
+    #[error("a non-finite value appeared in slot {slot} ({what})")]
+    NonFinite {
+        /// The slot.
+        slot: u64,
+        /// Which quantity.
+        what: &'static str,
+    },
+    /// The precoder failed.
+    #[error("precoding failed in slot {slot}: {source}")]
+    Precoding {
+        /// The slot.
+        slot: u64,
+        /// The cause.
+        source: PrecodingError,
+    },
+    /// The filter failed.
+    #[error("the Kalman update failed in slot {slot}: {source}")]
+    Estimation {
+        /// The slot.
+        slot: u64,
+        /// The cause.
+        source: EstimationError,
+    },
+}
+
+/// One slot of a realization's trace.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SlotRecord {
+    /// Slot index k.
+    pub slot: u64,
+    /// Time `k·T_s` in seconds.
+    pub time: f64,
+    /// Leader state `x_L` (deviation frame).
+    pub leader: StateVector,
+    /// Follower state `x_F` (deviation frame).
+    pub follower: StateVector,
+    /// The follower's a-posteriori estimate `x̂_{k|k}` of the leader.
+    pub estimate: StateVector,
+    /// Whether the leader transmitted in this slot.
+    pub transmitted: bool,
+    /// The expected Lyapunov function `E[L_k] = êᵀPê + tr(CᵀPCΣ)` that the trigger saw,
+    /// before this slot's transmission (Sec. III-B).
+    pub expected_lyapunov: f64,
+    /// The exact expected drift `E[ΔL_k]` without a transmission (SPEC 7), as the event
+    /// trigger saw it.
+    pub expected_drift: f64,
+    /// The radiated power `‖F x_L‖²` of this slot's transmission; 0 without one.
+    pub transmit_power: f64,
+    /// `eᵀPe` of the true deviation.
+    pub lyapunov: f64,
+    /// `‖u_F‖²`.
+    pub input_power: f64,
+}
+
+/// The metrics of one realization (SPEC 9).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RunMetrics {
+    /// Slots simulated.
+    pub slots: u64,
+    /// Transmissions.
+    pub transmissions: u64,
+    /// Mean over slots of `eᵀPe`.
+    pub mean_deviation: f64,
+    /// Mean over slots of `‖u_F‖²`.
+    pub mean_input_power: f64,
+    /// Radiated energy `Σ_k ‖F_k x_{L,k}‖²` over transmissions, in units of power × slot.
+    pub energy: f64,
+}
+
+impl RunMetrics {
+    /// The average transmission interval `ΔT/T_s = slots/transmissions`; `None` without any
+    /// transmission.
+    pub fn interval_slots(&self) -> Option<f64> {
+        (self.transmissions > 0).then(|| self.slots as f64 / self.transmissions as f64)
+    }
+}
+
+/// The result of [`simulate`]: the metrics, the filter's final state and, on request, the
+/// per-slot trace.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunResult {
+    /// The run's metrics.
+    pub metrics: RunMetrics,
+    /// The filter's covariance `Σ` after the last slot's prediction.
+    pub final_covariance: StateMatrix,
+    /// The filter's estimate `x̂` after the last slot's prediction (a priori for the slot
+    /// after the horizon, as [`Self::final_covariance`]).
+    pub final_estimate: StateVector,
+    /// The leader's true state at the same time: with the two above, one sample of the
+    /// filter's error `x_L − x̂ ~ N(0, Σ)` where the filter's model holds (SPEC 5).
+    pub final_leader: StateVector,
+    /// The per-slot trace (from [`simulate_with_trace`]).
+    pub trace: Option<Vec<SlotRecord>>,
+}
+
+/// Runs one realization of `scheme` and returns its metrics.
+pub fn simulate(
+    config: &SimConfig,
+    scheme: &Scheme,
+    seed: impl Into<RealizationSeed>,
+) -> Result<RunResult, SimError> {
+    run_scheme(config, scheme, seed.into(), ())
+}
+
+/// Runs one realization of `scheme` and returns its metrics and per-slot trace.
+pub fn simulate_with_trace(
+    config: &SimConfig,
+    scheme: &Scheme,
+    seed: impl Into<RealizationSeed>,
+) -> Result<RunResult, SimError> {
+    run_scheme(config, scheme, seed.into(), trace_buffer(config))
+}
+
+/// Runs one realization with a precoder, a trigger and a channel model of the caller's
+/// choosing — any types implementing [`Precoder`] (for both the paper's fixed 8×8 arrays and
+/// every other size), [`Trigger`] and [`ChannelModel`] — on the same slot loop, random
+/// streams, metrics and trace as [`simulate`]. With the built-in parts of a [`Scheme`] it
+/// gives the same numbers bit for bit. `trace` asks for the per-slot trace.
+///
+/// A precoder of one's own in a few lines — all power on the strongest channel mode, which
+/// carries the prior's most uncertain direction:
+///
+/// ```
+/// use eventmimo::channel::{C64, ChannelMatrix, LinkAllocator, PrecoderMatrix, RayleighFading};
+/// use eventmimo::estimation::{InformationMatrix, Prior};
+/// use eventmimo::precoding::{Allocation, Precoder, PrecodingError, channel_modes};
+/// use eventmimo::simulation::{SimConfig, simulate_with};
+/// use eventmimo::trigger::{DriftForm, EventTrigger};
+/// use nalgebra::{DefaultAllocator, Dim, DimSub, U1};
+///
+/// struct Strongest;
+///
+/// impl<NF: Dim, NL: DimSub<U1>> Precoder<NF, NL> for Strongest
+/// where
+///     DefaultAllocator: LinkAllocator<NF, NL>,
+/// {
+///     fn precode(
+///         &mut self,
+///         h: &ChannelMatrix<NF, NL>,
+///         prior: &Prior,
+///         noise_variance: f64,
+///         power: f64,
+///         f: &mut PrecoderMatrix<NL>,
+///     ) -> Result<Allocation, PrecodingError> {
+///         let modes = channel_modes(h)?;
+///         let direction = prior.modes()?.vectors.column(0).into_owned();
+///         modes.write_vectors(|i| i == 0, f); // v₁ in column 0, zeros elsewhere
+///         let v = f.column(0).into_owned() * C64::new(power.sqrt(), 0.0);
+///         *f = &v * direction.transpose().map(|s| C64::new(s, 0.0)); // F = √P v₁ s₁ᵀ
+///         let mut information = [0.0; 8];
+///         information[0] = power * modes.squared_gains[0] / noise_variance;
+///         let mut powers = [0.0; 8];
+///         powers[0] = power;
+///         Ok(Allocation {
+///             active_streams: 1,
+///             water_level: power,
+///             powers,
+///             information: InformationMatrix::PriorEigenbasis(information),
+///         })
+///     }
+/// }
+///
+/// let config = SimConfig::paper(10.0);
+/// let mut trigger = EventTrigger { l_max: 1.0, drift: DriftForm::Exact };
+/// let run = simulate_with(&config, &mut Strongest, &mut trigger, &RayleighFading, 7, true)?;
+/// assert!(run.metrics.transmissions > 0 && run.trace.is_some());
+/// # Ok::<(), eventmimo::simulation::SimError>(())
+/// ```
+pub fn simulate_with<P, T, C>(
+    config: &SimConfig,
+    precoder: &mut P,
+    trigger: &mut T,
+    channel: &C,
+    seed: impl Into<RealizationSeed>,
+    trace: bool,
+) -> Result<RunResult, SimError>
+where
+    P: Precoder<U8, U8> + Precoder<Dyn, Dyn>,
+    T: Trigger,
+    C: ChannelModel<U8, U8> + ChannelModel<Dyn, Dyn>,
+{
+    config.validate()?;
+    let seed = seed.into();
+    if trace {
+        finish(dispatch(
+            config,
+            precoder,
+            trigger,
+            channel,
+            seed,
+            trace_buffer(config),
+        )?)
+    } else {
+        finish(dispatch(config, precoder, trigger, channel, seed, ())?)
+    }
+}
+
+/// The enum path: the scheme's built-in trigger and precoder on the paper's Rayleigh link.
+fn run_scheme<R: Recorder>(
+    config: &SimConfig,
+    scheme: &Scheme,
+    seed: RealizationSeed,
+    recorder: R,
+) -> Result<RunResult, SimError> {
+    config.validate()?;
+    let mut trigger = scheme.instantiate()?;
+    let mut precoder = scheme.precoder;
+    finish(dispatch(
+        config,
+        &mut precoder,
+        &mut trigger,
+        &RayleighFading,
+        seed,
+        recorder,
+    )?)
+}
+
+/// A trace with room for every slot: its one allocation, made before the loop.
+fn trace_buffer(config: &SimConfig) -> Vec<SlotRecord> {
+    Vec::with_capacity(config.scenario.slots(config.model.params().sample_time) as usize)
+}
+
+fn finish<R: Recorder>(
+    (metrics, last, recorder): (RunMetrics, FinalState, R),
+) -> Result<RunResult, SimError> {
+    Ok(RunResult {
+        metrics,
+        final_covariance: last.covariance,
+        final_estimate: last.estimate,
+        final_leader: last.leader,
+        trace: recorder.into_trace(),
+    })
+}

@@ -1,0 +1,210 @@
+//! Schemes as data: a trigger policy composed with a precoder, each an enum of the built-in
+//! types (SPEC 6–8, 11), dispatched without allocation or `dyn`. An ablation is a new type
+//! in [`crate::precoding`] or [`crate::trigger`] plus one arm here.
+
+use super::ConfigError;
+use crate::channel::{ChannelMatrix, LinkAllocator, PrecoderMatrix};
+use crate::estimation::Prior;
+use crate::model::Model;
+use crate::precoding::{
+    Allocation, EqualPower, LyapunovDrift, Precoder, PrecodingError, WaterFilling,
+    WaterFillingAligned, WidelyLinear,
+};
+use crate::trigger::{
+    DriftForm, EstimationErrorTrigger, EventTrigger, PeriodicSchedule, SlotState, ThresholdTrigger,
+    Trigger,
+};
+use nalgebra::{DefaultAllocator, Dim, DimSub, U1};
+use serde::{Deserialize, Serialize};
+
+/// When to transmit (SPEC 7, 8, 11).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum TriggerPolicy {
+    /// The paper's event trigger: `E[L] > L_max` and a non-negative expected drift.
+    Event {
+        /// The threshold `L_max ≥ 0`.
+        l_max: f64,
+        /// The expected-drift expression.
+        #[serde(default)]
+        drift: DriftForm,
+    },
+    /// `E[L] > L_max` alone: the event trigger without its drift test.
+    Threshold {
+        /// The threshold `L_max ≥ 0`.
+        l_max: f64,
+    },
+    /// `tr(CᵀPCΣ) > L_max`: the estimation-error part of `E[L]` alone.
+    EstimationError {
+        /// The threshold `L_max ≥ 0`.
+        l_max: f64,
+    },
+    /// Periodic transmission every `interval = ΔT/T_s` slots on average.
+    Periodic {
+        /// The average interval in slots, at least 1.
+        interval: f64,
+    },
+}
+
+impl TriggerPolicy {
+    /// The threshold of a threshold-type trigger (event, threshold, estimation error);
+    /// `None` for a periodic one.
+    pub fn l_max(&self) -> Option<f64> {
+        match *self {
+            TriggerPolicy::Event { l_max, .. }
+            | TriggerPolicy::Threshold { l_max }
+            | TriggerPolicy::EstimationError { l_max } => Some(l_max),
+            TriggerPolicy::Periodic { .. } => None,
+        }
+    }
+
+    /// The same trigger with threshold `l_max` (a periodic one is returned unchanged).
+    pub fn with_l_max(self, l_max: f64) -> Self {
+        match self {
+            TriggerPolicy::Event { drift, .. } => TriggerPolicy::Event { l_max, drift },
+            TriggerPolicy::Threshold { .. } => TriggerPolicy::Threshold { l_max },
+            TriggerPolicy::EstimationError { .. } => TriggerPolicy::EstimationError { l_max },
+            periodic @ TriggerPolicy::Periodic { .. } => periodic,
+        }
+    }
+}
+
+/// Which precoder shapes a transmission (SPEC 6, 8, 11).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PrecoderKind {
+    /// The proposed Lyapunov-drift precoder `F*` (eq. F_opt).
+    LyapunovDrift,
+    /// The capacity-maximising water-filling baseline `F = VΓ`.
+    WaterFilling,
+    /// F*'s closed form on the real channel: optimal over all complex `F`.
+    WidelyLinear,
+    /// F*'s pairing with equal power per stream.
+    EqualPower,
+    /// The baseline's capacity powers on F*'s pairing.
+    WaterFillingAligned,
+}
+
+impl PrecoderKind {
+    /// The precoder's name in experiment files.
+    pub fn name(self) -> &'static str {
+        match self {
+            PrecoderKind::LyapunovDrift => "lyapunov_drift",
+            PrecoderKind::WaterFilling => "water_filling",
+            PrecoderKind::WidelyLinear => "widely_linear",
+            PrecoderKind::EqualPower => "equal_power",
+            PrecoderKind::WaterFillingAligned => "water_filling_aligned",
+        }
+    }
+}
+
+/// A communication scheme: a trigger composed with a precoder. The paper compares two
+/// compositions ([`Scheme::proposed`], [`Scheme::baseline`]); every other one is an ablation
+/// (SPEC 11).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scheme {
+    /// When to transmit.
+    pub trigger: TriggerPolicy,
+    /// How to precode.
+    pub precoder: PrecoderKind,
+}
+
+impl Scheme {
+    /// The paper's proposed scheme: event trigger (exact drift) with the Lyapunov precoder.
+    pub fn proposed(l_max: f64) -> Self {
+        Self {
+            trigger: TriggerPolicy::Event {
+                l_max,
+                drift: DriftForm::Exact,
+            },
+            precoder: PrecoderKind::LyapunovDrift,
+        }
+    }
+
+    /// The paper's baseline: periodic transmission with water-filling.
+    pub fn baseline(interval: f64) -> Self {
+        Self {
+            trigger: TriggerPolicy::Periodic { interval },
+            precoder: PrecoderKind::WaterFilling,
+        }
+    }
+
+    /// Checks the scheme's parameters, naming the offending one.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.instantiate().map(|_| ())
+    }
+
+    /// The run-time trigger of the policy, checked.
+    pub(crate) fn instantiate(&self) -> Result<AnyTrigger, ConfigError> {
+        // An infinite threshold never sends: the calibrated match of a scheme that never did.
+        if let Some(l_max) = self.trigger.l_max()
+            && (l_max.is_nan() || l_max < 0.0)
+        {
+            return Err(ConfigError::Scheme {
+                field: "l_max",
+                message: format!("must be a number ≥ 0 (or infinite: never), got {l_max}"),
+            });
+        }
+        Ok(match self.trigger {
+            TriggerPolicy::Event { l_max, drift } => {
+                AnyTrigger::Event(EventTrigger { l_max, drift })
+            }
+            TriggerPolicy::Threshold { l_max } => AnyTrigger::Threshold(ThresholdTrigger { l_max }),
+            TriggerPolicy::EstimationError { l_max } => {
+                AnyTrigger::EstimationError(EstimationErrorTrigger { l_max })
+            }
+            TriggerPolicy::Periodic { interval } => PeriodicSchedule::new(interval)
+                .map(AnyTrigger::Periodic)
+                .ok_or_else(|| ConfigError::Scheme {
+                    field: "interval",
+                    message: format!("must be ≥ 1 slot (or infinite: never), got {interval}"),
+                })?,
+        })
+    }
+}
+
+/// The run-time trigger of a [`TriggerPolicy`] (enum dispatch: no allocation, no `dyn`).
+pub(crate) enum AnyTrigger {
+    Event(EventTrigger),
+    Threshold(ThresholdTrigger),
+    EstimationError(EstimationErrorTrigger),
+    Periodic(PeriodicSchedule),
+}
+
+impl Trigger for AnyTrigger {
+    fn decide(&mut self, model: &Model, state: &SlotState<'_>) -> bool {
+        match self {
+            AnyTrigger::Event(t) => t.decide(model, state),
+            AnyTrigger::Threshold(t) => t.decide(model, state),
+            AnyTrigger::EstimationError(t) => t.decide(model, state),
+            AnyTrigger::Periodic(t) => t.decide(model, state),
+        }
+    }
+}
+
+impl<NF: Dim, NL: Dim> Precoder<NF, NL> for PrecoderKind
+where
+    NL: DimSub<U1>,
+    DefaultAllocator: LinkAllocator<NF, NL>,
+{
+    fn precode(
+        &mut self,
+        h: &ChannelMatrix<NF, NL>,
+        prior: &Prior,
+        noise_variance: f64,
+        power: f64,
+        f: &mut PrecoderMatrix<NL>,
+    ) -> Result<Allocation, PrecodingError> {
+        let (sigma2, p) = (noise_variance, power);
+        match self {
+            PrecoderKind::LyapunovDrift => LyapunovDrift.precode(h, prior, sigma2, p, f),
+            PrecoderKind::WaterFilling => WaterFilling.precode(h, prior, sigma2, p, f),
+            PrecoderKind::WidelyLinear => WidelyLinear.precode(h, prior, sigma2, p, f),
+            PrecoderKind::EqualPower => EqualPower.precode(h, prior, sigma2, p, f),
+            PrecoderKind::WaterFillingAligned => {
+                WaterFillingAligned.precode(h, prior, sigma2, p, f)
+            }
+        }
+    }
+}

@@ -1,0 +1,353 @@
+//! The slot loop of [`super`]'s module docs, generic over the precoder, the trigger, the
+//! channel model and what records the slots.
+
+use super::streams::{Purpose, WORDS_PER_SLOT, drawing_generator};
+use super::{RealizationSeed, RunMetrics, SimConfig, SimError, SlotRecord};
+use crate::channel::{
+    self, C64, ChannelMatrix, ChannelModel, LinkAllocator, PrecoderMatrix, Received,
+};
+use crate::control::{formation_input, tracking_input};
+use crate::estimation::{Information, KalmanFilter};
+use crate::linalg::{SparseMatrix, all_finite};
+use crate::plant::{InputVector, StateMatrix, StateVector};
+use crate::precoding::Precoder;
+use crate::scenario::LeaderInput;
+use crate::trigger::{self, SlotState, Trigger};
+use nalgebra::{DefaultAllocator, Dim, DimSub, Dyn, OMatrix, OVector, U1, U8};
+use rand_distr::{Distribution, StandardNormal};
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+/// Receives each slot's record; `()` discards them, a `Vec` keeps them. Quantities only the
+/// trace shows (the expected drift of a periodic scheme, say) are computed only when
+/// `ENABLED`, so an untraced run does no work for them.
+pub(super) trait Recorder {
+    const ENABLED: bool;
+    fn record(&mut self, record: SlotRecord);
+    fn into_trace(self) -> Option<Vec<SlotRecord>>;
+}
+
+impl Recorder for () {
+    const ENABLED: bool = false;
+    fn record(&mut self, _: SlotRecord) {}
+    fn into_trace(self) -> Option<Vec<SlotRecord>> {
+        None
+    }
+}
+
+impl Recorder for Vec<SlotRecord> {
+    const ENABLED: bool = true;
+    fn record(&mut self, record: SlotRecord) {
+        self.push(record);
+    }
+    fn into_trace(self) -> Option<Vec<SlotRecord>> {
+        Some(self)
+    }
+}
+
+/// The filter and the leader after the last slot's prediction.
+pub(super) struct FinalState {
+    pub(super) covariance: StateMatrix,
+    pub(super) estimate: StateVector,
+    pub(super) leader: StateVector,
+}
+
+/// The paper's array size, which runs on fixed-size (stack) matrices.
+const PAPER_ANTENNAS: usize = 8;
+
+/// The parts of one realization: the precoder, the trigger and the channel model.
+pub(super) struct Parts<'a, P, T, C> {
+    pub(super) precoder: &'a mut P,
+    pub(super) trigger: &'a mut T,
+    pub(super) channel: &'a C,
+}
+
+/// Runs the slot loop on fixed-size matrices for the paper's 8×8 arrays, on dynamic ones
+/// otherwise; `config` is validated. Returns the metrics, the final state and the recorder.
+pub(super) fn dispatch<P, T, C, R>(
+    config: &SimConfig,
+    precoder: &mut P,
+    trigger: &mut T,
+    channel: &C,
+    seed: RealizationSeed,
+    mut recorder: R,
+) -> Result<(RunMetrics, FinalState, R), SimError>
+where
+    P: Precoder<U8, U8> + Precoder<Dyn, Dyn>,
+    T: Trigger,
+    C: ChannelModel<U8, U8> + ChannelModel<Dyn, Dyn>,
+    R: Recorder,
+{
+    let link = &config.link;
+    let parts = Parts {
+        precoder,
+        trigger,
+        channel,
+    };
+    let (metrics, last) = match (link.follower_antennas, link.leader_antennas) {
+        (PAPER_ANTENNAS, PAPER_ANTENNAS) => run(config, parts, seed, U8, U8, &mut recorder),
+        (nf, nl) => run(config, parts, seed, Dyn(nf), Dyn(nl), &mut recorder),
+    }?;
+    Ok((metrics, last, recorder))
+}
+
+/// The slot loop of the module docs, for `N_F × N_L` antennas.
+pub(super) fn run<NF, NL, P, T, C, R>(
+    config: &SimConfig,
+    parts: Parts<'_, P, T, C>,
+    seed: RealizationSeed,
+    nf: NF,
+    nl: NL,
+    recorder: &mut R,
+) -> Result<(RunMetrics, FinalState), SimError>
+where
+    NF: Dim,
+    NL: DimSub<U1>,
+    P: Precoder<NF, NL>,
+    T: Trigger,
+    C: ChannelModel<NF, NL>,
+    R: Recorder,
+    DefaultAllocator: LinkAllocator<NF, NL>,
+{
+    let Parts {
+        precoder,
+        trigger,
+        channel,
+    } = parts;
+    let (model, scenario) = (&config.model, &config.scenario);
+    let params = model.params();
+    let (ts, gravity) = (params.sample_time, params.gravity);
+    let (selector, offset) = (&params.formation_selector, &params.formation_offset);
+    let complex_noise = config.link.noise_variance();
+    // The precoders see the noise per real dimension, as the filter does (SPEC 4).
+    let effective_noise = complex_noise / 2.0;
+    let budget = config.link.power_budget();
+
+    let mut plant_rng = drawing_generator(&mut seed.stream(Purpose::PlantNoise));
+    let mut channel_key = seed.stream(Purpose::Channel);
+    let mut receiver_key = seed.stream(Purpose::ReceiverNoise);
+
+    // The model-matched leader draws its input (and its initial error) from a stream of
+    // its own, so that switching it on changes no other draw.
+    let mut leader_input_rng = (scenario.leader_input == LeaderInput::WhiteNoise)
+        .then(|| drawing_generator(&mut seed.stream(Purpose::LeaderInput)));
+    let mut leader = scenario.leader_initial();
+    let mut follower = scenario.follower_initial(selector, offset);
+    let mut filter = KalmanFilter::new(
+        model.a,
+        model.filter_process_noise,
+        leader,
+        scenario.initial_covariance_matrix(),
+    );
+    if let Some(rng) = &mut leader_input_rng {
+        // x_L,0 ~ N(x̂₀, σ₀I): the filter's prior is then the truth (SPEC 5).
+        let root = scenario.initial_covariance.sqrt();
+        leader += StateVector::from_fn(|_, _| {
+            let xi: f64 = StandardNormal.sample(rng);
+            root * xi
+        });
+    }
+    let zero = C64::new(0.0, 0.0);
+    let mut h: ChannelMatrix<NF, NL> = OMatrix::from_element_generic(nf, nl, zero);
+    let mut f: PrecoderMatrix<NL> = OMatrix::from_element_generic(nl, nalgebra::Const, zero);
+    let mut precoded: OVector<C64, NL> = OMatrix::from_element_generic(nl, U1, zero);
+    let mut back: OVector<C64, NL> = OMatrix::from_element_generic(nl, U1, zero);
+    let mut y: Received<NF> = OMatrix::from_element_generic(nf, U1, zero);
+
+    let slots = scenario.slots(ts);
+    let (mut sum_deviation, mut sum_input, mut energy, mut transmissions) = (0.0, 0.0, 0.0, 0u64);
+    for slot in 0..slots {
+        let prior_deviation = model.deviation(&follower, filter.estimate());
+        let (expected_lyapunov, expected_drift) = if R::ENABLED {
+            (
+                trigger::expected_lyapunov(model, &prior_deviation, filter.covariance()),
+                trigger::expected_drift(
+                    model,
+                    &prior_deviation,
+                    filter.estimate(),
+                    filter.covariance(),
+                ),
+            )
+        } else {
+            (0.0, 0.0)
+        };
+        let mut transmit_power = 0.0;
+        let transmitted = trigger.decide(
+            model,
+            &SlotState {
+                slot,
+                deviation_estimate: &prior_deviation,
+                leader_estimate: filter.estimate(),
+                prior_covariance: filter.covariance(),
+            },
+        );
+        if transmitted {
+            channel_key.set_word_pos(u128::from(slot) * WORDS_PER_SLOT);
+            receiver_key.set_word_pos(u128::from(slot) * WORDS_PER_SLOT);
+            let mut channel_rng = drawing_generator(&mut channel_key);
+            let mut receiver_rng = drawing_generator(&mut receiver_key);
+            channel.draw(&mut channel_rng, &mut h);
+            // The prior's decompositions are computed once, and only if the precoder or the
+            // update asks for them.
+            let prior = filter.prior();
+            let allocation = precoder
+                .precode(&h, &prior, effective_noise, budget, &mut f)
+                .map_err(|source| SimError::Precoding { slot, source })?;
+            channel::transmit(
+                &h,
+                &f,
+                &leader,
+                complex_noise,
+                &mut receiver_rng,
+                &mut precoded,
+                &mut y,
+            );
+            let information = Information {
+                matrix: allocation.information,
+                vector: channel::information_vector(&h, &f, &y, complex_noise, &mut back),
+            };
+            filter
+                .update(&information, &prior)
+                .map_err(|source| SimError::Estimation { slot, source })?;
+            // The radiated power of this transmission is ‖F x_L‖².
+            transmit_power = precoded.norm_squared();
+            energy += transmit_power;
+            transmissions += 1;
+        }
+        // Without a transmission the estimate, and so the deviation estimate, is unchanged.
+        let deviation_estimate = if transmitted {
+            model.deviation(&follower, filter.estimate())
+        } else {
+            prior_deviation
+        };
+        let follower_input = formation_input(&model.gain, &deviation_estimate);
+        let deviation = model.deviation(&follower, &leader);
+        let lyapunov = model.lyapunov(&deviation);
+        let input_power = follower_input.norm_squared();
+        if !(lyapunov.is_finite() && input_power.is_finite()) {
+            return Err(SimError::NonFinite {
+                slot,
+                what: "deviation or input",
+            });
+        }
+        if !filter.covariance().trace().is_finite() {
+            return Err(SimError::NonFinite {
+                slot,
+                what: "filter covariance",
+            });
+        }
+        // eᵀPe weighs only some states; every state must stay finite.
+        let finite = |x: &StateVector| all_finite(x.as_slice());
+        if !(finite(&leader)
+            && finite(&follower)
+            && finite(filter.estimate())
+            && energy.is_finite())
+        {
+            return Err(SimError::NonFinite {
+                slot,
+                what: "a state or the estimate",
+            });
+        }
+        sum_deviation += lyapunov;
+        sum_input += input_power;
+        recorder.record(SlotRecord {
+            slot,
+            time: slot as f64 * ts,
+            leader,
+            follower,
+            estimate: *filter.estimate(),
+            transmitted,
+            expected_lyapunov,
+            expected_drift,
+            transmit_power,
+            lyapunov,
+            input_power,
+        });
+
+        let leader_input = match &mut leader_input_rng {
+            None => {
+                let reference = scenario.leader_reference(slot as f64 * ts, gravity);
+                tracking_input(&model.gain, &leader, &reference)
+            }
+            Some(rng) => {
+                model.leader_input_root
+                    * InputVector::from_fn(|_, _| StandardNormal.sample::<_>(&mut *rng))
+            }
+        };
+        let a = &model.sparse.a;
+        leader = a.mul_vector(&leader)
+            + model.b * leader_input
+            + plant_noise(&model.leader_noise_root, &mut plant_rng);
+        follower = a.mul_vector(&follower)
+            + model.b * follower_input
+            + plant_noise(&model.follower_noise_root, &mut plant_rng);
+        filter.predict();
+    }
+    let n = slots.max(1) as f64;
+    let metrics = RunMetrics {
+        slots,
+        transmissions,
+        mean_deviation: sum_deviation / n,
+        mean_input_power: sum_input / n,
+        energy,
+    };
+    Ok((
+        metrics,
+        FinalState {
+            covariance: *filter.covariance(),
+            estimate: *filter.estimate(),
+            leader,
+        },
+    ))
+}
+
+/// Draws `w = W^{1/2} ξ`, `ξ ~ N(0, I)` (SPEC 1's plant noise).
+fn plant_noise(root: &SparseMatrix, rng: &mut Xoshiro256PlusPlus) -> StateVector {
+    let xi = StateVector::from_fn(|_, _| StandardNormal.sample(rng));
+    root.mul_vector(&xi)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::channel::RayleighFading;
+    use crate::simulation::Scheme;
+
+    /// The fixed-size 8×8 path and the dynamic path compute the same realization: the same
+    /// decision in every slot, and metrics equal up to the rounding of a different summation
+    /// order.
+    #[test]
+    fn fixed_and_dynamic_paths_agree() {
+        let config = SimConfig::paper(5.0);
+        for scheme in [Scheme::proposed(1.0), Scheme::baseline(6.5)] {
+            let seed = RealizationSeed::from(3);
+            let mut traces = Vec::new();
+            let mut metrics = Vec::new();
+            for fixed in [true, false] {
+                let mut trigger = scheme.instantiate().unwrap();
+                let mut precoder = scheme.precoder;
+                let parts = Parts {
+                    precoder: &mut precoder,
+                    trigger: &mut trigger,
+                    channel: &RayleighFading,
+                };
+                let mut trace = Vec::new();
+                let (m, _) = if fixed {
+                    run(&config, parts, seed, U8, U8, &mut trace)
+                } else {
+                    run(&config, parts, seed, Dyn(8), Dyn(8), &mut trace)
+                }
+                .unwrap();
+                traces.push(trace);
+                metrics.push(m);
+            }
+            let sent = |t: &[SlotRecord]| t.iter().map(|r| r.transmitted).collect::<Vec<_>>();
+            assert_eq!(sent(&traces[0]), sent(&traces[1]));
+            assert!(metrics[0].transmissions > 10);
+            let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs());
+            let (a, b) = (&metrics[0], &metrics[1]);
+            assert!(close(a.mean_deviation, b.mean_deviation));
+            assert!(close(a.mean_input_power, b.mean_input_power));
+            assert!(close(a.energy, b.energy));
+        }
+    }
+}
