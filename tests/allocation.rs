@@ -1,6 +1,6 @@
 //! The slot loop allocates nothing (a count, not a time, so reliable on noisy machines): a
-//! counting global allocator sees zero allocations in whole realizations of both schemes
-//! on the paper's 8×8 arrays.
+//! counting global allocator sees zero allocations in whole realizations of every trigger
+//! with every precoder on the paper's 8×8 arrays.
 
 use eventmimo::scenario::Scenario;
 use eventmimo::simulation::{LinkParams, Scheme, SimConfig, simulate, simulate_with_trace};
@@ -48,7 +48,32 @@ fn realizations_allocate_nothing() {
         ..LinkParams::default()
     };
     let config = SimConfig::new(eventmimo::model::Model::paper(), link, scenario).unwrap();
-    for scheme in [Scheme::proposed(0.5), Scheme::baseline(3.0)] {
+    use eventmimo::simulation::{PrecoderKind, TriggerPolicy};
+    use eventmimo::trigger::DriftForm;
+    let triggers = [
+        TriggerPolicy::Event {
+            l_max: 0.5,
+            drift: DriftForm::Exact,
+        },
+        TriggerPolicy::Event {
+            l_max: 0.5,
+            drift: DriftForm::Paper,
+        },
+        TriggerPolicy::Threshold { l_max: 0.5 },
+        TriggerPolicy::EstimationError { l_max: 0.01 },
+        TriggerPolicy::Periodic { interval: 3.0 },
+    ];
+    let precoders = [
+        PrecoderKind::LyapunovDrift,
+        PrecoderKind::WaterFilling,
+        PrecoderKind::WidelyLinear,
+        PrecoderKind::EqualPower,
+        PrecoderKind::WaterFillingAligned,
+    ];
+    for scheme in triggers
+        .iter()
+        .flat_map(|&trigger| precoders.map(|precoder| Scheme { trigger, precoder }))
+    {
         let mut metrics = None;
         let count =
             allocations_during(|| metrics = Some(simulate(&config, &scheme, 1).unwrap().metrics));

@@ -1,12 +1,14 @@
-//! Property tests of both precoders over random channels (square, non-square, rank-deficient)
-//! and random prior covariances: the power constraint, the KKT conditions of the convex
-//! problem (opt4), the realised information structure, and optimality of the proposed
-//! precoder for the objective of (opt2) against random and perturbed feasible precoders.
+//! Property tests of the paper's two precoders over random channels (square, non-square,
+//! rank-deficient) and random prior covariances: the power constraint, the KKT conditions of
+//! the convex problem (opt4), the realised information structure, and optimality of the
+//! proposed precoder for the objective of (opt2) against random and perturbed feasible
+//! precoders. The ablations of SPEC 11 are tested in `precoding_ablations.rs`.
 
 use eventmimo::channel::{C64, ChannelMatrix, PrecoderMatrix};
 use eventmimo::estimation::{InformationMatrix, Prior};
 use eventmimo::plant::{STATE_DIM, StateMatrix};
 use eventmimo::precoding::{LyapunovDrift, Precoder, WaterFilling, information_of};
+use eventmimo::simulation::PrecoderKind;
 use nalgebra::{Const, DMatrix, Dyn, OMatrix, U8};
 use proptest::prelude::*;
 use rand::SeedableRng;
@@ -227,24 +229,29 @@ proptest! {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(200))]
 
-    /// What each precoder declares about its information — diagonal in the prior's
-    /// eigenbasis (proposed) or in the state components (baseline) — equals
-    /// `Re(FᴴHᴴHF)/σ²` computed directly from the `F` it wrote.
+    /// What each of the five precoders declares about its information — diagonal in the
+    /// prior's eigenbasis (all but the baseline) or in the state components (the baseline)
+    /// — equals `Re(FᴴHᴴHF)/σ²` computed directly from the `F` it wrote, and each meets the
+    /// budget exactly.
     #[test]
     fn declared_information_is_the_real_one(seed in any::<u64>(), (nf, nl, rank) in dims(), snr_db in -10.0f64..40.0) {
         let c = case(seed, nf, nl, rank, snr_db, 3.0);
         let modes = Prior::new(c.prior);
         let mut f = OMatrix::<C64, Dyn, Const<STATE_DIM>>::zeros(nl);
-        for proposed in [true, false] {
-            let alloc = if proposed {
-                LyapunovDrift.precode(&c.h, &modes, c.sigma2, c.budget, &mut f).unwrap()
-            } else {
-                WaterFilling.precode(&c.h, &modes, c.sigma2, c.budget, &mut f).unwrap()
-            };
+        for mut kind in [
+            PrecoderKind::LyapunovDrift,
+            PrecoderKind::WaterFilling,
+            PrecoderKind::WidelyLinear,
+            PrecoderKind::EqualPower,
+            PrecoderKind::WaterFillingAligned,
+        ] {
+            let alloc = kind.precode(&c.h, &modes, c.sigma2, c.budget, &mut f).unwrap();
+            let baseline = kind == PrecoderKind::WaterFilling;
             prop_assert!(matches!(
-                (proposed, alloc.information),
-                (true, InformationMatrix::PriorEigenbasis(_)) | (false, InformationMatrix::Diagonal(_))
+                (baseline, alloc.information),
+                (false, InformationMatrix::PriorEigenbasis(_)) | (true, InformationMatrix::Diagonal(_))
             ));
+            prop_assert!((power(&to_dynamic(&f)) - c.budget).abs() <= 1e-12 * c.budget, "{kind:?}: power");
             let declared = alloc.information.dense(&modes).unwrap();
             let actual = information_of(&c.h, &f, c.sigma2);
             let scale = actual.norm().max(1e-300);

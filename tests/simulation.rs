@@ -150,3 +150,106 @@ fn invalid_schemes_are_rejected() {
         assert!(matches!(simulate(&c, &scheme, 1), Err(SimError::Config(_))));
     }
 }
+
+/// Every trigger policy with every precoder, as the experiment file composes them.
+fn compositions() -> Vec<Scheme> {
+    use eventmimo::simulation::{PrecoderKind, TriggerPolicy};
+    use eventmimo::trigger::DriftForm;
+    let triggers = [
+        TriggerPolicy::Event {
+            l_max: 1.0,
+            drift: DriftForm::Exact,
+        },
+        TriggerPolicy::Event {
+            l_max: 1.0,
+            drift: DriftForm::Paper,
+        },
+        TriggerPolicy::Threshold { l_max: 1.0 },
+        TriggerPolicy::EstimationError { l_max: 0.05 },
+        TriggerPolicy::Periodic { interval: 6.5 },
+    ];
+    let precoders = [
+        PrecoderKind::LyapunovDrift,
+        PrecoderKind::WaterFilling,
+        PrecoderKind::WidelyLinear,
+        PrecoderKind::EqualPower,
+        PrecoderKind::WaterFillingAligned,
+    ];
+    triggers
+        .iter()
+        .flat_map(|&trigger| precoders.map(|precoder| Scheme { trigger, precoder }))
+        .collect()
+}
+
+/// The open entry point with the built-in parts is the enum path bit for bit — metrics,
+/// final state and trace — for every composition, on the fixed and the dynamic arrays.
+#[test]
+fn simulate_with_built_in_parts_equals_simulate() {
+    use eventmimo::channel::RayleighFading;
+    use eventmimo::simulation::{TriggerPolicy, simulate_with};
+    use eventmimo::trigger::{
+        EstimationErrorTrigger, EventTrigger, PeriodicSchedule, ThresholdTrigger,
+    };
+    for c in [SimConfig::paper(5.0), config(5.0, 3, 5)] {
+        for scheme in compositions() {
+            let expected = simulate_with_trace(&c, &scheme, 9).unwrap();
+            let mut precoder = scheme.precoder;
+            let run = match scheme.trigger {
+                TriggerPolicy::Event { l_max, drift } => {
+                    let mut t = EventTrigger { l_max, drift };
+                    simulate_with(&c, &mut precoder, &mut t, &RayleighFading, 9, true)
+                }
+                TriggerPolicy::Threshold { l_max } => {
+                    let mut t = ThresholdTrigger { l_max };
+                    simulate_with(&c, &mut precoder, &mut t, &RayleighFading, 9, true)
+                }
+                TriggerPolicy::EstimationError { l_max } => {
+                    let mut t = EstimationErrorTrigger { l_max };
+                    simulate_with(&c, &mut precoder, &mut t, &RayleighFading, 9, true)
+                }
+                TriggerPolicy::Periodic { interval } => {
+                    let mut t = PeriodicSchedule::new(interval).unwrap();
+                    simulate_with(&c, &mut precoder, &mut t, &RayleighFading, 9, true)
+                }
+            }
+            .unwrap();
+            assert_eq!(run, expected, "{scheme:?}");
+            assert!(run.metrics.transmissions > 0, "{scheme:?} never sent");
+        }
+    }
+}
+
+/// The threshold trigger is the event trigger without its drift test: with a drift test
+/// that always passes, the event trigger gives the threshold trigger's run bit for bit (and
+/// with the real drift test, a different one).
+#[test]
+fn event_with_a_drift_test_that_always_passes_is_the_threshold_trigger() {
+    use eventmimo::channel::RayleighFading;
+    use eventmimo::model::Model;
+    use eventmimo::simulation::{PrecoderKind, simulate_with};
+    use eventmimo::trigger::{DriftForm, DriftTest, EventTrigger, SlotState, ThresholdTrigger};
+    struct AlwaysPasses;
+    impl DriftTest for AlwaysPasses {
+        fn passes(&self, _: &Model, _: &SlotState<'_>) -> bool {
+            true
+        }
+    }
+    let c = SimConfig::paper(10.0);
+    let mut precoder = PrecoderKind::LyapunovDrift;
+    let mut always = EventTrigger {
+        l_max: 1.0,
+        drift: AlwaysPasses,
+    };
+    let event = simulate_with(&c, &mut precoder, &mut always, &RayleighFading, 4, true).unwrap();
+    let mut threshold = ThresholdTrigger { l_max: 1.0 };
+    let plain = simulate_with(&c, &mut precoder, &mut threshold, &RayleighFading, 4, true).unwrap();
+    assert_eq!(event, plain);
+    let mut exact = EventTrigger {
+        l_max: 1.0,
+        drift: DriftForm::Exact,
+    };
+    let with_drift =
+        simulate_with(&c, &mut precoder, &mut exact, &RayleighFading, 4, true).unwrap();
+    assert_ne!(with_drift.metrics, plain.metrics);
+    assert!(with_drift.metrics.transmissions < plain.metrics.transmissions);
+}

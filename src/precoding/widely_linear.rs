@@ -53,7 +53,11 @@ where
         );
         let mut vectors = f.clone_owned();
         modes.write_vectors(
-            |m| powers[2 * m] > 0.0 || powers.get(2 * m + 1).is_some_and(|&p| p > 0.0),
+            |m| {
+                powers[(2 * m).min(STATE_DIM)..(2 * m + 2).min(STATE_DIM)]
+                    .iter()
+                    .any(|&p| p > 0.0)
+            },
             &mut vectors,
         );
         f.fill(C64::new(0.0, 0.0));
