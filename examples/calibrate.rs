@@ -23,6 +23,7 @@ fn score(base: &Experiment, scenario: Scenario) -> (f64, String) {
             drift: Default::default(),
         },
         precoder: eventmimo::simulation::PrecoderKind::LyapunovDrift,
+        match_interval: None,
     }];
     let (fig3a, fig3c, fig4a) = (
         lookup("fig3a_snr_deviation").unwrap(),

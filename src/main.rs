@@ -5,12 +5,12 @@
 
 use clap::{Args, Parser, Subcommand};
 use eventmimo::experiments::{
-    Experiment, ExperimentFile, ExperimentResults, FailedRealization, PAPER_EXPERIMENT, RunFailure,
-    Trace, TriggerSpec, claims, run_experiment,
+    Experiment, ExperimentFile, ExperimentResults, FailedRealization, PAPER_EXPERIMENT, Replay,
+    RunFailure, claims, describe, run_experiment, run_traced,
 };
 use eventmimo::output::record::{OpenMode, RecordError, RunRecord};
 use eventmimo::output::{self, RunSummary, csv, report, write_atomic};
-use eventmimo::simulation::{RealizationSeed, RunMetrics, SimConfig, simulate_with_trace};
+use eventmimo::simulation::{RealizationSeed, RunMetrics, SimConfig};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::fmt::Write as _;
 use std::io::{IsTerminal, Write};
@@ -91,6 +91,10 @@ struct SimulateOptions {
     /// [default: that scheme's interval in this realization].
     #[arg(long, allow_negative_numbers = true)]
     interval: Option<f64>,
+    /// Threshold L_max of a scheme whose threshold is calibrated to another scheme's
+    /// interval [default: calibrated on this realization].
+    #[arg(long, allow_negative_numbers = true)]
+    threshold: Option<f64>,
     /// Seed of the stream key [default: the experiment's seed].
     #[arg(long)]
     seed: Option<u64>,
@@ -163,48 +167,7 @@ fn resolve(file: &ExperimentFile) -> Result<Experiment, Failure> {
 }
 
 fn check(file: &ExperimentFile) -> Result<(), Failure> {
-    let experiment = resolve(file)?;
-    let mut out = String::new();
-    let e = &experiment;
-    let _ = writeln!(out, "experiment \"{}\": valid", e.name);
-    let _ = writeln!(
-        out,
-        "  seed {}, {} realizations per point, {} slots per realization",
-        e.seed,
-        e.runs,
-        e.scenario.slots(e.model.params().sample_time)
-    );
-    let _ = writeln!(out, "  link: {:?}", e.link);
-    let _ = writeln!(out, "  scenario: {:?}", e.scenario);
-    for s in &e.schemes {
-        let _ = writeln!(
-            out,
-            "  scheme \"{}\": {:?}, {:?}",
-            s.name, s.trigger, s.precoder
-        );
-    }
-    for s in &e.sweeps {
-        let _ = writeln!(out, "  sweep \"{}\": {} points", s.name, s.points.len());
-        for p in &s.points {
-            let _ = writeln!(out, "    SNR {} dB, L_max {}", p.snr_db, p.l_max);
-        }
-    }
-    if let Some(t) = &e.trajectory {
-        let _ = writeln!(
-            out,
-            "  trajectory: SNR {} dB, L_max {}, realization {}",
-            t.point.snr_db, t.point.l_max, t.realization
-        );
-    }
-    for f in &e.figures {
-        let _ = writeln!(
-            out,
-            "  figure \"{}\": {:?} against {:?} of sweep \"{}\"",
-            f.name, f.y, f.x, e.sweeps[f.sweep].name
-        );
-    }
-    let _ = writeln!(out, "  {} slots in all", e.total_slots());
-    emit(&out);
+    emit(&describe(&resolve(file)?));
     Ok(())
 }
 
@@ -322,6 +285,9 @@ fn replay_command(f: &FailedRealization, source: Option<&Path>) -> String {
     if let Some(interval) = f.interval {
         let _ = write!(command, " --interval {interval}");
     }
+    if let Some(threshold) = f.threshold {
+        let _ = write!(command, " --threshold {threshold}");
+    }
     command
 }
 
@@ -406,7 +372,7 @@ fn simulate(o: &SimulateOptions) -> Result<(), Failure> {
     let experiment = resolve(&file)?;
     let mut link = experiment.link;
     link.snr_db = o.snr_db;
-    let config = SimConfig::new(experiment.model.clone(), link, experiment.scenario)
+    SimConfig::new(experiment.model.clone(), link, experiment.scenario)
         .map_err(|e| Failure::Input(format!("--snr-db: {e}")))?;
     let chosen: Vec<usize> = if o.scheme == "all" {
         (0..experiment.schemes.len()).collect()
@@ -428,38 +394,38 @@ fn simulate(o: &SimulateOptions) -> Result<(), Failure> {
         point: o.point_key,
         realization: o.realization,
     };
-    // Schemes run in order; a matched periodic scheme takes its reference's interval in this
-    // realization unless --interval gives it.
-    let mut metrics: Vec<Option<RunMetrics>> = vec![None; experiment.schemes.len()];
+    for (flag, value, low) in [
+        ("--l-max", Some(o.l_max), 0.0),
+        ("--interval", o.interval, 1.0),
+        ("--threshold", o.threshold, 0.0),
+    ] {
+        if let Some(v) = value
+            && !(v.is_finite() && v >= low)
+        {
+            return Err(Failure::Input(format!(
+                "{flag}: must be a finite number ≥ {low}, got {v}"
+            )));
+        }
+    }
+    // Matched schemes take their reference's interval in this realization, or calibrate
+    // their threshold to it, unless --interval or --threshold fixes it.
+    let point = eventmimo::experiments::Point {
+        snr_db: o.snr_db,
+        l_max: o.l_max,
+    };
+    let replay = Replay {
+        only: (chosen.len() == 1).then(|| chosen[0]),
+        interval: o.interval,
+        threshold: o.threshold,
+    };
+    let runs = run_traced(&experiment, &point, seed, None, &replay)
+        .map_err(|e| Failure::Run(format!("scheme \"{}\": {}", e.0.scheme, e.0.source)))?;
     let mut rows: Vec<(&str, RunMetrics)> = Vec::new();
     let mut traces = Vec::new();
-    for (i, spec) in experiment.schemes.iter().enumerate() {
-        let wanted = chosen.contains(&i);
-        let needed_later = chosen.iter().any(|&c| matches!(experiment.schemes[c].trigger, TriggerSpec::Periodic(eventmimo::experiments::IntervalSpec::MatchedTo(r)) if r == i && o.interval.is_none()));
-        if !wanted && !needed_later {
-            continue;
-        }
-        let point = eventmimo::experiments::Point {
-            snr_db: o.snr_db,
-            l_max: o.l_max,
-        };
-        let scheme = spec.at(&point, |r| {
-            o.interval
-                .or_else(|| metrics[r].and_then(|m| m.interval_slots()))
-        });
-        scheme
-            .validate()
-            .map_err(|e| Failure::Input(e.to_string()))?;
-        let run =
-            simulate_with_trace(&config, &scheme, seed).map_err(|e| Failure::Run(e.to_string()))?;
-        metrics[i] = Some(run.metrics);
-        if wanted {
-            rows.push((spec.name.as_str(), run.metrics));
-            traces.push(Trace {
-                scheme: spec.name.clone(),
-                records: run.trace.unwrap_or_default(),
-            });
-        }
+    for &i in &chosen {
+        let (metrics, trace) = runs[i].clone().expect("a chosen scheme runs");
+        rows.push((experiment.schemes[i].name.as_str(), metrics));
+        traces.push(trace);
     }
     if let Some(path) = &o.trace {
         write_atomic(path, csv::full_trace_table(&traces).as_bytes())

@@ -146,7 +146,8 @@ fn outputs_do_not_depend_on_the_thread_count_and_parse() {
 
         let tex = std::fs::read_to_string(dir.join(format!("{fig}.tex"))).unwrap();
         assert!(
-            tex.contains("\\begin{tikzpicture}") && tex.trim_end().ends_with("\\end{tikzpicture}%")
+            tex.contains("\\begin{tikzpicture}")
+                && tex.trim_end().ends_with("\\end{tikzpicture}%\n\\endgroup%")
         );
         assert_eq!(
             tex.matches("\\addplot").count(),

@@ -183,9 +183,34 @@ const CLAIM_5: [Margin; 2] = [
 ];
 
 fn check(margin: &Margin, at: String, p: &SchemeResult, b: &SchemeResult) -> Check {
-    let mut acc = Accumulator::with_capacity(p.realizations.len());
-    for (rp, rb) in p.realizations.iter().zip(&b.realizations) {
-        acc.push(margin.value(margin.metric.of(rp), margin.metric.of(rb)));
+    let (mean, ci95, outcome) = paired_margin(&p.realizations, &b.realizations, |rp, rb| {
+        margin.value(margin.metric.of(rp), margin.metric.of(rb))
+    });
+    let (pm, bm) = match margin.metric {
+        Metric::Deviation => (p.deviation.mean, b.deviation.mean),
+        Metric::InputPower => (p.input_power.mean, b.input_power.mean),
+    };
+    Check {
+        at,
+        margin: mean,
+        ci95,
+        outcome,
+        detail: format!("{}: proposed {pm:.4}, baseline {bm:.4}", margin.describe()),
+    }
+}
+
+/// The mean of a margin computed per realization from paired results (both schemes of a
+/// realization share its plant noise and channels), its 95% half-width and the verdict:
+/// supported when the interval lies above zero, contradicted below, unresolved otherwise
+/// (or with a single realization).
+pub fn paired_margin(
+    a: &[RunMetrics],
+    b: &[RunMetrics],
+    margin: impl Fn(&RunMetrics, &RunMetrics) -> f64,
+) -> (f64, Option<f64>, Outcome) {
+    let mut acc = Accumulator::with_capacity(a.len());
+    for (ra, rb) in a.iter().zip(b) {
+        acc.push(margin(ra, rb));
     }
     let s = acc.summary().expect("at least one realization");
     let outcome = match s.ci95 {
@@ -193,17 +218,7 @@ fn check(margin: &Margin, at: String, p: &SchemeResult, b: &SchemeResult) -> Che
         Some(ci) if s.mean + ci < 0.0 => Outcome::Contradicted,
         _ => Outcome::Unresolved,
     };
-    let (pm, bm) = match margin.metric {
-        Metric::Deviation => (p.deviation.mean, b.deviation.mean),
-        Metric::InputPower => (p.input_power.mean, b.input_power.mean),
-    };
-    Check {
-        at,
-        margin: s.mean,
-        ci95: s.ci95,
-        outcome,
-        detail: format!("{}: proposed {pm:.4}, baseline {bm:.4}", margin.describe()),
-    }
+    (s.mean, s.ci95, outcome)
 }
 
 fn verdict(checks: &[Check]) -> Verdict {

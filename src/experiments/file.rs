@@ -6,7 +6,8 @@
 //! once and names the offending field in its error.
 
 use super::{
-    Experiment, FigureSpec, IntervalSpec, Point, SchemeSpec, Sweep, TrajectorySpec, TriggerSpec,
+    ComparisonSpec, Experiment, FigureSpec, IntervalSpec, Matching, Point, SchemeSpec, Sweep,
+    TrajectorySpec, TriggerSpec,
 };
 use super::{FigureX, FigureY};
 use crate::model::{Model, ModelError, ModelParams};
@@ -81,6 +82,9 @@ pub struct ExperimentFile {
     /// The figures; absent means one figure per sweep and metric.
     #[serde(rename = "figure")]
     pub figures: Option<Vec<FigureSection>>,
+    /// Paired comparisons of two schemes that `report.md` answers.
+    #[serde(rename = "comparison", default, skip_serializing_if = "Vec::is_empty")]
+    pub comparisons: Vec<ComparisonSection>,
 }
 
 /// The most realizations per point (their per-realization metrics are kept: 40 bytes each).
@@ -327,6 +331,10 @@ impl Default for LinkSection {
 pub enum TriggerKind {
     /// The event trigger with the sweep point's `L_max`.
     Event,
+    /// `E[L] > L_max` alone (SPEC 11).
+    Threshold,
+    /// `tr(CᵀPCΣ) > L_max` (SPEC 11).
+    EstimationError,
     /// Periodic transmission.
     Periodic,
 }
@@ -353,8 +361,11 @@ pub struct SchemeSection {
     pub precoder: PrecoderKind,
     /// Event trigger only: `exact` (default) or `paper`.
     pub drift: Option<DriftForm>,
-    /// Periodic trigger only: slots, or the name of an earlier scheme to match.
+    /// Periodic trigger only: slots, or the name of another scheme to match.
     pub interval: Option<IntervalValue>,
+    /// Event, threshold or estimation-error trigger only: the name of another scheme whose
+    /// average interval this one's `L_max` is calibrated to, at every point.
+    pub match_interval: Option<String>,
 }
 
 /// A number or a list of numbers.
@@ -386,6 +397,9 @@ pub struct SweepSection {
     pub snr_db: Values,
     /// Event-trigger thresholds `L_max`.
     pub l_max: Values,
+    /// The name of a scheme whose average interval every other threshold-type scheme is
+    /// calibrated to in this sweep.
+    pub match_interval: Option<String>,
 }
 
 /// The traced realization of Fig. 2 as written.
@@ -415,6 +429,24 @@ pub struct FigureSection {
     pub y: FigureY,
     /// Key of the paper's values to draw beside ours.
     pub reference: Option<String>,
+    /// Whether to draw our medians beside the means (default true).
+    pub medians: Option<bool>,
+}
+
+/// A paired comparison as written.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ComparisonSection {
+    /// The report section it appears in (default "Comparisons").
+    pub section: Option<String>,
+    /// The question it answers, in words.
+    pub question: String,
+    /// The sweep whose points it compares.
+    pub sweep: String,
+    /// The scheme expected to do better.
+    pub better: String,
+    /// The scheme it is compared with.
+    pub than: String,
 }
 
 impl ExperimentFile {
@@ -468,7 +500,8 @@ impl ExperimentFile {
             Some(list) => self.resolve_figures(list, &sweeps)?,
             None => default_figures(&sweeps),
         };
-        Ok(Experiment {
+        let comparisons = self.resolve_comparisons(&schemes, &sweeps)?;
+        let experiment = Experiment {
             name: self.name.clone(),
             seed: self.seed,
             runs: self.runs,
@@ -479,7 +512,10 @@ impl ExperimentFile {
             sweeps,
             trajectory,
             figures,
-        })
+            comparisons,
+        };
+        check_references(&experiment)?;
+        Ok(experiment)
     }
 
     fn resolve_schemes(&self) -> Result<Vec<SchemeSpec>, ExperimentError> {
@@ -496,60 +532,71 @@ impl ExperimentFile {
                     format!("\"{}\" is used twice", s.name),
                 ));
             }
-            let trigger = match s.trigger {
-                TriggerKind::Event => {
-                    if s.interval.is_some() {
-                        return Err(field_error(
-                            at("interval"),
-                            "only periodic schemes have an interval",
-                        ));
-                    }
-                    TriggerSpec::Event {
-                        drift: s.drift.unwrap_or_default(),
-                    }
-                }
-                TriggerKind::Periodic => {
-                    if s.drift.is_some() {
-                        return Err(field_error(
-                            at("drift"),
-                            "only event-triggered schemes have a drift form",
-                        ));
-                    }
-                    match &s.interval {
-                        None => {
-                            return Err(field_error(
-                                at("interval"),
-                                "a periodic scheme needs an interval",
-                            ));
-                        }
-                        Some(IntervalValue::Slots(v)) => {
-                            if !(v.is_finite() && *v >= 1.0) {
-                                return Err(field_error(
-                                    at("interval"),
-                                    format!("must be a finite number ≥ 1 slot, got {v}"),
-                                ));
-                            }
-                            TriggerSpec::Periodic(IntervalSpec::Slots(*v))
-                        }
-                        Some(IntervalValue::Scheme(name)) => match out
-                            .iter()
-                            .position(|o| &o.name == name)
-                        {
-                            Some(index) => TriggerSpec::Periodic(IntervalSpec::MatchedTo(index)),
-                            None => {
-                                return Err(field_error(
-                                    at("interval"),
-                                    format!("\"{name}\" is not the name of an earlier scheme"),
-                                ));
-                            }
-                        },
-                    }
+            if s.drift.is_some() && s.trigger != TriggerKind::Event {
+                return Err(field_error(
+                    at("drift"),
+                    "only event-triggered schemes have a drift form",
+                ));
+            }
+            if s.interval.is_some() && s.trigger != TriggerKind::Periodic {
+                return Err(field_error(
+                    at("interval"),
+                    "only periodic schemes have an interval",
+                ));
+            }
+            if s.match_interval.is_some() && s.trigger == TriggerKind::Periodic {
+                return Err(field_error(
+                    at("match_interval"),
+                    "a periodic scheme matches another with interval = \"<scheme>\"",
+                ));
+            }
+            let other = |field: &str, name: &str| -> Result<usize, ExperimentError> {
+                match self.schemes.iter().position(|o| o.name == name) {
+                    Some(index) if index != i => Ok(index),
+                    Some(_) => Err(field_error(at(field), "a scheme cannot match itself")),
+                    None => Err(field_error(
+                        at(field),
+                        format!("\"{name}\" is not the name of a scheme"),
+                    )),
                 }
             };
+            let trigger = match s.trigger {
+                TriggerKind::Event => TriggerSpec::Event {
+                    drift: s.drift.unwrap_or_default(),
+                },
+                TriggerKind::Threshold => TriggerSpec::Threshold,
+                TriggerKind::EstimationError => TriggerSpec::EstimationError,
+                TriggerKind::Periodic => match &s.interval {
+                    None => {
+                        return Err(field_error(
+                            at("interval"),
+                            "a periodic scheme needs an interval",
+                        ));
+                    }
+                    Some(IntervalValue::Slots(v)) => {
+                        if !(v.is_finite() && *v >= 1.0) {
+                            return Err(field_error(
+                                at("interval"),
+                                format!("must be a finite number ≥ 1 slot, got {v}"),
+                            ));
+                        }
+                        TriggerSpec::Periodic(IntervalSpec::Slots(*v))
+                    }
+                    Some(IntervalValue::Scheme(name)) => {
+                        TriggerSpec::Periodic(IntervalSpec::MatchedTo(other("interval", name)?))
+                    }
+                },
+            };
+            let match_interval = s
+                .match_interval
+                .as_deref()
+                .map(|name| other("match_interval", name))
+                .transpose()?;
             out.push(SchemeSpec {
                 name: s.name.clone(),
                 trigger,
                 precoder: s.precoder,
+                match_interval,
             });
         }
         Ok(out)
@@ -590,9 +637,22 @@ impl ExperimentFile {
                     points.push(Point { snr_db, l_max });
                 }
             }
+            let match_interval = match &s.match_interval {
+                None => None,
+                Some(name) => match self.schemes.iter().position(|o| &o.name == name) {
+                    Some(index) => Some(index),
+                    None => {
+                        return Err(field_error(
+                            at("match_interval"),
+                            format!("\"{name}\" is not the name of a scheme"),
+                        ));
+                    }
+                },
+            };
             out.push(Sweep {
                 name: s.name.clone(),
                 points,
+                match_interval,
             });
         }
         Ok(out)
@@ -636,10 +696,85 @@ impl ExperimentFile {
                 x: f.x,
                 y: f.y,
                 reference: f.reference.clone(),
+                medians: f.medians.unwrap_or(true),
             });
         }
         Ok(out)
     }
+}
+
+impl ExperimentFile {
+    fn resolve_comparisons(
+        &self,
+        schemes: &[SchemeSpec],
+        sweeps: &[Sweep],
+    ) -> Result<Vec<ComparisonSpec>, ExperimentError> {
+        let mut out = Vec::new();
+        for (i, c) in self.comparisons.iter().enumerate() {
+            let at = |x: &str| format!("comparison[{i}].{x}");
+            let scheme = |field: &str, name: &str| {
+                schemes
+                    .iter()
+                    .position(|s| s.name == name)
+                    .ok_or_else(|| field_error(at(field), format!("no scheme is named \"{name}\"")))
+            };
+            let Some(sweep) = sweeps.iter().position(|s| s.name == c.sweep) else {
+                return Err(field_error(
+                    at("sweep"),
+                    format!("no sweep is named \"{}\"", c.sweep),
+                ));
+            };
+            let (better, than) = (scheme("better", &c.better)?, scheme("than", &c.than)?);
+            if better == than {
+                return Err(field_error(at("than"), "compares a scheme with itself"));
+            }
+            if c.question.trim().is_empty() {
+                return Err(field_error(at("question"), "is empty"));
+            }
+            out.push(ComparisonSpec {
+                section: c.section.clone().unwrap_or_else(|| "Comparisons".into()),
+                question: c.question.clone(),
+                sweep,
+                better,
+                than,
+            });
+        }
+        Ok(out)
+    }
+}
+
+/// A matched scheme's reference must run in the first stage: it may not be matched itself
+/// in the same sweep (or the trajectory), or the two would wait for each other.
+fn check_references(experiment: &Experiment) -> Result<(), ExperimentError> {
+    let contexts = (0..experiment.sweeps.len())
+        .map(Some)
+        .chain(experiment.trajectory.map(|_| None));
+    for sweep in contexts {
+        for (i, spec) in experiment.schemes.iter().enumerate() {
+            let matching = experiment.matching(sweep, i);
+            let Some(r) = matching.reference() else {
+                continue;
+            };
+            if experiment.matching(sweep, r) != Matching::None {
+                let field = match (matching, sweep) {
+                    (Matching::Interval(_), _) => format!("scheme[{i}].interval"),
+                    (_, _) if spec.match_interval.is_some() => {
+                        format!("scheme[{i}].match_interval")
+                    }
+                    (_, Some(s)) => format!("sweep[{s}].match_interval"),
+                    (_, None) => format!("scheme[{i}].match_interval"),
+                };
+                return Err(field_error(
+                    field,
+                    format!(
+                        "\"{}\" is matched to another scheme itself; a reference must not be matched",
+                        experiment.schemes[r].name
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// One figure per sweep and metric, against the swept axis (SNR if it varies, else `L_max`).
@@ -663,6 +798,7 @@ fn default_figures(sweeps: &[Sweep]) -> Vec<FigureSpec> {
                 x,
                 y,
                 reference: None,
+                medians: true,
             });
         }
     }

@@ -3,11 +3,14 @@
 //!
 //! Realization r at point p runs on the streams keyed by (seed, p, r), whichever thread runs
 //! it; results are collected in realization order and reduced sequentially, so the
-//! statistics are the same for 1 or 64 threads. Schemes run in order at each point because a
-//! matched periodic scheme needs the average interval of an earlier one.
+//! statistics are the same for 1 or 64 threads. Each point runs in two stages: first the
+//! schemes that depend on no other, then the matched ones, which need their reference's
+//! average interval over all realizations of the point — a periodic scheme copies it, a
+//! threshold-type scheme calibrates its `L_max` to it ([`super::calibration`]).
 
+use super::calibration::{Calibration, calibrate};
 use super::stats::{Accumulator, Summary};
-use super::{Experiment, Point, SchemeSpec};
+use super::{Experiment, Matching, Point, SchemeSpec};
 use crate::simulation::{
     RealizationSeed, RunMetrics, Scheme, SimConfig, SimError, SlotRecord, TriggerPolicy, simulate,
     simulate_with_trace,
@@ -53,6 +56,8 @@ pub struct FailedRealization {
     /// The periodic interval the scheme ran with, if periodic (a matched interval depends on
     /// the other realizations, so a replay needs it).
     pub interval: Option<f64>,
+    /// The threshold the scheme ran with, if calibrated (likewise).
+    pub threshold: Option<f64>,
     /// What went wrong.
     pub source: SimError,
 }
@@ -76,6 +81,9 @@ pub struct SchemeResult {
     pub energy: Summary,
     /// The periodic interval the scheme ran with, if periodic.
     pub configured_interval: Option<f64>,
+    /// How its threshold was calibrated to another scheme's interval, if it was.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<Calibration>,
     /// Each realization's metrics, in realization order (40 bytes each, never a trace): the
     /// paired comparisons of [`super::claims`] need them, because all schemes of a
     /// realization share its plant noise and channels.
@@ -201,7 +209,8 @@ pub fn run_sweep(
     })
 }
 
-/// Runs all schemes at point `point` of sweep `sweep`.
+/// Runs all schemes at point `point` of sweep `sweep`, the matched ones after the schemes
+/// they match.
 pub fn run_point(
     experiment: &Experiment,
     sweep: usize,
@@ -211,21 +220,24 @@ pub fn run_point(
     let p = experiment.sweeps[sweep].points[point];
     let config = config_at(experiment, &p);
     let key = point_key(sweep, point);
-    let mut schemes: Vec<SchemeResult> = Vec::with_capacity(experiment.schemes.len());
-    for spec in &experiment.schemes {
-        let scheme = scheme_at(spec, &p, &schemes);
-        let fail = |realization: u64, source: SimError| FailedRealization {
+    let failure = |spec: &SchemeSpec, scheme: &Scheme| {
+        let (name, interval) = (spec.name.clone(), periodic_interval(scheme));
+        let threshold = scheme.trigger.l_max().filter(|&l| l != p.l_max);
+        move |realization: u64, source: SimError| FailedRealization {
             sweep: experiment.sweeps[sweep].name.clone(),
             point,
             snr_db: p.snr_db,
             l_max: p.l_max,
-            scheme: spec.name.clone(),
+            scheme: name.clone(),
             realization,
             seed: experiment.seed,
             point_key: key,
-            interval: periodic_interval(&scheme),
+            interval,
+            threshold,
             source,
-        };
+        }
+    };
+    let realizations = |scheme: &Scheme, spec: &SchemeSpec, counted: bool| {
         let outcomes: Vec<Result<RunMetrics, SimError>> = (0..experiment.runs)
             .into_par_iter()
             .map(|realization| {
@@ -234,57 +246,213 @@ pub fn run_point(
                     point: key,
                     realization,
                 };
-                let out = simulate(&config, &scheme, seed).map(|r| r.metrics);
-                progress(1);
+                let out = simulate(&config, scheme, seed).map(|r| r.metrics);
+                if counted {
+                    progress(1);
+                }
                 out
             })
             .collect();
-        let mut metrics = Vec::with_capacity(outcomes.len());
-        for (realization, outcome) in outcomes.into_iter().enumerate() {
-            metrics.push(outcome.map_err(|e| RunError::from(fail(realization as u64, e)))?);
+        let fail = failure(spec, scheme);
+        outcomes
+            .into_iter()
+            .enumerate()
+            .map(|(r, outcome)| outcome.map_err(|e| RunError::from(fail(r as u64, e))))
+            .collect::<Result<Vec<_>, _>>()
+    };
+    let schemes = in_stages(experiment, Some(sweep), |_, spec, matching, done| {
+        let scheme = spec.at(&p, |r| done.get(r).interval_slots());
+        match matching {
+            Matching::Threshold(r) => {
+                let target = done.get(r).interval_slots();
+                let (metrics, calibration) = calibrate(target, p.l_max, |l_max| {
+                    let trial = Scheme {
+                        trigger: scheme.trigger.with_l_max(l_max),
+                        ..scheme
+                    };
+                    realizations(&trial, spec, false)
+                })?;
+                progress(experiment.runs);
+                let calibrated = Scheme {
+                    trigger: scheme.trigger.with_l_max(calibration.l_max),
+                    ..scheme
+                };
+                Ok(Some(reduce(spec, &calibrated, &metrics, Some(calibration))))
+            }
+            _ => Ok(Some(reduce(
+                spec,
+                &scheme,
+                &realizations(&scheme, spec, true)?,
+                None,
+            ))),
         }
-        schemes.push(reduce(spec, &scheme, &metrics));
-    }
+    })?;
+    let schemes = schemes
+        .into_iter()
+        .map(|s| s.expect("every scheme ran"))
+        .collect();
     Ok(PointResult { point: p, schemes })
 }
 
-/// Runs the traced realization of Fig. 2 for every scheme; matched intervals come from the
-/// same realization of the scheme they match.
+/// The results of the schemes that have run at a point.
+#[derive(Clone, Copy)]
+struct Done<'a>(&'a [Option<SchemeResult>]);
+
+impl Done<'_> {
+    /// The result of scheme `r`, which has run: a reference runs in the first stage.
+    fn get(&self, r: usize) -> &SchemeResult {
+        self.0[r]
+            .as_ref()
+            .expect("a reference runs in the first stage")
+    }
+}
+
+/// Runs `run(index, spec, matching, results so far)` for every scheme: first the schemes that
+/// depend on no other, then the matched ones (whose references, validated to be unmatched,
+/// are then done); returns the results in the experiment's order (`None` where `run` skipped
+/// a scheme).
+fn in_stages(
+    experiment: &Experiment,
+    sweep: Option<usize>,
+    mut run: impl FnMut(
+        usize,
+        &SchemeSpec,
+        Matching,
+        Done<'_>,
+    ) -> Result<Option<SchemeResult>, RunError>,
+) -> Result<Vec<Option<SchemeResult>>, RunError> {
+    let mut results: Vec<Option<SchemeResult>> = vec![None; experiment.schemes.len()];
+    for matched in [false, true] {
+        for (index, spec) in experiment.schemes.iter().enumerate() {
+            let matching = experiment.matching(sweep, index);
+            if (matching != Matching::None) != matched {
+                continue;
+            }
+            results[index] = run(index, spec, matching, Done(&results))?;
+        }
+    }
+    Ok(results)
+}
+
+/// Runs the traced realization of Fig. 2 for every scheme; matched intervals and
+/// calibrated thresholds come from the same realization of the scheme they match.
 pub fn run_trajectory(experiment: &Experiment) -> Result<Option<Vec<Trace>>, RunError> {
     let Some(spec) = experiment.trajectory else {
         return Ok(None);
     };
-    let config = config_at(experiment, &spec.point);
     let seed = RealizationSeed {
         seed: experiment.seed,
         point: TRAJECTORY_KEY,
         realization: spec.realization,
     };
-    let mut traces = Vec::new();
-    let mut earlier: Vec<SchemeResult> = Vec::new();
-    for scheme_spec in &experiment.schemes {
-        let scheme = scheme_at(scheme_spec, &spec.point, &earlier);
-        let run = simulate_with_trace(&config, &scheme, seed)
-            .map_err(|source| FailedRealization {
-                sweep: "trajectory".into(),
+    let runs = run_traced(experiment, &spec.point, seed, None, &Replay::default())?;
+    Ok(Some(
+        runs.into_iter()
+            .map(|run| run.expect("every scheme ran").1)
+            .collect(),
+    ))
+}
+
+/// What a replay of one realization fixes instead of deriving it from other schemes.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Replay {
+    /// Only this scheme (and the references it needs) runs; `None`: every scheme.
+    pub only: Option<usize>,
+    /// The interval of a matched periodic scheme.
+    pub interval: Option<f64>,
+    /// The threshold of a calibrated scheme.
+    pub threshold: Option<f64>,
+}
+
+/// Runs one realization (stream key `seed`) of the experiment's schemes at `point` with a
+/// per-slot trace, in stages as a sweep point does (sweep-level matching from `sweep`, if
+/// any): a matched scheme takes its reference's interval, or calibrates its threshold to it,
+/// in this realization — unless `replay` fixes them. Returns each scheme's metrics and trace
+/// (`None` for schemes `replay.only` leaves out). This is the trajectory of Fig. 2 and the
+/// replay of a failed realization.
+pub fn run_traced(
+    experiment: &Experiment,
+    point: &Point,
+    seed: RealizationSeed,
+    sweep: Option<usize>,
+    replay: &Replay,
+) -> Result<Vec<Option<(RunMetrics, Trace)>>, RunError> {
+    let config = config_at(experiment, point);
+    let fail = |scheme_spec: &SchemeSpec, scheme: &Scheme| {
+        let (name, interval) = (scheme_spec.name.clone(), periodic_interval(scheme));
+        let threshold = scheme.trigger.l_max().filter(|&l| l != point.l_max);
+        let sweep_name = sweep.map_or("trajectory".into(), |s| experiment.sweeps[s].name.clone());
+        move |source: SimError| {
+            RunError::from(FailedRealization {
+                sweep: sweep_name.clone(),
                 point: 0,
-                snr_db: spec.point.snr_db,
-                l_max: spec.point.l_max,
-                scheme: scheme_spec.name.clone(),
-                realization: spec.realization,
-                seed: experiment.seed,
-                point_key: TRAJECTORY_KEY,
-                interval: periodic_interval(&scheme),
+                snr_db: point.snr_db,
+                l_max: point.l_max,
+                scheme: name.clone(),
+                realization: seed.realization,
+                seed: seed.seed,
+                point_key: seed.point,
+                interval,
+                threshold,
                 source,
             })
-            .map_err(RunError::from)?;
-        earlier.push(reduce(scheme_spec, &scheme, &[run.metrics]));
-        traces.push(Trace {
+        }
+    };
+    // The schemes to run: all, or the one asked for and the reference it needs.
+    let needed: Vec<bool> = (0..experiment.schemes.len())
+        .map(|i| match replay.only {
+            None => true,
+            Some(only) => {
+                let fixed = match experiment.matching(sweep, only) {
+                    Matching::Interval(_) => replay.interval.is_some(),
+                    Matching::Threshold(_) => replay.threshold.is_some(),
+                    Matching::None => true,
+                };
+                i == only || (!fixed && experiment.matching(sweep, only).reference() == Some(i))
+            }
+        })
+        .collect();
+    let mut runs: Vec<Option<(RunMetrics, Trace)>> = vec![None; experiment.schemes.len()];
+    in_stages(experiment, sweep, |index, scheme_spec, matching, done| {
+        if !needed[index] {
+            return Ok(None);
+        }
+        let mut scheme = scheme_spec.at(point, |r| {
+            replay.interval.or_else(|| done.get(r).interval_slots())
+        });
+        let mut calibration = None;
+        if let Matching::Threshold(r) = matching {
+            if let Some(threshold) = replay.threshold {
+                scheme.trigger = scheme.trigger.with_l_max(threshold);
+            } else {
+                let (_, found) = calibrate(done.get(r).interval_slots(), point.l_max, |l_max| {
+                    let trial = Scheme {
+                        trigger: scheme.trigger.with_l_max(l_max),
+                        ..scheme
+                    };
+                    simulate(&config, &trial, seed)
+                        .map(|run| vec![run.metrics])
+                        .map_err(fail(scheme_spec, &trial))
+                })?;
+                scheme.trigger = scheme.trigger.with_l_max(found.l_max);
+                calibration = Some(found);
+            }
+        }
+        let run =
+            simulate_with_trace(&config, &scheme, seed).map_err(fail(scheme_spec, &scheme))?;
+        let trace = Trace {
             scheme: scheme_spec.name.clone(),
             records: run.trace.unwrap_or_default(),
-        });
-    }
-    Ok(Some(traces))
+        };
+        runs[index] = Some((run.metrics, trace));
+        Ok(Some(reduce(
+            scheme_spec,
+            &scheme,
+            &[run.metrics],
+            calibration,
+        )))
+    })?;
+    Ok(runs)
 }
 
 fn config_at(experiment: &Experiment, p: &Point) -> SimConfig {
@@ -297,11 +465,6 @@ fn config_at(experiment: &Experiment, p: &Point) -> SimConfig {
     }
 }
 
-/// The concrete scheme of `spec` at point `p`, given the results of the earlier schemes.
-fn scheme_at(spec: &SchemeSpec, p: &Point, earlier: &[SchemeResult]) -> Scheme {
-    spec.at(p, |index| earlier[index].interval_slots())
-}
-
 fn periodic_interval(scheme: &Scheme) -> Option<f64> {
     match scheme.trigger {
         TriggerPolicy::Periodic { interval } => Some(interval),
@@ -309,7 +472,12 @@ fn periodic_interval(scheme: &Scheme) -> Option<f64> {
     }
 }
 
-fn reduce(spec: &SchemeSpec, scheme: &Scheme, metrics: &[RunMetrics]) -> SchemeResult {
+fn reduce(
+    spec: &SchemeSpec,
+    scheme: &Scheme,
+    metrics: &[RunMetrics],
+    calibration: Option<Calibration>,
+) -> SchemeResult {
     let n = metrics.len();
     let (mut deviation, mut input, mut energy) = (
         Accumulator::with_capacity(n),
@@ -334,6 +502,7 @@ fn reduce(spec: &SchemeSpec, scheme: &Scheme, metrics: &[RunMetrics]) -> SchemeR
         input_power: summary(&input),
         energy: summary(&energy),
         configured_interval: periodic_interval(scheme),
+        calibration,
         realizations: metrics.to_vec(),
     }
 }

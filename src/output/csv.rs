@@ -19,14 +19,28 @@ fn opt(v: Option<f64>) -> String {
     v.map(|x| x.to_string()).unwrap_or_default()
 }
 
+/// The column a sweep with calibrated thresholds gains (SPEC 11): the `L_max` each scheme
+/// ran with, empty for schemes that were not calibrated. Sweeps without calibration keep
+/// [`SWEEP_HEADER`] exactly.
+pub const CALIBRATED_COLUMN: &str = "calibrated_l_max";
+
 /// One row per (point, scheme): the statistics of SPEC 9. `energy` is the mean radiated
 /// energy per realization.
 pub fn sweep_table(sweep: &SweepResult) -> String {
+    let calibrated = sweep
+        .points
+        .iter()
+        .flat_map(|p| &p.schemes)
+        .any(|s| s.calibration.is_some());
     let mut out = String::from(SWEEP_HEADER);
+    if calibrated {
+        out.push(',');
+        out.push_str(CALIBRATED_COLUMN);
+    }
     out.push('\n');
     for point in &sweep.points {
         for s in &point.schemes {
-            writeln!(
+            write!(
                 out,
                 "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
                 s.scheme,
@@ -45,6 +59,11 @@ pub fn sweep_table(sweep: &SweepResult) -> String {
                 s.energy.mean,
             )
             .expect("writing to a String");
+            if calibrated {
+                out.push(',');
+                out.push_str(&opt(s.calibration.as_ref().map(|c| c.l_max)));
+            }
+            out.push('\n');
         }
     }
     out

@@ -13,7 +13,6 @@ use crate::plant::index;
 use plotters::coord::Shift;
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::prelude::*;
-use std::fmt::Write as _;
 use std::path::Path;
 use std::sync::Once;
 
@@ -58,15 +57,33 @@ pub struct Figure {
     pub series: Vec<Series>,
 }
 
-const PALETTE: [RGBColor; 6] = [
+/// Scheme k is drawn in colour k (the paper's red and blue first); the last, black, is the
+/// leader's in Fig. 2.
+const PALETTE: [RGBColor; 10] = [
     RGBColor(220, 20, 20),
     RGBColor(20, 60, 220),
     RGBColor(20, 150, 60),
     RGBColor(230, 130, 0),
     RGBColor(130, 40, 160),
+    RGBColor(0, 150, 160),
+    RGBColor(140, 80, 30),
+    RGBColor(220, 0, 150),
+    RGBColor(120, 120, 0),
     RGBColor(0, 0, 0),
 ];
-const TEX_COLORS: [&str; 6] = ["red", "blue", "green!60!black", "orange", "violet", "black"];
+/// The same colours for pgfplots (xcolor's names and mixes).
+pub(super) const TEX_COLORS: [&str; 10] = [
+    "red",
+    "blue",
+    "green!60!black",
+    "orange",
+    "violet",
+    "teal",
+    "brown",
+    "magenta",
+    "olive",
+    "black",
+];
 
 fn labels(x: FigureX, y: FigureY) -> [&'static str; 4] {
     let (xl, xt) = match x {
@@ -109,13 +126,19 @@ pub fn sweep_figure(spec: &FigureSpec, sweep: &SweepResult) -> Figure {
                 }
             }
         }
+        // "(mean)" tells the means from the medians and the paper's values; alone, the name.
+        let alone = !spec.medians && spec.reference.is_none();
         series.push(Series {
-            label: format!("{name} (mean)"),
+            label: if alone {
+                name.to_string()
+            } else {
+                format!("{name} (mean)")
+            },
             color: k,
             kind: SeriesKind::Mean,
             points: mean,
         });
-        if !median.is_empty() {
+        if spec.medians && !median.is_empty() {
             series.push(Series {
                 label: format!("{name} (median)"),
                 color: k,
@@ -181,13 +204,14 @@ pub fn trajectory_figure(name: &str, traces: &[Trace]) -> Figure {
     }
 }
 
-struct Bounds {
-    x: (f64, f64),
-    y: (f64, f64),
-    log_y: bool,
+/// The axes' ranges: the data padded by 4%, and whether the vertical axis is logarithmic.
+pub(super) struct Bounds {
+    pub(super) x: (f64, f64),
+    pub(super) y: (f64, f64),
+    pub(super) log_y: bool,
 }
 
-fn bounds(fig: &Figure) -> Bounds {
+pub(super) fn bounds(fig: &Figure) -> Bounds {
     let mut xs = (f64::INFINITY, f64::NEG_INFINITY);
     let mut ys = (f64::INFINITY, f64::NEG_INFINITY);
     for &(x, y, ci) in fig.series.iter().flat_map(|s| &s.points) {
@@ -247,46 +271,54 @@ fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure) -> Resul
     register_font();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let b = bounds(fig);
+    let (axes, legend) = root.split_horizontally(SIZE.0 - LEGEND_WIDTH);
     if b.log_y {
-        plot(&root, fig, &b, (b.y.0..b.y.1).log_scale())
+        plot(&axes, fig, &b, (b.y.0..b.y.1).log_scale())
     } else {
-        plot(&root, fig, &b, b.y.0..b.y.1)
+        plot(&axes, fig, &b, b.y.0..b.y.1)
     }?;
+    draw_legend(&legend, fig)?;
     root.present().map_err(|e| e.to_string())
 }
 
-/// The legend corner that covers the fewest data points (the upper corners first).
-fn legend_corner(fig: &Figure, b: &Bounds) -> SeriesLabelPosition {
-    let scale_y = |y: f64| {
-        if b.log_y {
-            (y.max(b.y.0).ln() - b.y.0.ln()) / (b.y.1.ln() - b.y.0.ln())
-        } else {
-            (y - b.y.0) / (b.y.1 - b.y.0)
+/// The width in pixels of the legend panel right of the axes in SVG and PNG figures: the
+/// legend is outside the plot, so it covers no data however many entries it has.
+pub const LEGEND_WIDTH: u32 = 250;
+
+/// The legend: one entry per series, a line sample in its style and its label.
+fn draw_legend<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    fig: &Figure,
+) -> Result<(), String> {
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    let (_, height) = area.dim_in_pixel();
+    let step = (24).min((height.saturating_sub(40) / fig.series.len().max(1) as u32) as i32);
+    for (i, s) in fig.series.iter().enumerate() {
+        let y = 30 + step * i as i32;
+        let color = PALETTE[s.color % PALETTE.len()];
+        let style = |width: u32| ShapeStyle {
+            color: color.to_rgba(),
+            filled: false,
+            stroke_width: width,
+        };
+        let segments: &[(i32, i32)] = match s.kind {
+            SeriesKind::Mean => &[(8, 40)],
+            SeriesKind::Median => &[(8, 12), (16, 20), (24, 28), (32, 36)],
+            SeriesKind::Paper => &[(8, 18), (24, 34)],
+        };
+        let width = if s.kind == SeriesKind::Median { 1 } else { 2 };
+        for &(a, b) in segments {
+            area.draw(&PathElement::new(vec![(a, y), (b, y)], style(width)))
+                .map_err(err)?;
         }
-    };
-    let corners = [
-        (SeriesLabelPosition::UpperRight, true, true),
-        (SeriesLabelPosition::UpperLeft, false, true),
-        (SeriesLabelPosition::LowerRight, true, false),
-        (SeriesLabelPosition::LowerLeft, false, false),
-    ];
-    let covered = |right: bool, upper: bool| {
-        fig.series
-            .iter()
-            .flat_map(|s| &s.points)
-            .filter(|p| {
-                let x = (p.0 - b.x.0) / (b.x.1 - b.x.0);
-                let y = scale_y(p.1);
-                (if right { x > 0.55 } else { x < 0.45 })
-                    && (if upper { y > 0.55 } else { y < 0.45 })
-            })
-            .count()
-    };
-    corners
-        .into_iter()
-        .min_by_key(|&(_, right, upper)| covered(right, upper))
-        .map(|c| c.0)
-        .unwrap_or(SeriesLabelPosition::UpperRight)
+        area.draw(&Text::new(
+            s.label.clone(),
+            (48, y - 8),
+            ("sans-serif", 15).into_font().color(&BLACK),
+        ))
+        .map_err(err)?;
+    }
+    Ok(())
 }
 
 fn plot<DB, Y>(root: &DrawingArea<DB, Shift>, fig: &Figure, b: &Bounds, y: Y) -> Result<(), String>
@@ -323,11 +355,7 @@ where
             SeriesKind::Mean => {
                 chart
                     .draw_series(LineSeries::new(xy.clone(), legend_style(2)))
-                    .map_err(err)?
-                    .label(&s.label)
-                    .legend(move |(lx, ly)| {
-                        PathElement::new(vec![(lx, ly), (lx + 24, ly)], legend_style(2))
-                    });
+                    .map_err(err)?;
                 if fig
                     .series
                     .iter()
@@ -354,34 +382,18 @@ where
             SeriesKind::Median => {
                 chart
                     .draw_series(DashedLineSeries::new(xy, 2, 4, legend_style(1)))
-                    .map_err(err)?
-                    .label(&s.label)
-                    .legend(move |(lx, ly)| {
-                        PathElement::new(vec![(lx, ly), (lx + 24, ly)], legend_style(1))
-                    });
+                    .map_err(err)?;
             }
             SeriesKind::Paper => {
                 chart
                     .draw_series(DashedLineSeries::new(xy.clone(), 10, 6, legend_style(2)))
-                    .map_err(err)?
-                    .label(&s.label)
-                    .legend(move |(lx, ly)| {
-                        PathElement::new(vec![(lx, ly), (lx + 10, ly)], legend_style(2))
-                    });
+                    .map_err(err)?;
                 chart
                     .draw_series(xy.iter().map(|&p| Cross::new(p, 5, legend_style(1))))
                     .map_err(err)?;
             }
         }
     }
-    chart
-        .configure_series_labels()
-        .position(legend_corner(fig, b))
-        .label_font(("sans-serif", 15))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(err)?;
     Ok(())
 }
 
@@ -393,74 +405,6 @@ pub fn svg(fig: &Figure) -> Result<String, String> {
         fig,
     )?;
     Ok(text)
-}
-
-/// The figure as a pgfplots picture in the style of the paper's figure files.
-pub fn pgfplots(fig: &Figure) -> String {
-    let b = bounds(fig);
-    let mut t = String::new();
-    let _ = writeln!(
-        t,
-        "% {}: written by eventmimo {}.",
-        fig.name,
-        env!("CARGO_PKG_VERSION")
-    );
-    let _ = writeln!(
-        t,
-        "% Ours: means with 95% confidence bars (solid) and medians (dotted); the paper's values dashed."
-    );
-    t.push_str("\\begin{tikzpicture}\n\\begin{axis}[%\nwidth=0.36\\textwidth,\nheight=0.16\\textwidth,\nscale only axis,\n");
-    let _ = writeln!(
-        t,
-        "xmin={},\nxmax={},\nymin={},\nymax={},",
-        b.x.0, b.x.1, b.y.0, b.y.1
-    );
-    if b.log_y {
-        t.push_str("ymode=log,\n");
-    }
-    let _ = writeln!(
-        t,
-        "xlabel={{{}}},\nylabel={{{}}},",
-        fig.x_label_tex, fig.y_label_tex
-    );
-    t.push_str("axis background/.style={fill=white},\naxis x line*=bottom,\naxis y line*=left,\nxmajorgrids,\nymajorgrids,\n");
-    t.push_str("legend style={legend pos=north east, legend cell align=left, align=left, draw=black, font=\\scriptsize}\n]\n");
-    for s in &fig.series {
-        let color = TEX_COLORS[s.color % TEX_COLORS.len()];
-        let has_ci = s.points.iter().any(|p| p.2.is_some());
-        let style = match s.kind {
-            SeriesKind::Mean if has_ci => format!(
-                "color={color}, line width=0.8pt, mark=o, mark options={{solid, {color}}}, error bars/.cd, y dir=both, y explicit"
-            ),
-            SeriesKind::Mean => {
-                format!("color={color}, line width=0.8pt, mark=o, mark options={{solid, {color}}}")
-            }
-            SeriesKind::Median => format!("color={color}, densely dotted, line width=0.5pt"),
-            SeriesKind::Paper => format!(
-                "color={color}, dashed, line width=0.8pt, mark=x, mark options={{solid, {color}}}"
-            ),
-        };
-        let _ = writeln!(t, "\\addplot [{style}]");
-        if has_ci {
-            t.push_str("  table[row sep=crcr, x index=0, y index=1, y error index=2]{%\n");
-        } else {
-            t.push_str("  table[row sep=crcr]{%\n");
-        }
-        for &(x, y, ci) in &s.points {
-            if has_ci {
-                let _ = writeln!(t, "{x}\t{y}\t{}\\\\", ci.unwrap_or(0.0));
-            } else {
-                let _ = writeln!(t, "{x}\t{y}\\\\");
-            }
-        }
-        let _ = writeln!(
-            t,
-            "}};\n\\addlegendentry{{{}}}\n",
-            s.label.replace('_', "\\_")
-        );
-    }
-    t.push_str("\\end{axis}\n\\end{tikzpicture}%\n");
-    t
 }
 
 /// Writes `NAME.svg`, `NAME.png` and `NAME.tex` into `dir`, each atomically.
@@ -485,6 +429,6 @@ pub fn write_figure(dir: &Path, fig: &Figure) -> Result<(), OutputError> {
 
     write_atomic(
         &dir.join(format!("{}.tex", fig.name)),
-        pgfplots(fig).as_bytes(),
+        super::pgfplots::pgfplots(fig).as_bytes(),
     )
 }

@@ -6,6 +6,7 @@
 
 pub mod csv;
 pub mod figures;
+pub mod pgfplots;
 pub mod record;
 pub mod report;
 

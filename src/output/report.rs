@@ -5,6 +5,7 @@
 use crate::experiments::claims::{self, Claim};
 use crate::experiments::reference::lookup;
 use crate::experiments::{Experiment, FigureX, SweepResult};
+use crate::experiments::{calibration, comparisons};
 use std::fmt::Write as _;
 
 /// The calibration targets of the reproduction (issue "Reproduce the paper"): the proposed
@@ -123,12 +124,135 @@ pub fn report(experiment: &Experiment, results: &[SweepResult]) -> String {
         );
     }
 
+    write_comparisons(&mut t, experiment, results);
+    write_calibrations(&mut t, experiment, results);
+
     let _ = writeln!(t, "## Figures\n");
     for fig in &experiment.figures {
         write_figure_table(&mut t, experiment, fig, &results[fig.sweep]);
     }
     write_differences(&mut t, experiment, results);
     t
+}
+
+fn outcome_word(outcome: claims::Outcome) -> &'static str {
+    match outcome {
+        claims::Outcome::Supported => "supported",
+        claims::Outcome::Unresolved => "unresolved",
+        claims::Outcome::Contradicted => "**contradicted**",
+    }
+}
+
+/// One section per `section` of the experiment's comparisons, one subsection per question:
+/// the one-sentence answer, then the paired margins at every point.
+fn write_comparisons(t: &mut String, experiment: &Experiment, results: &[SweepResult]) {
+    let answered = comparisons::evaluate(experiment, results);
+    let mut sections: Vec<&str> = Vec::new();
+    for c in &answered {
+        if !sections.contains(&c.section.as_str()) {
+            sections.push(&c.section);
+        }
+    }
+    for section in sections {
+        let _ = writeln!(t, "## {section}\n");
+        let _ = writeln!(
+            t,
+            "Each question compares two schemes with paired realizations (both see the same plant \
+             noise and channels). The margin is `than − better` per realization, for the mean `eᵀPe` \
+             and `‖u_F‖²` of a run, with its 95% Student-t interval: *supported* when the interval \
+             lies above zero, *contradicted* below, *unresolved* otherwise; the percentage is the \
+             margin relative to the `than` scheme's mean.\n"
+        );
+        for c in answered.iter().filter(|c| c.section == section) {
+            let _ = writeln!(t, "### {}\n", c.question);
+            let _ = writeln!(t, "{}\n", c.summary());
+            let _ = writeln!(
+                t,
+                "| sweep `{}` | ΔT/Ts `{}` / `{}` | eᵀPe margin | | ‖u_F‖² margin | |\n|---|---|---|---|---|---|",
+                c.sweep, c.better, c.than
+            );
+            let interval = |v: Option<f64>| v.map_or("—".into(), |v| format!("{v:.2}"));
+            let margin = |m: &comparisons::Margin| {
+                format!(
+                    "{}{} ({:+.1}%)",
+                    num(m.mean),
+                    m.ci95.map(|c| format!(" ± {}", num(c))).unwrap_or_default(),
+                    100.0 * m.relative
+                )
+            };
+            for p in &c.points {
+                let _ = writeln!(
+                    t,
+                    "| {} | {} / {} | {} | {} | {} | {} |",
+                    p.at,
+                    interval(p.intervals.0),
+                    interval(p.intervals.1),
+                    margin(&p.deviation),
+                    outcome_word(p.deviation.outcome),
+                    margin(&p.input_power),
+                    outcome_word(p.input_power.outcome)
+                );
+            }
+            t.push('\n');
+        }
+    }
+}
+
+/// Where thresholds were calibrated to another scheme's interval: how close each came.
+fn write_calibrations(t: &mut String, experiment: &Experiment, results: &[SweepResult]) {
+    let mut rows = Vec::new();
+    let mut worst: f64 = 0.0;
+    for sweep in results {
+        for p in &sweep.points {
+            for s in &p.schemes {
+                let Some(c) = &s.calibration else { continue };
+                let achieved = s.interval_slots();
+                let error = match (achieved, c.target_interval) {
+                    (Some(a), Some(target)) => (a - target).abs() / target,
+                    (None, None) => 0.0,
+                    _ => f64::INFINITY,
+                };
+                worst = worst.max(error);
+                rows.push(format!(
+                    "| `{}` | {} | `{}` | {} | {} | {} | {:.3}% | {} |",
+                    sweep.name,
+                    comparisons::point_label(sweep, p),
+                    s.scheme,
+                    num(c.l_max),
+                    c.target_interval.map_or("—".into(), |v| format!("{v:.3}")),
+                    achieved.map_or("—".into(), |v| format!("{v:.3}")),
+                    100.0 * error,
+                    c.evaluations
+                ));
+            }
+        }
+    }
+    if rows.is_empty() {
+        return;
+    }
+    let _ = writeln!(t, "## Matched intervals\n");
+    let _ = writeln!(
+        t,
+        "Thresholds calibrated so that each scheme's ΔT/Ts equals its reference's at the same point \
+         (tolerance {:.1}%; largest deviation {:.3}%{}). `L_max` is the calibrated threshold; the \
+         search evaluates all {} realizations of the point at each step.\n",
+        100.0 * calibration::MATCH_TOLERANCE,
+        100.0 * worst,
+        if worst <= calibration::MATCH_TOLERANCE {
+            ", every one within it"
+        } else {
+            ", **some outside it**"
+        },
+        experiment.runs
+    );
+    let _ = writeln!(
+        t,
+        "| sweep | point | scheme | L_max | target ΔT/Ts | ΔT/Ts | deviation | evaluations |\n|---|---|---|---|---|---|---|---|"
+    );
+    for row in rows {
+        let _ = writeln!(t, "{row}");
+    }
+    t.push('\n');
 }
 
 fn write_claims(t: &mut String, claims: &[Claim]) {

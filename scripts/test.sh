@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# The whole test suite, one command (the README's): the Rust tests, then every pgfplots
+# figure that `reproduce` and the ablation experiment write, compiled with pdflatex.
+# Installs what it needs and lacks from Debian's packages when it runs as root (as CI does);
+# otherwise it says which packages to install and fails. A part that cannot run fails the
+# script: nothing is skipped silently.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+start=$(date +%s)
+log() { printf '[test %4ss] %s\n' "$(( $(date +%s) - start ))" "$*"; }
+
+# Debian packages for a command, installed if the command is missing.
+need() {
+    local command=$1; shift
+    command -v "$command" >/dev/null && return 0
+    if [ "$(id -u)" != 0 ]; then
+        echo "test.sh: '$command' is missing; install the Debian packages: $*" >&2
+        exit 1
+    fi
+    log "installing $* (for $command)"
+    export DEBIAN_FRONTEND=noninteractive
+    apt-get install -y --no-install-recommends "$@" >/dev/null 2>&1 ||
+        { apt-get update >/dev/null && apt-get install -y --no-install-recommends "$@" >/dev/null; }
+    command -v "$command" >/dev/null || { echo "test.sh: installing $* gave no '$command'" >&2; exit 1; }
+}
+
+log "cargo test --release"
+cargo test --release
+
+log "LaTeX: every pgfplots figure of the paper and of the ablations"
+need pdflatex texlive-latex-base texlive-pictures
+figures=$(mktemp -d)
+trap 'rm -rf "$figures"' EXIT
+cargo build --release -q
+target/release/eventmimo reproduce --out "$figures/paper" >/dev/null
+target/release/eventmimo run experiments/ablations.toml --runs 8 --out "$figures/ablations" >/dev/null
+scripts/compile-figures.sh "$figures/paper" "$figures/ablations"
+
+log "all tests passed"

@@ -1,0 +1,293 @@
+//! Paired comparisons of two schemes over the points of a sweep (SPEC 11): the questions an
+//! experiment file asks with `[[comparison]]`, answered with the statistics of the paper's
+//! claims.
+//!
+//! ```text
+//! margin per realization:  m_r = metric(than)_r − metric(better)_r     (positive: `better` is better)
+//! at each point:           mean(m) ± t_{0.975, R−1}·s/√R  →  supported / unresolved / contradicted
+//! ```
+//!
+//! Both schemes of a realization share its plant noise and channels, so the margin's variance
+//! is that of a paired difference, far below that of either scheme alone.
+
+use super::claims::{Outcome, paired_margin};
+use super::{Experiment, PointResult, SchemeResult, SweepResult};
+use crate::simulation::RunMetrics;
+
+/// A margin at one point, for one metric.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Margin {
+    /// Mean of `than − better` over the realizations.
+    pub mean: f64,
+    /// Its 95% half-width.
+    pub ci95: Option<f64>,
+    /// The verdict.
+    pub outcome: Outcome,
+    /// The mean as a fraction of `than`'s mean.
+    pub relative: f64,
+}
+
+/// One point of a comparison.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ComparedPoint {
+    /// Where, in words (`SNR 10.00 dB`, `L_max 1.45`).
+    pub at: String,
+    /// The margin of `eᵀPe`.
+    pub deviation: Margin,
+    /// The margin of `‖u_F‖²`.
+    pub input_power: Margin,
+    /// Both schemes' intervals `ΔT/T_s` (better, than).
+    pub intervals: (Option<f64>, Option<f64>),
+}
+
+/// A comparison answered.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Comparison {
+    /// The report section.
+    pub section: String,
+    /// The question.
+    pub question: String,
+    /// The scheme expected to do better.
+    pub better: String,
+    /// The scheme it is compared with.
+    pub than: String,
+    /// The sweep's name.
+    pub sweep: String,
+    /// Every point of the sweep.
+    pub points: Vec<ComparedPoint>,
+}
+
+impl Comparison {
+    /// The answer in one sentence per metric: where `better` is better (supported), where
+    /// the data cannot tell, and where it is worse.
+    pub fn summary(&self) -> String {
+        let part = |name: &str, margin: fn(&ComparedPoint) -> &Margin| {
+            let list = |outcome: Outcome| -> Vec<&ComparedPoint> {
+                self.points
+                    .iter()
+                    .filter(|p| margin(p).outcome == outcome)
+                    .collect()
+            };
+            let places = |points: &[&ComparedPoint]| -> String {
+                let relative: Vec<f64> =
+                    points.iter().map(|p| margin(p).relative * 100.0).collect();
+                let (lo, hi) = relative
+                    .iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &r| {
+                        (a.min(r.abs()), b.max(r.abs()))
+                    });
+                let spread = if (hi - lo).abs() < 0.5 {
+                    format!("{hi:.0}%")
+                } else {
+                    format!("{lo:.0}–{hi:.0}%")
+                };
+                format!(
+                    "{} (by {spread})",
+                    join(points.iter().map(|p| p.at.as_str()))
+                )
+            };
+            let (lower, open, higher) = (
+                list(Outcome::Supported),
+                list(Outcome::Unresolved),
+                list(Outcome::Contradicted),
+            );
+            let mut clauses = Vec::new();
+            if !lower.is_empty() {
+                clauses.push(format!("lower {name} at {}", places(&lower)));
+            }
+            if !open.is_empty() {
+                clauses.push(format!(
+                    "no resolved difference at {}",
+                    join(open.iter().map(|p| p.at.as_str()))
+                ));
+            }
+            if !higher.is_empty() {
+                clauses.push(format!("higher {name} at {}", places(&higher)));
+            }
+            clauses.join("; ")
+        };
+        format!(
+            "`{}` against `{}`: {}. {}.",
+            self.better,
+            self.than,
+            capitalise(&part("eᵀPe", |p| &p.deviation)),
+            capitalise(&part("‖u_F‖²", |p| &p.input_power)),
+        )
+    }
+}
+
+fn join<'a>(items: impl Iterator<Item = &'a str>) -> String {
+    let items: Vec<&str> = items.collect();
+    match items.as_slice() {
+        [] => String::new(),
+        [one] => one.to_string(),
+        [rest @ .., last] => format!("{} and {last}", rest.join(", ")),
+    }
+}
+
+fn capitalise(text: &str) -> String {
+    let mut chars = text.chars();
+    match chars.next() {
+        Some(c) => c.to_uppercase().chain(chars).collect(),
+        None => String::new(),
+    }
+}
+
+/// Where a point lies, in words: the coordinate that varies over the sweep.
+pub fn point_label(sweep: &SweepResult, point: &PointResult) -> String {
+    let first = &sweep.points[0].point;
+    let snr_varies = sweep.points.iter().any(|p| p.point.snr_db != first.snr_db);
+    let lmax_varies = sweep.points.iter().any(|p| p.point.l_max != first.l_max);
+    match (snr_varies, lmax_varies) {
+        (true, false) => format!("{:.2} dB", point.point.snr_db),
+        (false, true) => format!("L_max {}", point.point.l_max),
+        _ => format!("{:.2} dB, L_max {}", point.point.snr_db, point.point.l_max),
+    }
+}
+
+fn margin(better: &SchemeResult, than: &SchemeResult, metric: fn(&RunMetrics) -> f64) -> Margin {
+    let (mean, ci95, outcome) = paired_margin(&better.realizations, &than.realizations, |b, t| {
+        metric(t) - metric(b)
+    });
+    let reference: f64 = than.realizations.iter().map(metric).sum::<f64>() / than.runs as f64;
+    Margin {
+        mean,
+        ci95,
+        outcome,
+        relative: mean / reference,
+    }
+}
+
+/// Answers every comparison of `experiment` from its sweeps' results.
+pub fn evaluate(experiment: &Experiment, results: &[SweepResult]) -> Vec<Comparison> {
+    experiment
+        .comparisons
+        .iter()
+        .map(|c| {
+            let sweep = &results[c.sweep];
+            let points = sweep
+                .points
+                .iter()
+                .map(|p| {
+                    let (better, than) = (&p.schemes[c.better], &p.schemes[c.than]);
+                    ComparedPoint {
+                        at: point_label(sweep, p),
+                        deviation: margin(better, than, |m| m.mean_deviation),
+                        input_power: margin(better, than, |m| m.mean_input_power),
+                        intervals: (better.interval_slots(), than.interval_slots()),
+                    }
+                })
+                .collect();
+            Comparison {
+                section: c.section.clone(),
+                question: c.question.clone(),
+                better: experiment.schemes[c.better].name.clone(),
+                than: experiment.schemes[c.than].name.clone(),
+                sweep: sweep.name.clone(),
+                points,
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiments::Point;
+    use crate::experiments::stats::Accumulator;
+
+    fn scheme(name: &str, deviations: &[f64]) -> SchemeResult {
+        let realizations: Vec<RunMetrics> = deviations
+            .iter()
+            .map(|&d| RunMetrics {
+                slots: 100,
+                transmissions: 10,
+                mean_deviation: d,
+                mean_input_power: 2.0 * d,
+                energy: 0.0,
+            })
+            .collect();
+        let mut acc = Accumulator::default();
+        deviations.iter().for_each(|&d| acc.push(d));
+        let summary = acc.summary().unwrap();
+        SchemeResult {
+            scheme: name.into(),
+            runs: deviations.len() as u64,
+            slots: 100 * deviations.len() as u64,
+            transmissions: 10 * deviations.len() as u64,
+            deviation: summary,
+            input_power: summary,
+            energy: summary,
+            configured_interval: None,
+            calibration: None,
+            realizations,
+        }
+    }
+
+    /// The margins are paired differences with Student-t intervals, and the sentence names
+    /// each point under its verdict.
+    #[test]
+    fn margins_are_paired_and_the_summary_names_each_verdict() {
+        // Point 1: `b` is lower by exactly 1 in every realization (zero variance pairs).
+        // Point 2: a noisy difference around zero. Point 3: `b` higher.
+        let points = vec![
+            PointResult {
+                point: Point {
+                    snr_db: 0.0,
+                    l_max: 1.0,
+                },
+                schemes: vec![
+                    scheme("b", &[1.0, 2.0, 3.0, 4.0]),
+                    scheme("t", &[2.0, 3.0, 4.0, 5.0]),
+                ],
+            },
+            PointResult {
+                point: Point {
+                    snr_db: 10.0,
+                    l_max: 1.0,
+                },
+                schemes: vec![
+                    scheme("b", &[1.0, 2.0, 3.0, 4.0]),
+                    scheme("t", &[1.5, 1.5, 3.5, 3.5]),
+                ],
+            },
+            PointResult {
+                point: Point {
+                    snr_db: 20.0,
+                    l_max: 1.0,
+                },
+                schemes: vec![
+                    scheme("b", &[3.0, 3.1, 3.0, 3.1]),
+                    scheme("t", &[1.0, 1.0, 1.1, 1.0]),
+                ],
+            },
+        ];
+        let sweep = SweepResult {
+            name: "s".into(),
+            points,
+        };
+        let mut experiment = Experiment::paper();
+        experiment.comparisons = vec![crate::experiments::ComparisonSpec {
+            section: "Ablations".into(),
+            question: "q".into(),
+            sweep: 0,
+            better: 0,
+            than: 1,
+        }];
+        let result = &evaluate(&experiment, std::slice::from_ref(&sweep))[0];
+        let first = &result.points[0].deviation;
+        assert_eq!((first.mean, first.outcome), (1.0, Outcome::Supported));
+        assert_eq!(first.ci95, Some(0.0));
+        assert!((first.relative - 1.0 / 3.5).abs() < 1e-15);
+        let second = &result.points[1].deviation;
+        assert_eq!(second.outcome, Outcome::Unresolved);
+        // Differences 0.5, −0.5, 0.5, −0.5: mean 0, s = 1/√3, t₃ = 3.182.
+        assert!(
+            (second.ci95.unwrap() - 3.182446305284263 * (1.0 / 3.0f64).sqrt() / 2.0).abs() < 1e-12
+        );
+        assert_eq!(result.points[2].deviation.outcome, Outcome::Contradicted);
+        assert_eq!(result.points[0].at, "0.00 dB");
+        let text = result.summary();
+        assert!(text.starts_with("`proposed` against `baseline`: Lower eᵀPe at 0.00 dB (by 29%); no resolved difference at 10.00 dB; higher eᵀPe at 20.00 dB"), "{text}");
+    }
+}

@@ -1,0 +1,222 @@
+//! The resolved parts of an experiment: schemes, points, sweeps, figures and comparisons,
+//! each valid once it exists (the file's resolution checks them).
+
+use crate::simulation::{PrecoderKind, Scheme, TriggerPolicy};
+use crate::trigger::DriftForm;
+use serde::{Deserialize, Serialize};
+
+/// A scheme of an experiment: a trigger rule and a precoder.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SchemeSpec {
+    /// Name in the outputs.
+    pub name: String,
+    /// When it transmits.
+    pub trigger: TriggerSpec,
+    /// How it precodes.
+    pub precoder: PrecoderKind,
+    /// A threshold-type scheme whose `L_max` is calibrated, in every sweep and the
+    /// trajectory, to the interval of the scheme with this index (SPEC 11).
+    pub match_interval: Option<usize>,
+}
+
+impl SchemeSpec {
+    /// The concrete scheme at point `p`; a periodic scheme matched to scheme `i` takes
+    /// `matched_interval(i)`, and never transmits when that is `None` (its reference never
+    /// transmitted). A calibrated threshold gets the point's `L_max` here; the calibration
+    /// replaces it.
+    pub fn at(&self, p: &Point, matched_interval: impl Fn(usize) -> Option<f64>) -> Scheme {
+        let trigger = match self.trigger {
+            TriggerSpec::Event { drift } => TriggerPolicy::Event {
+                l_max: p.l_max,
+                drift,
+            },
+            TriggerSpec::Threshold => TriggerPolicy::Threshold { l_max: p.l_max },
+            TriggerSpec::EstimationError => TriggerPolicy::EstimationError { l_max: p.l_max },
+            TriggerSpec::Periodic(IntervalSpec::Slots(interval)) => {
+                TriggerPolicy::Periodic { interval }
+            }
+            TriggerSpec::Periodic(IntervalSpec::MatchedTo(index)) => TriggerPolicy::Periodic {
+                interval: matched_interval(index).unwrap_or(f64::INFINITY),
+            },
+        };
+        Scheme {
+            trigger,
+            precoder: self.precoder,
+        }
+    }
+
+    /// Whether the trigger compares a quantity with `L_max` (and so can be calibrated).
+    pub fn has_threshold(&self) -> bool {
+        !matches!(self.trigger, TriggerSpec::Periodic(_))
+    }
+}
+
+/// A scheme's trigger, before a point fixes `L_max` or a matched interval.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TriggerSpec {
+    /// The event trigger with the point's `L_max`.
+    Event {
+        /// The drift expression.
+        drift: DriftForm,
+    },
+    /// `E[L] > L_max` alone.
+    Threshold,
+    /// `tr(CᵀPCΣ) > L_max`.
+    EstimationError,
+    /// Periodic transmission.
+    Periodic(IntervalSpec),
+}
+
+/// How a scheme's interval or threshold is tied to another scheme at the same point.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Matching {
+    /// Not at all: it runs as written.
+    None,
+    /// A periodic scheme with the reference's average interval `ΔT/T_s` (SPEC 8).
+    Interval(usize),
+    /// A threshold-type scheme whose `L_max` is calibrated until its average interval equals
+    /// the reference's (SPEC 11, [`super::calibration`]).
+    Threshold(usize),
+}
+
+impl Matching {
+    /// The reference scheme, if any.
+    pub fn reference(self) -> Option<usize> {
+        match self {
+            Matching::None => None,
+            Matching::Interval(r) | Matching::Threshold(r) => Some(r),
+        }
+    }
+}
+
+/// Where a periodic scheme's interval comes from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum IntervalSpec {
+    /// A fixed average interval in slots.
+    Slots(f64),
+    /// The average interval `ΔT/T_s` of the scheme with this index at the same point
+    /// (SPEC 8); if that scheme never transmitted, this one never does either.
+    MatchedTo(usize),
+}
+
+/// One operating point.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Point {
+    /// SNR in dB.
+    pub snr_db: f64,
+    /// Event-trigger threshold.
+    pub l_max: f64,
+}
+
+/// A named list of points.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sweep {
+    /// Name; results go to `NAME.csv`.
+    pub name: String,
+    /// The points, in file order (SNR outer, `L_max` inner).
+    pub points: Vec<Point>,
+    /// In this sweep every other threshold-type scheme is calibrated to the interval of the
+    /// scheme with this index (SPEC 11).
+    pub match_interval: Option<usize>,
+}
+
+/// The traced realization (Fig. 2).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrajectorySpec {
+    /// Its operating point.
+    pub point: Point,
+    /// Which realization.
+    pub realization: u64,
+}
+
+/// What a figure plots on its horizontal axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FigureX {
+    /// The SNR in dB.
+    SnrDb,
+    /// The threshold `L_max`.
+    LMax,
+    /// Each scheme's average interval `ΔT/T_s` at the point (Fig. 4).
+    IntervalSlots,
+}
+
+/// What a figure plots on its vertical axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FigureY {
+    /// Mean `eᵀPe` (with its 95% CI).
+    Deviation,
+    /// Mean `‖u_F‖²` (with its 95% CI).
+    InputPower,
+    /// `ΔT/T_s`.
+    IntervalSlots,
+    /// Mean radiated energy per realization.
+    Energy,
+}
+
+impl FigureX {
+    /// The axis's name in experiment files.
+    pub fn key(self) -> &'static str {
+        match self {
+            FigureX::SnrDb => "snr_db",
+            FigureX::LMax => "l_max",
+            FigureX::IntervalSlots => "interval_slots",
+        }
+    }
+}
+
+impl FigureY {
+    /// The axis's name in experiment files.
+    pub fn name(self) -> &'static str {
+        match self {
+            FigureY::Deviation => "deviation",
+            FigureY::InputPower => "input_power",
+            FigureY::IntervalSlots => "interval_slots",
+            FigureY::Energy => "energy",
+        }
+    }
+
+    /// The metric's short name in file names and tables.
+    pub fn key(self) -> &'static str {
+        match self {
+            FigureY::Deviation => "deviation",
+            FigureY::InputPower => "input_power",
+            FigureY::IntervalSlots => "interval",
+            FigureY::Energy => "energy",
+        }
+    }
+}
+
+/// A figure of an experiment.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FigureSpec {
+    /// File stem.
+    pub name: String,
+    /// Index of the sweep it plots.
+    pub sweep: usize,
+    /// Horizontal axis.
+    pub x: FigureX,
+    /// Vertical axis.
+    pub y: FigureY,
+    /// Key of the paper's values drawn beside ours.
+    pub reference: Option<String>,
+    /// Whether our medians are drawn beside the means.
+    pub medians: bool,
+}
+
+/// A paired comparison of two schemes over the points of one sweep, answered in `report.md`
+/// with 95% confidence intervals of the per-realization margins (as the paper's claims are).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ComparisonSpec {
+    /// The section of the report it belongs to.
+    pub section: String,
+    /// The question, in words.
+    pub question: String,
+    /// The sweep it reads.
+    pub sweep: usize,
+    /// The scheme expected to do better (lower deviation and input power).
+    pub better: usize,
+    /// The scheme it is compared with.
+    pub than: usize,
+}

@@ -1,0 +1,154 @@
+//! The ablation experiment end to end (SPEC 11): matched intervals land within the stated
+//! tolerance, deterministically and for any thread count; `experiments/ablations.toml` runs
+//! and writes its sweeps, figures and report section; and the paper's CSV files stay the
+//! bytes they were before the ablations existed.
+
+use eventmimo::experiments::calibration::MATCH_TOLERANCE;
+use eventmimo::experiments::{Experiment, Matching, NoStore, run_experiment};
+use sha2::{Digest, Sha256};
+use std::process::Command;
+
+const ABLATIONS: &str = include_str!("../experiments/ablations.toml");
+
+fn eventmimo(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_eventmimo"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+/// Every calibrated scheme's pooled interval is within the tolerance of its reference's at
+/// each point, and the results are bit-identical on 1 and 2 threads: the shipped experiment
+/// at its 50 realizations, at the lowest and the highest SNR and two thresholds of the front.
+#[test]
+fn calibrated_intervals_match_within_the_tolerance_on_any_thread_count() {
+    let mut experiment = Experiment::from_toml(ABLATIONS).unwrap();
+    assert_eq!(experiment.runs, 50);
+    let snr = &mut experiment.sweeps[0].points;
+    *snr = vec![snr[0], snr[3]];
+    let pareto = &mut experiment.sweeps[1].points;
+    *pareto = vec![pareto[0], pareto[5]];
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| run_experiment(&experiment, &|_| {}, &NoStore))
+            .unwrap()
+    };
+    let (one, two) = (run(1), run(2));
+    assert_eq!(one, two);
+    let mut calibrated = 0;
+    for (s, sweep) in one.sweeps.iter().enumerate() {
+        for point in &sweep.points {
+            for (i, result) in point.schemes.iter().enumerate() {
+                let matching = experiment.matching(Some(s), i);
+                let Some(r) = matching.reference() else {
+                    assert!(result.calibration.is_none());
+                    continue;
+                };
+                let target = point.schemes[r].interval_slots().unwrap();
+                let achieved = result.interval_slots().unwrap();
+                if let Matching::Threshold(_) = matching {
+                    let c = result.calibration.as_ref().expect("a calibrated scheme");
+                    assert!(
+                        c.within_tolerance,
+                        "{} at {:?}: {c:?}",
+                        result.scheme, point.point
+                    );
+                    assert!(
+                        (achieved - target).abs() <= MATCH_TOLERANCE * target,
+                        "{}: {achieved} against {target}",
+                        result.scheme
+                    );
+                    assert_eq!(c.target_interval, Some(target));
+                    calibrated += 1;
+                }
+            }
+        }
+    }
+    // ablation_snr: 7 calibrated schemes at 2 points; ablation_pareto: estimation_error at 2.
+    assert_eq!(calibrated, 7 * 2 + 2);
+}
+
+/// `eventmimo run experiments/ablations.toml` writes both sweeps with the calibrated
+/// thresholds, the Pareto figures in three formats, and the report's ablation section with
+/// every question; the same on 1 and 2 threads.
+#[test]
+fn the_ablation_experiment_runs_from_the_command_line() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b) = (tmp.path().join("one"), tmp.path().join("two"));
+    for (dir, threads) in [(&a, "1"), (&b, "2")] {
+        let out = eventmimo(&[
+            "run",
+            "experiments/ablations.toml",
+            "--runs",
+            "6",
+            "--threads",
+            threads,
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    for name in ["ablation_snr.csv", "ablation_pareto.csv", "report.md"] {
+        assert_eq!(
+            std::fs::read(a.join(name)).unwrap(),
+            std::fs::read(b.join(name)).unwrap(),
+            "{name}"
+        );
+    }
+    let snr = std::fs::read_to_string(a.join("ablation_snr.csv")).unwrap();
+    let header: Vec<&str> = snr.lines().next().unwrap().split(',').collect();
+    assert_eq!(header.last(), Some(&"calibrated_l_max"));
+    assert_eq!(snr.lines().count(), 1 + 4 * 10);
+    for figure in ["ablation_pareto_deviation", "ablation_pareto_input_power"] {
+        for ext in ["svg", "png", "tex"] {
+            assert!(a.join(format!("{figure}.{ext}")).exists(), "{figure}.{ext}");
+        }
+        let tex = std::fs::read_to_string(a.join(format!("{figure}.tex"))).unwrap();
+        // One curve per composition, no medians.
+        assert_eq!(tex.matches("\\addplot").count(), 10, "{figure}");
+    }
+    let report = std::fs::read_to_string(a.join("report.md")).unwrap();
+    assert!(report.contains("## Ablations"));
+    assert!(report.contains("## Matched intervals"));
+    let experiment = Experiment::from_toml(ABLATIONS).unwrap();
+    for c in &experiment.comparisons {
+        assert!(
+            report.contains(&format!("### {}", c.question)),
+            "{}",
+            c.question
+        );
+    }
+}
+
+/// The paper's three CSV files as `reproduce` writes them, byte for byte, against the hashes
+/// recorded before the extensions of SPEC Part II (tests/fixtures/paper-csv.sha256).
+#[test]
+fn the_papers_csv_files_do_not_move() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = eventmimo(&["reproduce", "--out", tmp.path().to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let recorded = include_str!("fixtures/paper-csv.sha256");
+    let mut checked = 0;
+    for line in recorded.lines() {
+        let (hash, name) = line.split_once("  ").unwrap();
+        let bytes = std::fs::read(tmp.path().join(name)).unwrap();
+        let digest: String = Sha256::digest(&bytes)
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect();
+        assert_eq!(digest, hash, "{name} changed");
+        checked += 1;
+    }
+    assert_eq!(checked, 3);
+}
