@@ -1105,6 +1105,8 @@ mod tests {
             check::<3>(&mut next, case);
             check::<4>(&mut next, case);
             check::<5>(&mut next, case);
+            check::<6>(&mut next, case);
+            check::<7>(&mut next, case);
             check::<8>(&mut next, case);
         }
     }

@@ -205,8 +205,16 @@ mod tests {
                     "t={t}: acceleration of state {vel}"
                 );
             }
-            let jerk = (plus[index::PHI] - minus[index::PHI]) / (2.0 * h);
-            assert!((jerk - mid[index::PHI_RATE]).abs() < 1e-6);
+            for (angle, rate) in [
+                (index::THETA, index::THETA_RATE),
+                (index::PHI, index::PHI_RATE),
+            ] {
+                let jerk = (plus[angle] - minus[angle]) / (2.0 * h);
+                assert!(
+                    (jerk - mid[rate]).abs() < 1e-6,
+                    "t={t}: rate of state {angle}"
+                );
+            }
         }
     }
 
@@ -218,9 +226,16 @@ mod tests {
         let cruise = s.leader_reference(s.ramp_duration + 1.0, g);
         assert_eq!(cruise[index::V_X], 0.0);
         assert!((cruise[index::S_X] + s.ramp_duration * s.cruise_speed / 2.0).abs() < 1e-12);
-        // Peak of the swerve halfway, toward the follower, and back on the line afterwards.
+        // Peak of the swerve halfway, toward the follower (on the side of its formation
+        // offset), and back on the line afterwards.
         let middle = (s.swerve_start + s.swerve_end) / 2.0;
-        assert!((s.leader_reference(middle, g)[index::S_Y] - s.swerve_offset).abs() < 1e-12);
+        let peak = s.leader_reference(middle, g)[index::S_Y];
+        assert!((peak - s.swerve_offset).abs() < 1e-12);
+        let follower_side = crate::model::ModelParams::default().formation_offset[index::S_Y];
+        assert!(
+            peak * follower_side > 0.0,
+            "the swerve goes away from the follower"
+        );
         assert_eq!(s.leader_reference(s.swerve_end + 1.0, g)[index::S_Y], 0.0);
         assert_eq!(s.leader_reference(s.swerve_start - 1.0, g)[index::S_Y], 0.0);
         assert_eq!(s.slots(0.1), 500);

@@ -84,7 +84,7 @@ fn toml_syntax_errors_give_line_and_column() {
     rejects(
         "unclosed",
         &PAPER_EXPERIMENT.replace("l_max = 1.0\n", "l_max = [1.0\n"),
-        &["line"],
+        &["line", "column"],
     );
 }
 
@@ -416,21 +416,38 @@ fn bad_flags() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
     let o = out.to_str().unwrap();
-    for args in [
-        vec!["reproduce", "--runs", "0", "--out", o],
-        vec!["reproduce", "--threads", "0", "--out", o],
-        vec!["reproduce", "--runs", "many", "--out", o],
-        vec!["reproduce", "--resume", "--force", "--out", o],
-        vec!["reproduce", "--frobnicate"],
-        vec!["run", "/no/such/file.toml", "--out", o],
-        vec!["simulate", "--scheme", "nobody"],
-        vec!["simulate", "--l-max", "-1"],
-        vec!["simulate", "--snr-db", "nan"],
-        vec!["simulate", "--interval", "0.5", "--scheme", "baseline"],
+    for (args, named) in [
+        (vec!["reproduce", "--runs", "0", "--out", o], "--runs"),
+        (vec!["reproduce", "--threads", "0", "--out", o], "--threads"),
+        (vec!["reproduce", "--runs", "many", "--out", o], "--runs"),
+        (
+            vec!["reproduce", "--resume", "--force", "--out", o],
+            "--force",
+        ),
+        (vec!["reproduce", "--frobnicate"], "--frobnicate"),
+        (
+            vec!["run", "/no/such/file.toml", "--out", o],
+            "/no/such/file.toml",
+        ),
+        (vec!["simulate", "--scheme", "nobody"], "nobody"),
+        (vec!["simulate", "--l-max", "-1"], "--l-max"),
+        (vec!["simulate", "--snr-db", "nan"], "--snr-db"),
+        (
+            vec!["simulate", "--interval", "0.5", "--scheme", "baseline"],
+            "--interval",
+        ),
+        (
+            vec!["simulate", "--threshold", "-2", "--scheme", "proposed"],
+            "--threshold",
+        ),
     ] {
         let r = eventmimo(&args);
         let stderr = String::from_utf8_lossy(&r.stderr);
         assert_eq!(r.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(
+            stderr.contains(named),
+            "{args:?}: the error should name {named}: {stderr}"
+        );
         assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
         assert!(!out.exists(), "{args:?} created the output folder");
     }

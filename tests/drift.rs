@@ -109,7 +109,9 @@ fn exact_drift_matches_monte_carlo_and_the_papers_form_does_not() {
 }
 
 /// For the nominal motion (x̂_L = 0, where the commutator term vanishes) both forms agree
-/// with each other up to the W_L-versus-CW_LCᵀ term, and the exact one with Monte Carlo.
+/// with each other up to the W_L-versus-CW_LCᵀ term — which is exactly zero for the paper's
+/// P and C (P weighs only states C selects), so here the two forms coincide — and the exact
+/// one agrees with Monte Carlo.
 #[test]
 fn drift_at_the_nominal_motion() {
     let model = Model::paper();
@@ -136,8 +138,9 @@ fn drift_at_the_nominal_motion() {
 /// Where the plant-noise term `tr(P(CBQ_uBᵀCᵀ + W_F + CW_LCᵀ))` is everything: ê = 0, x̂ = 0,
 /// Σ = 0, so `a = (A − I)s̄ = 0` and the exact drift *is* the noise term (4·10⁻⁵). Each
 /// sample is a quadratic form of the noise alone, so 4·10⁵ samples resolve it to a few
-/// parts in 10³; a drift without the term (0) or with `W_L` in place of `CW_LCᵀ` misses by
-/// hundreds of standard errors.
+/// parts in 10³; a drift without the term (0), or with any one of its three parts dropped,
+/// misses by hundreds of standard errors. (`W_L` in place of `CW_LCᵀ` gives the same value
+/// for the paper's P and C, so no test on this model can tell those two apart.)
 #[test]
 fn drift_noise_term_where_it_dominates() {
     let model = Model::paper();

@@ -197,9 +197,9 @@ proptest! {
         prop_assert!(best <= opt2_objective(&h, &to_dynamic(&baseline), &c.prior, c.sigma2) + tolerance);
     }
 
-    /// The baseline meets the budget, uses stream i for state component i, and satisfies
-    /// the water-filling optimality conditions of capacity: pᵢ + σ²/πᵢ² = w when active,
-    /// σ²/πᵢ² ≥ w when not.
+    /// The baseline meets the budget, uses stream i (the i-th channel mode) for state
+    /// component i, and satisfies the water-filling optimality conditions of capacity:
+    /// pᵢ + σ²/πᵢ² = w when active, σ²/πᵢ² ≥ w when not.
     #[test]
     fn baseline_is_capacity_water_filling(seed in any::<u64>(), (nf, nl, rank) in dims(), snr_db in -10.0f64..40.0) {
         let c = case(seed, nf, nl, rank, snr_db, 1.0);
@@ -222,6 +222,17 @@ proptest! {
         }
         for j in streams..STATE_DIM {
             prop_assert!(fd.column(j).iter().all(|z| z.norm() == 0.0));
+        }
+        // Stream i carries state i alone along the i-th channel mode: the received columns
+        // HFeᵢ are orthogonal, with ‖HFeᵢ‖² = πᵢ²pᵢ.
+        let g = DMatrix::from_fn(nf, nl, |i, j| c.h[(i, j)]) * &fd;
+        let scale = (pis[0] * pis[0] * c.budget).max(1e-300);
+        for i in 0..streams {
+            let gi = g.column(i);
+            prop_assert!((gi.norm_squared() - pis[i] * pis[i] * alloc.powers[i]).abs() <= 1e-10 * scale);
+            for j in 0..i {
+                prop_assert!(g.column(j).dotc(&gi).norm() <= 1e-10 * scale, "columns {j} and {i}");
+            }
         }
     }
 }

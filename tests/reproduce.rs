@@ -42,7 +42,7 @@ fn reproduce(out: &Path, threads: usize) {
 #[test]
 fn embedded_experiment_supports_the_papers_claims() {
     let experiment = Experiment::paper();
-    assert_eq!(experiment.runs, 50);
+    assert_eq!((experiment.runs, experiment.seed), (50, 20200315));
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(2)
         .build()
@@ -72,12 +72,27 @@ fn outputs_do_not_depend_on_the_thread_count_and_parse() {
     let two = tempfile::tempdir().unwrap();
     reproduce(one.path(), 1);
     reproduce(two.path(), 2);
+    let figure_files = [
+        "fig2_trajectory",
+        "fig3a_snr_deviation",
+        "fig3b_snr_input_power",
+        "fig3c_snr_interval",
+        "fig4a_interval_deviation",
+        "fig4b_interval_input_power",
+    ]
+    .iter()
+    .flat_map(|f| ["svg", "png", "tex"].map(|ext| format!("{f}.{ext}")));
     for name in [
         "snr_sweep.csv",
         "lmax_sweep.csv",
         "trajectory.csv",
         "report.md",
-    ] {
+    ]
+    .map(String::from)
+    .into_iter()
+    .chain(figure_files)
+    {
+        let name = name.as_str();
         let a = std::fs::read(one.path().join(name)).unwrap();
         let b = std::fs::read(two.path().join(name)).unwrap();
         assert!(a == b, "{name} differs between 1 and 2 threads");

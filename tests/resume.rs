@@ -251,6 +251,28 @@ fn a_failing_realization_is_named_and_replayable() {
 
     let replay = message.split("replay it with: ").nth(1).unwrap().trim();
     let args: Vec<&str> = replay.split_whitespace().skip(1).collect();
+    // The replay names the very realization that failed: its stream key, read off the
+    // message, is the one on the command line.
+    let after = |key: &str| {
+        message
+            .split(key)
+            .nth(1)
+            .unwrap()
+            .split([',', ')', ' '])
+            .next()
+            .unwrap()
+            .to_string()
+    };
+    let (realization, point_key) = (after("realization "), after("point key "));
+    let flag = |name: &str| args.iter().position(|a| *a == name).map(|i| args[i + 1]);
+    assert_eq!(
+        flag("--realization"),
+        Some(realization.as_str()),
+        "{replay}"
+    );
+    assert_eq!(flag("--point-key"), Some(point_key.as_str()), "{replay}");
+    assert_eq!(flag("--seed"), Some("7"), "{replay}");
+    assert_eq!(flag("--scheme"), Some("proposed"), "{replay}");
     let again = eventmimo(&args);
     assert_eq!(
         again.status.code(),
@@ -261,7 +283,7 @@ fn a_failing_realization_is_named_and_replayable() {
     assert!(String::from_utf8_lossy(&again.stderr).contains("non-finite"));
 }
 
-/// `simulate --trace` writes the per-slot trace of every scheme.
+/// `simulate --trace` writes the per-slot trace of every scheme: 500 slots each.
 #[test]
 fn simulate_writes_its_trace() {
     let tmp = tempfile::tempdir().unwrap();
@@ -279,12 +301,17 @@ fn simulate_writes_its_trace() {
     let text = std::fs::read_to_string(&trace).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    assert_eq!(header.len(), 6 + 3 * 8);
+    assert_eq!(header.len(), 9 + 3 * 8);
     assert_eq!(&header[..4], &["scheme", "slot", "time_s", "transmitted"]);
     let rows: Vec<&str> = lines.collect();
-    assert_eq!(rows.len(), 2 * 500);
     assert!(rows.iter().all(|r| r.split(',').count() == header.len()));
-    assert!(rows.iter().any(|r| r.starts_with("baseline,")));
+    for scheme in ["proposed", "baseline"] {
+        let count = rows
+            .iter()
+            .filter(|r| r.starts_with(&format!("{scheme},")))
+            .count();
+        assert_eq!(count, 500, "{scheme}");
+    }
 }
 
 /// `--resume` reuses what the record holds rather than recomputing it (which, the runs being

@@ -25,24 +25,31 @@ fn same_seed_is_bit_identical_and_other_seeds_differ() {
         assert_eq!(a, b);
         let other = simulate(&c, &scheme, 6).unwrap();
         assert_ne!(a.metrics.mean_deviation, other.metrics.mean_deviation);
-        let other_point = simulate(
-            &c,
-            &scheme,
-            RealizationSeed {
-                seed: 5,
-                point: 1,
-                realization: 0,
-            },
-        )
-        .unwrap();
-        assert_ne!(a.metrics.mean_deviation, other_point.metrics.mean_deviation);
+        // Each part of the stream key (seed, point, realization) gives other numbers.
+        for key in [(5, 1, 0), (5, 0, 1)] {
+            let other = simulate(
+                &c,
+                &scheme,
+                RealizationSeed {
+                    seed: key.0,
+                    point: key.1,
+                    realization: key.2,
+                },
+            )
+            .unwrap();
+            assert_ne!(
+                a.metrics.mean_deviation, other.metrics.mean_deviation,
+                "{key:?}"
+            );
+        }
     }
 }
 
 /// The leader flies on its own controller and plant noise, so in one realization both
-/// schemes must see exactly the same leader trajectory (the paired comparison).
+/// schemes must see exactly the same leader trajectory (the paired comparison; the
+/// follower's noise comes from the same stream, but its trajectory differs by its control).
 #[test]
-fn schemes_share_the_plant_noise_of_a_realization() {
+fn schemes_share_the_leader_trajectory_of_a_realization() {
     let c = SimConfig::paper(0.0);
     let proposed = simulate_with_trace(&c, &Scheme::proposed(1.0), 11).unwrap();
     let interval = proposed.metrics.interval_slots().unwrap();

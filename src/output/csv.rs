@@ -103,10 +103,15 @@ const STATE_NAMES: [&str; crate::plant::STATE_DIM] = [
     "phi_rate",
 ];
 
+/// The header of [`full_trace_table`] before the states.
+pub const FULL_TRACE_HEADER: &str = "scheme,slot,time_s,transmitted,lyapunov,input_power,\
+expected_lyapunov,expected_drift,transmit_power";
+
 /// The full per-slot trace of `eventmimo simulate --trace`: per scheme and slot, whether it
-/// transmitted, `eᵀPe`, `‖u_F‖²`, and every state of leader, follower and estimate.
+/// transmitted, `eᵀPe`, `‖u_F‖²`, the `E[L]` and drift the trigger saw, the radiated power,
+/// and every state of leader, follower and estimate.
 pub fn full_trace_table(traces: &[Trace]) -> String {
-    let mut out = String::from("scheme,slot,time_s,transmitted,lyapunov,input_power");
+    let mut out = String::from(FULL_TRACE_HEADER);
     for who in ["leader", "follower", "estimate"] {
         for name in STATE_NAMES {
             let _ = write!(out, ",{who}_{name}");
@@ -117,13 +122,16 @@ pub fn full_trace_table(traces: &[Trace]) -> String {
         for r in &trace.records {
             let _ = write!(
                 out,
-                "{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{},{}",
                 trace.scheme,
                 r.slot,
                 r.time,
                 u8::from(r.transmitted),
                 r.lyapunov,
-                r.input_power
+                r.input_power,
+                r.expected_lyapunov,
+                r.expected_drift,
+                r.transmit_power
             );
             for x in r
                 .leader

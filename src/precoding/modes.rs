@@ -223,12 +223,12 @@ mod tests {
                     assert!(modes.squared_gains[i] <= modes.squared_gains[i - 1]);
                 }
             }
-            if nl <= STATE_DIM {
+            // With every non-zero mode kept (r = min(N_F, N_L), wide channels included), the
+            // squared gains sum to ‖H‖² = tr(HᴴH).
+            if r == nf.min(nl) {
                 let total: f64 = modes.squared_gains[..r].iter().sum();
                 let expected = gram.trace().re;
-                if r == nl {
-                    assert!((total - expected).abs() <= 1e-12 * expected, "case {case}");
-                }
+                assert!((total - expected).abs() <= 1e-12 * expected, "case {case}");
             }
             let wanted = |i: usize| (case >> (i % 5)) % 2 == 1;
             let mut subset = v.clone();
