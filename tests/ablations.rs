@@ -152,3 +152,42 @@ fn the_papers_csv_files_do_not_move() {
     }
     assert_eq!(checked, 3);
 }
+
+/// Every trigger with every precoder is a valid `[[scheme]]`, and resolves to that
+/// composition.
+#[test]
+fn every_composition_is_a_valid_scheme() {
+    use eventmimo::experiments::TriggerSpec;
+    let triggers = ["event", "threshold", "estimation_error", "periodic"];
+    let precoders = [
+        "lyapunov_drift",
+        "water_filling",
+        "widely_linear",
+        "equal_power",
+        "water_filling_aligned",
+    ];
+    let mut text = String::from("name = \"all\"\nruns = 2\n");
+    for t in triggers {
+        for p in precoders {
+            text +=
+                &format!("[[scheme]]\nname = \"{t}-{p}\"\ntrigger = \"{t}\"\nprecoder = \"{p}\"\n");
+            if t == "periodic" {
+                text += "interval = 4.5\n";
+            }
+        }
+    }
+    text += "[[sweep]]\nname = \"s\"\nsnr_db = 10.0\nl_max = 1.0\n";
+    let experiment = Experiment::from_toml(&text).unwrap();
+    assert_eq!(experiment.schemes.len(), 20);
+    for s in &experiment.schemes {
+        let (t, p) = s.name.split_once('-').unwrap();
+        assert_eq!(s.precoder.name(), p);
+        let kind = match s.trigger {
+            TriggerSpec::Event { .. } => "event",
+            TriggerSpec::Threshold => "threshold",
+            TriggerSpec::EstimationError => "estimation_error",
+            TriggerSpec::Periodic(_) => "periodic",
+        };
+        assert_eq!(kind, t);
+    }
+}

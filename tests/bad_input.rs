@@ -495,3 +495,72 @@ fn no_folder_is_created_for_bad_input() {
     assert_eq!(r.status.code(), Some(2));
     assert!(!Path::new(&out).exists());
 }
+
+/// The ablations' fields (SPEC 11) are checked like the others: a match that cannot be
+/// made, a reference that is itself matched, a comparison of unknown or identical schemes.
+#[test]
+fn bad_matches_and_comparisons() {
+    let ablations = include_str!("../experiments/ablations.toml");
+    rejects(
+        "match on a periodic scheme",
+        &ablations.replacen(
+            "\ninterval = \"proposed\"",
+            "\ninterval = \"proposed\"\nmatch_interval = \"proposed\"",
+            1,
+        ),
+        &["scheme[8].match_interval", "periodic"],
+    );
+    rejects(
+        "match an unknown scheme",
+        &ablations.replace(
+            "match_interval = \"proposed\"\n\n[[scheme]]",
+            "match_interval = \"nobody\"\n\n[[scheme]]",
+        ),
+        &["scheme[7].match_interval", "nobody"],
+    );
+    rejects(
+        "match itself",
+        &ablations.replace(
+            "match_interval = \"proposed\"\n\n[[scheme]]",
+            "match_interval = \"estimation_error\"\n\n[[scheme]]",
+        ),
+        &["scheme[7].match_interval", "itself"],
+    );
+    rejects(
+        "a matched reference",
+        &ablations.replacen("\ninterval = \"proposed\"", "\ninterval = \"threshold\"", 1),
+        &["scheme[8].interval", "threshold", "matched"],
+    );
+    rejects(
+        "sweep match of an unknown scheme",
+        &ablations.replace(
+            "l_max = 1.0\nmatch_interval = \"proposed\"",
+            "l_max = 1.0\nmatch_interval = \"propsed\"",
+        ),
+        &["sweep[0].match_interval", "propsed"],
+    );
+    rejects(
+        "comparison of an unknown scheme",
+        &ablations.replacen("than = \"event_water_filling\"", "than = \"event_wf\"", 1),
+        &["comparison[0].than", "event_wf"],
+    );
+    rejects(
+        "comparison of a scheme with itself",
+        &ablations.replacen("than = \"event_water_filling\"", "than = \"proposed\"", 1),
+        &["comparison[0].than", "itself"],
+    );
+    rejects(
+        "comparison of an unknown sweep",
+        &ablations.replacen(
+            "sweep = \"ablation_snr\"\nbetter",
+            "sweep = \"snr\"\nbetter",
+            1,
+        ),
+        &["comparison[0].sweep", "snr"],
+    );
+    rejects(
+        "unknown trigger",
+        &ablations.replacen("trigger = \"threshold\"", "trigger = \"sometimes\"", 1),
+        &["sometimes"],
+    );
+}
