@@ -8,10 +8,10 @@
 
 use divan::counter::ItemsCount;
 use divan::{Bencher, black_box};
-use eventmimo::channel::{ChannelMatrix, ChannelModel, PrecoderMatrix, RayleighFading};
 use eventmimo::estimation::{Information, KalmanFilter, Prior, PriorModes};
 use eventmimo::experiments::{Experiment, run_point};
 use eventmimo::linalg::{hermitian_tridiagonal, tridiagonal_eigen};
+use eventmimo::link::{ChannelMatrix, PrecoderMatrix, fill_rayleigh};
 use eventmimo::model::Model;
 use eventmimo::plant::{StateMatrix, StateVector};
 use eventmimo::precoding::{Precoder, channel_modes};
@@ -108,7 +108,7 @@ fn parts() -> (ChannelMatrix<U8, U8>, KalmanFilter, Prior) {
     let model = Model::paper();
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let mut h = ChannelMatrix::<U8, U8>::zeros();
-    RayleighFading.draw(&mut rng, &mut h);
+    fill_rayleigh(&mut rng, &mut h);
     let mut filter = KalmanFilter::new(
         model.a,
         model.filter_process_noise,
@@ -267,11 +267,11 @@ mod random_numbers {
         b.bench_local(|| {
             key.set_word_pos(1 << 20);
             if generator == "chacha8" {
-                RayleighFading.draw(&mut key, &mut h);
+                fill_rayleigh(&mut key, &mut h);
             } else {
                 let mut seed = [0u8; 32];
                 key.fill_bytes(&mut seed);
-                RayleighFading.draw(&mut Xoshiro256PlusPlus::from_seed(seed), &mut h);
+                fill_rayleigh(&mut Xoshiro256PlusPlus::from_seed(seed), &mut h);
             }
             h[(0, 0)]
         });

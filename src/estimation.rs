@@ -8,7 +8,7 @@
 //!
 //! The update takes the observation in information form — `J = HᵀR⁻¹H` and `i = HᵀR⁻¹y` of
 //! a real linear-Gaussian measurement `y = Hx + v` — so the filter knows nothing about the
-//! complex channel; [`crate::channel::observation_information`] turns a complex reception
+//! complex channel; [`crate::link::observation_information`] turns a complex reception
 //! into `(J, i)` (SPEC 4). `J` may come with its structure: diagonal in the prior's
 //! eigenbasis (the proposed precoder, whose streams are the prior's eigenvectors) or in the
 //! state components (the baseline, stream i carrying state i); each structure has an exact

@@ -9,7 +9,7 @@
 //!
 //! The modules follow the paper:
 //! [`plant`] (Sec. II-D) → [`model`] (Table I) → [`control`] (Sec. II-A) →
-//! [`estimation`] (Sec. II-C) → [`channel`] (Sec. II-B) → [`precoding`] (Sec. III-A, IV) →
+//! [`estimation`] (Sec. II-C) → [`link`] (Sec. II-B, SPEC 10) → [`precoding`] (Sec. III-A, IV) →
 //! [`trigger`] (Sec. III-B, IV) → [`scenario`] and [`simulation`] (Sec. IV).
 //!
 //! ```
@@ -20,15 +20,16 @@
 //! ```
 #![warn(missing_docs)]
 
-pub mod channel;
 pub mod control;
 pub mod estimation;
 pub mod experiments;
 pub mod linalg;
+pub mod link;
 pub mod model;
 pub mod output;
 pub mod plant;
 pub mod precoding;
 pub mod scenario;
 pub mod simulation;
+pub mod streams;
 pub mod trigger;

@@ -19,7 +19,7 @@
 //! plane rotations, applied to columns of `Z`, which nalgebra stores contiguously. The
 //! dense solvers would first re-reduce `T` (already tridiagonal) and rotate rows.
 
-use crate::channel::C64;
+use crate::link::C64;
 use crate::plant::{STATE_DIM, StateMatrix, StateVector};
 use nalgebra::allocator::Allocator;
 use nalgebra::{DefaultAllocator, Dim, OMatrix, OVector, SMatrix, U1};

@@ -24,10 +24,8 @@
 //! from the link to the filter — the noise `σ_z²/2` handed to the precoders, the scale of
 //! the information vector — is covered for both precoders and both triggers.
 
-use eventmimo::channel::{
-    self, C64, ChannelMatrix, ChannelModel, PrecoderMatrix, RayleighFading, Received,
-};
 use eventmimo::estimation::{Information, KalmanFilter};
+use eventmimo::link::{self, C64, ChannelMatrix, PrecoderMatrix, Received};
 use eventmimo::model::Model;
 use eventmimo::plant::{STATE_DIM, StateMatrix, StateVector};
 use eventmimo::precoding::{LyapunovDrift, Precoder};
@@ -75,7 +73,7 @@ fn monte_carlo(
     filter_noise: StateMatrix,
 ) -> Run {
     let params = model.params();
-    let complex_noise = channel::noise_variance(SNR_DB, 1.0);
+    let complex_noise = link::noise_variance(SNR_DB, 1.0);
     let real_noise = complex_noise / 2.0;
     let budget = 1.0 / 3.0;
     let sigma0 = StateMatrix::identity() * 1e-3;
@@ -104,7 +102,7 @@ fn monte_carlo(
                 let alloc = LyapunovDrift
                     .precode(h, &prior, real_noise, budget, &mut f)
                     .unwrap();
-                channel::transmit(h, &f, &x, complex_noise, &mut rng, &mut precoded, &mut y);
+                link::transmit(h, &f, &x, complex_noise, &mut rng, &mut precoded, &mut y);
                 // The innovation of the stacked real model, from the filter's prior.
                 let g = h * f;
                 let stacked = Stacked::from_fn(|i, j| {
@@ -125,7 +123,7 @@ fn monte_carlo(
                     run.observations
                         .push((stacked.transpose() * stacked / real_noise, stacked));
                 }
-                let vector = channel::information_vector(h, &f, &y, complex_noise, &mut back);
+                let vector = link::information_vector(h, &f, &y, complex_noise, &mut back);
                 filter
                     .update(
                         &Information {
@@ -200,7 +198,7 @@ fn nees_and_nis_are_chi_squared_and_reject_a_filter_without_leader_noise() {
     let channels: Vec<ChannelMatrix<U8, U8>> = (0..SLOTS)
         .map(|_| {
             let mut h = ChannelMatrix::<U8, U8>::zeros();
-            RayleighFading.draw(&mut channel_rng, &mut h);
+            link::fill_rayleigh(&mut channel_rng, &mut h);
             h
         })
         .collect();

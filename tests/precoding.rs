@@ -4,8 +4,8 @@
 //! proposed precoder for the objective of (opt2) against random and perturbed feasible
 //! precoders. The ablations of SPEC 11 are tested in `precoding_ablations.rs`.
 
-use eventmimo::channel::{C64, ChannelMatrix, PrecoderMatrix};
 use eventmimo::estimation::{InformationMatrix, Prior};
+use eventmimo::link::{C64, ChannelMatrix, PrecoderMatrix};
 use eventmimo::plant::{STATE_DIM, StateMatrix};
 use eventmimo::precoding::{LyapunovDrift, Precoder, WaterFilling, information_of};
 use eventmimo::simulation::PrecoderKind;

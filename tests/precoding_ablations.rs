@@ -15,8 +15,8 @@
 use argmin::core::{CostFunction, Error, Executor, Gradient};
 use argmin::solver::linesearch::MoreThuenteLineSearch;
 use argmin::solver::quasinewton::LBFGS;
-use eventmimo::channel::C64;
 use eventmimo::estimation::Prior;
+use eventmimo::link::C64;
 use eventmimo::plant::{STATE_DIM, StateMatrix};
 use eventmimo::precoding::{
     EqualPower, LyapunovDrift, Precoder, WaterFilling, WaterFillingAligned, WidelyLinear,

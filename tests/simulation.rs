@@ -192,7 +192,7 @@ fn compositions() -> Vec<Scheme> {
 /// final state and trace — for every composition, on the fixed and the dynamic arrays.
 #[test]
 fn simulate_with_built_in_parts_equals_simulate() {
-    use eventmimo::channel::RayleighFading;
+    use eventmimo::link::RayleighFading;
     use eventmimo::simulation::{TriggerPolicy, simulate_with};
     use eventmimo::trigger::{
         EstimationErrorTrigger, EventTrigger, PeriodicSchedule, ThresholdTrigger,
@@ -204,19 +204,19 @@ fn simulate_with_built_in_parts_equals_simulate() {
             let run = match scheme.trigger {
                 TriggerPolicy::Event { l_max, drift } => {
                     let mut t = EventTrigger { l_max, drift };
-                    simulate_with(&c, &mut precoder, &mut t, &RayleighFading, 9, true)
+                    simulate_with(&c, &mut precoder, &mut t, &mut RayleighFading, 9, true)
                 }
                 TriggerPolicy::Threshold { l_max } => {
                     let mut t = ThresholdTrigger { l_max };
-                    simulate_with(&c, &mut precoder, &mut t, &RayleighFading, 9, true)
+                    simulate_with(&c, &mut precoder, &mut t, &mut RayleighFading, 9, true)
                 }
                 TriggerPolicy::EstimationError { l_max } => {
                     let mut t = EstimationErrorTrigger { l_max };
-                    simulate_with(&c, &mut precoder, &mut t, &RayleighFading, 9, true)
+                    simulate_with(&c, &mut precoder, &mut t, &mut RayleighFading, 9, true)
                 }
                 TriggerPolicy::Periodic { interval } => {
                     let mut t = PeriodicSchedule::new(interval).unwrap();
-                    simulate_with(&c, &mut precoder, &mut t, &RayleighFading, 9, true)
+                    simulate_with(&c, &mut precoder, &mut t, &mut RayleighFading, 9, true)
                 }
             }
             .unwrap();
@@ -231,7 +231,7 @@ fn simulate_with_built_in_parts_equals_simulate() {
 /// with the real drift test, a different one).
 #[test]
 fn event_with_a_drift_test_that_always_passes_is_the_threshold_trigger() {
-    use eventmimo::channel::RayleighFading;
+    use eventmimo::link::RayleighFading;
     use eventmimo::model::Model;
     use eventmimo::simulation::{PrecoderKind, simulate_with};
     use eventmimo::trigger::{DriftForm, DriftTest, EventTrigger, SlotState, ThresholdTrigger};
@@ -247,16 +247,25 @@ fn event_with_a_drift_test_that_always_passes_is_the_threshold_trigger() {
         l_max: 1.0,
         drift: AlwaysPasses,
     };
-    let event = simulate_with(&c, &mut precoder, &mut always, &RayleighFading, 4, true).unwrap();
+    let event =
+        simulate_with(&c, &mut precoder, &mut always, &mut RayleighFading, 4, true).unwrap();
     let mut threshold = ThresholdTrigger { l_max: 1.0 };
-    let plain = simulate_with(&c, &mut precoder, &mut threshold, &RayleighFading, 4, true).unwrap();
+    let plain = simulate_with(
+        &c,
+        &mut precoder,
+        &mut threshold,
+        &mut RayleighFading,
+        4,
+        true,
+    )
+    .unwrap();
     assert_eq!(event, plain);
     let mut exact = EventTrigger {
         l_max: 1.0,
         drift: DriftForm::Exact,
     };
     let with_drift =
-        simulate_with(&c, &mut precoder, &mut exact, &RayleighFading, 4, true).unwrap();
+        simulate_with(&c, &mut precoder, &mut exact, &mut RayleighFading, 4, true).unwrap();
     assert_ne!(with_drift.metrics, plain.metrics);
     assert!(with_drift.metrics.transmissions < plain.metrics.transmissions);
 }

@@ -11,8 +11,8 @@ use super::{
     Allocation, Precoder, PrecodingError, allocation, channel_modes, check_inputs,
     stream_information, water_fill, write_aligned,
 };
-use crate::channel::{ChannelMatrix, LinkAllocator, PrecoderMatrix};
 use crate::estimation::{InformationMatrix, Prior};
+use crate::link::{ChannelMatrix, LinkAllocator, PrecoderMatrix};
 use crate::plant::STATE_DIM;
 use nalgebra::{DefaultAllocator, Dim, DimSub, U1};
 

@@ -52,9 +52,9 @@ pub use water_filling_aligned::WaterFillingAligned;
 pub use water_level::water_fill;
 pub use widely_linear::WidelyLinear;
 
-use crate::channel::{C64, ChannelMatrix, LinkAllocator, PrecoderMatrix};
 use crate::estimation::{EstimationError, InformationMatrix, Prior};
 use crate::linalg::all_finite_complex;
+use crate::link::{C64, ChannelMatrix, LinkAllocator, PrecoderMatrix};
 use crate::plant::{STATE_DIM, StateMatrix};
 use nalgebra::{DefaultAllocator, Dim, DimSub, U1};
 use thiserror::Error;
@@ -122,8 +122,8 @@ pub fn information_of<NF: Dim, NL: Dim>(
 ) -> StateMatrix
 where
     DefaultAllocator: nalgebra::allocator::Allocator<NF, NL>
-        + nalgebra::allocator::Allocator<NL, crate::channel::StateDim>
-        + nalgebra::allocator::Allocator<NF, crate::channel::StateDim>,
+        + nalgebra::allocator::Allocator<NL, crate::link::StateDim>
+        + nalgebra::allocator::Allocator<NF, crate::link::StateDim>,
 {
     let g = h * f;
     let gram = g.ad_mul(&g);
@@ -174,7 +174,7 @@ pub(crate) fn write_aligned<NL: Dim>(
     f: &mut PrecoderMatrix<NL>,
 ) where
     DefaultAllocator: nalgebra::allocator::Allocator<NL, NL>
-        + nalgebra::allocator::Allocator<NL, crate::channel::StateDim>,
+        + nalgebra::allocator::Allocator<NL, crate::link::StateDim>,
 {
     let mut vectors = f.clone_owned();
     modes.write_vectors(|i| powers[i] > 0.0, &mut vectors);

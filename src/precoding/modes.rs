@@ -2,8 +2,8 @@
 //! and the right singular vectors it transmits along, formed only where power goes.
 
 use super::PrecodingError;
-use crate::channel::{C64, ChannelMatrix, LinkAllocator, PrecoderMatrix};
 use crate::linalg::{HouseholderQ, hermitian_tridiagonal, tridiagonal_eigen};
+use crate::link::{C64, ChannelMatrix, LinkAllocator, PrecoderMatrix};
 use crate::plant::STATE_DIM;
 use nalgebra::{DefaultAllocator, Dim, DimSub, OMatrix, OVector, U1};
 
@@ -43,7 +43,7 @@ where
     /// first so that the reflections of `Q` run over them alone.
     pub fn write_vectors(&self, wanted: impl Fn(usize) -> bool, out: &mut PrecoderMatrix<NL>)
     where
-        DefaultAllocator: nalgebra::allocator::Allocator<NL, crate::channel::StateDim>,
+        DefaultAllocator: nalgebra::allocator::Allocator<NL, crate::link::StateDim>,
     {
         out.fill(C64::new(0.0, 0.0));
         let mut target = [0usize; STATE_DIM];
@@ -73,7 +73,7 @@ where
     /// Every `vᵢ`, `i < r` (column i; zero beyond).
     pub fn vectors(&self) -> PrecoderMatrix<NL>
     where
-        DefaultAllocator: nalgebra::allocator::Allocator<NL, crate::channel::StateDim>,
+        DefaultAllocator: nalgebra::allocator::Allocator<NL, crate::link::StateDim>,
     {
         let (dim, _) = self.basis.shape_generic();
         let mut out =

@@ -11,8 +11,8 @@ use super::{
     Allocation, Precoder, PrecodingError, allocation, capacity_powers, channel_modes, check_inputs,
     stream_information,
 };
-use crate::channel::{ChannelMatrix, LinkAllocator, PrecoderMatrix};
 use crate::estimation::{InformationMatrix, Prior};
+use crate::link::{ChannelMatrix, LinkAllocator, PrecoderMatrix};
 use nalgebra::{DefaultAllocator, Dim, DimSub, U1};
 
 /// The baseline's capacity-maximising water-filling `F = VΓ` (Sec. IV, SPEC 8), independent

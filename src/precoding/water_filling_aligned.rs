@@ -12,8 +12,8 @@ use super::{
     Allocation, Precoder, PrecodingError, allocation, capacity_powers, channel_modes, check_inputs,
     stream_information, write_aligned,
 };
-use crate::channel::{ChannelMatrix, LinkAllocator, PrecoderMatrix};
 use crate::estimation::{InformationMatrix, Prior};
+use crate::link::{ChannelMatrix, LinkAllocator, PrecoderMatrix};
 use nalgebra::{DefaultAllocator, Dim, DimSub, U1};
 
 /// Capacity water-filling powers on the pairing of F*: channel mode i carries the prior's

@@ -17,8 +17,8 @@
 
 use super::lyapunov_drift::drift_optimal_powers;
 use super::{Allocation, Precoder, PrecodingError, allocation, channel_modes, check_inputs};
-use crate::channel::{C64, ChannelMatrix, LinkAllocator, PrecoderMatrix};
 use crate::estimation::{InformationMatrix, Prior};
+use crate::link::{C64, ChannelMatrix, LinkAllocator, PrecoderMatrix};
 use crate::plant::STATE_DIM;
 use nalgebra::{DefaultAllocator, Dim, DimSub, U1};
 

@@ -25,13 +25,12 @@
 
 mod scheme;
 mod slot_loop;
-mod streams;
 
+pub use crate::streams::RealizationSeed;
 pub use scheme::{PrecoderKind, Scheme, TriggerPolicy};
-pub use streams::RealizationSeed;
 
-use crate::channel::{self, ChannelModel, RayleighFading};
 use crate::estimation::EstimationError;
+use crate::link::{self, ChannelModel, RayleighFading};
 use crate::model::Model;
 use crate::plant::{StateMatrix, StateVector};
 use crate::precoding::{Precoder, PrecodingError};
@@ -80,7 +79,7 @@ impl Default for LinkParams {
 impl LinkParams {
     /// The receiver noise variance `σ_z²` per complex entry.
     pub fn noise_variance(&self) -> f64 {
-        channel::noise_variance(self.snr_db, self.max_power)
+        link::noise_variance(self.snr_db, self.max_power)
     }
 
     /// The per-transmission precoder budget `P_max/q`.
@@ -333,7 +332,7 @@ pub fn simulate_with_trace(
 /// carries the prior's most uncertain direction:
 ///
 /// ```
-/// use eventmimo::channel::{C64, ChannelMatrix, LinkAllocator, PrecoderMatrix, RayleighFading};
+/// use eventmimo::link::{C64, ChannelMatrix, LinkAllocator, PrecoderMatrix, RayleighFading};
 /// use eventmimo::estimation::{InformationMatrix, Prior};
 /// use eventmimo::precoding::{Allocation, Precoder, PrecodingError, channel_modes};
 /// use eventmimo::simulation::{SimConfig, simulate_with};
@@ -374,7 +373,7 @@ pub fn simulate_with_trace(
 ///
 /// let config = SimConfig::paper(10.0);
 /// let mut trigger = EventTrigger { l_max: 1.0, drift: DriftForm::Exact };
-/// let run = simulate_with(&config, &mut Strongest, &mut trigger, &RayleighFading, 7, true)?;
+/// let run = simulate_with(&config, &mut Strongest, &mut trigger, &mut RayleighFading, 7, true)?;
 /// assert!(run.metrics.transmissions > 0 && run.trace.is_some());
 /// # Ok::<(), eventmimo::simulation::SimError>(())
 /// ```
@@ -382,7 +381,7 @@ pub fn simulate_with<P, T, C>(
     config: &SimConfig,
     precoder: &mut P,
     trigger: &mut T,
-    channel: &C,
+    channel: &mut C,
     seed: impl Into<RealizationSeed>,
     trace: bool,
 ) -> Result<RunResult, SimError>
@@ -421,7 +420,7 @@ fn run_scheme<R: Recorder>(
         config,
         &mut precoder,
         &mut trigger,
-        &RayleighFading,
+        &mut RayleighFading,
         seed,
         recorder,
     )?)

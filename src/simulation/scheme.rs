@@ -3,8 +3,8 @@
 //! in [`crate::precoding`] or [`crate::trigger`] plus one arm here.
 
 use super::ConfigError;
-use crate::channel::{ChannelMatrix, LinkAllocator, PrecoderMatrix};
 use crate::estimation::Prior;
+use crate::link::{ChannelMatrix, LinkAllocator, PrecoderMatrix};
 use crate::model::Model;
 use crate::precoding::{
     Allocation, EqualPower, LyapunovDrift, Precoder, PrecodingError, WaterFilling,

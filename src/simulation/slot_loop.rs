@@ -1,17 +1,17 @@
 //! The slot loop of [`super`]'s module docs, generic over the precoder, the trigger, the
 //! channel model and what records the slots.
 
-use super::streams::{Purpose, WORDS_PER_SLOT, drawing_generator};
 use super::{RealizationSeed, RunMetrics, SimConfig, SimError, SlotRecord};
-use crate::channel::{
-    self, C64, ChannelMatrix, ChannelModel, LinkAllocator, PrecoderMatrix, Received,
-};
 use crate::control::{formation_input, tracking_input};
 use crate::estimation::{Information, KalmanFilter};
 use crate::linalg::{SparseMatrix, all_finite};
+use crate::link::{
+    self, C64, ChannelMatrix, ChannelModel, LinkAllocator, PrecoderMatrix, Received,
+};
 use crate::plant::{InputVector, StateMatrix, StateVector};
 use crate::precoding::Precoder;
 use crate::scenario::LeaderInput;
+use crate::streams::{Purpose, Streams};
 use crate::trigger::{self, SlotState, Trigger};
 use nalgebra::{DefaultAllocator, Dim, DimSub, Dyn, OMatrix, OVector, U1, U8};
 use rand_distr::{Distribution, StandardNormal};
@@ -58,7 +58,7 @@ const PAPER_ANTENNAS: usize = 8;
 pub(super) struct Parts<'a, P, T, C> {
     pub(super) precoder: &'a mut P,
     pub(super) trigger: &'a mut T,
-    pub(super) channel: &'a C,
+    pub(super) channel: &'a mut C,
 }
 
 /// Runs the slot loop on fixed-size matrices for the paper's 8×8 arrays, on dynamic ones
@@ -67,7 +67,7 @@ pub(super) fn dispatch<P, T, C, R>(
     config: &SimConfig,
     precoder: &mut P,
     trigger: &mut T,
-    channel: &C,
+    channel: &mut C,
     seed: RealizationSeed,
     mut recorder: R,
 ) -> Result<(RunMetrics, FinalState, R), SimError>
@@ -122,14 +122,14 @@ where
     let effective_noise = complex_noise / 2.0;
     let budget = config.link.power_budget();
 
-    let mut plant_rng = drawing_generator(&mut seed.stream(Purpose::PlantNoise));
-    let mut channel_key = seed.stream(Purpose::Channel);
-    let mut receiver_key = seed.stream(Purpose::ReceiverNoise);
+    let streams = Streams::new(seed);
+    let mut plant_rng = streams.sequential(Purpose::PlantNoise);
+    channel.start(&streams);
 
     // The model-matched leader draws its input (and its initial error) from a stream of
     // its own, so that switching it on changes no other draw.
     let mut leader_input_rng = (scenario.leader_input == LeaderInput::WhiteNoise)
-        .then(|| drawing_generator(&mut seed.stream(Purpose::LeaderInput)));
+        .then(|| streams.sequential(Purpose::LeaderInput));
     let mut leader = scenario.leader_initial();
     let mut follower = scenario.follower_initial(selector, offset);
     let mut filter = KalmanFilter::new(
@@ -181,18 +181,15 @@ where
             },
         );
         if transmitted {
-            channel_key.set_word_pos(u128::from(slot) * WORDS_PER_SLOT);
-            receiver_key.set_word_pos(u128::from(slot) * WORDS_PER_SLOT);
-            let mut channel_rng = drawing_generator(&mut channel_key);
-            let mut receiver_rng = drawing_generator(&mut receiver_key);
-            channel.draw(&mut channel_rng, &mut h);
+            let mut receiver_rng = streams.at(Purpose::ReceiverNoise, slot);
+            channel.draw(slot, &streams, &mut h);
             // The prior's decompositions are computed once, and only if the precoder or the
             // update asks for them.
             let prior = filter.prior();
             let allocation = precoder
                 .precode(&h, &prior, effective_noise, budget, &mut f)
                 .map_err(|source| SimError::Precoding { slot, source })?;
-            channel::transmit(
+            link::transmit(
                 &h,
                 &f,
                 &leader,
@@ -203,7 +200,7 @@ where
             );
             let information = Information {
                 matrix: allocation.information,
-                vector: channel::information_vector(&h, &f, &y, complex_noise, &mut back),
+                vector: link::information_vector(&h, &f, &y, complex_noise, &mut back),
             };
             filter
                 .update(&information, &prior)
@@ -309,7 +306,7 @@ fn plant_noise(root: &SparseMatrix, rng: &mut Xoshiro256PlusPlus) -> StateVector
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::channel::RayleighFading;
+    use crate::link::RayleighFading;
     use crate::simulation::Scheme;
 
     /// The fixed-size 8×8 path and the dynamic path compute the same realization: the same
@@ -328,7 +325,7 @@ mod tests {
                 let parts = Parts {
                     precoder: &mut precoder,
                     trigger: &mut trigger,
-                    channel: &RayleighFading,
+                    channel: &mut RayleighFading,
                 };
                 let mut trace = Vec::new();
                 let (m, _) = if fixed {

@@ -1,5 +1,5 @@
-//! Channel: the MIMO Rayleigh block-fading link of Sec. II-B and the real-valued
-//! information a reception carries about the real leader state (SPEC 4).
+//! Link: the MIMO block-fading channel of Sec. II-B, its models (SPEC 10), and the
+//! real-valued information a reception carries about the real leader state (SPEC 4).
 //!
 //! ```text
 //! y = H F x_L + z,   H ∈ ℂ^{N_F×N_L} with i.i.d. CN(0,1) entries,   z ~ CN(0, σ_z² I)
@@ -16,6 +16,7 @@
 
 use crate::estimation::Information;
 use crate::plant::{STATE_DIM, StateMatrix, StateVector};
+use crate::streams::{Purpose, Streams};
 use nalgebra::allocator::Allocator;
 use nalgebra::{Complex, Const, DefaultAllocator, Dim, DimDiff, DimSub, OMatrix, OVector, U1};
 use rand::Rng;
@@ -62,16 +63,25 @@ where
 {
 }
 
-/// A source of channel matrices, one per transmission slot (block fading, SPEC 4).
+/// A fading process (SPEC 4, 10): the channel of any slot of one realization. A model
+/// draws from the realization's keyed [`Streams`] — a purpose of its own for each kind of
+/// draw — so that the channel of a slot is the same whichever slots were asked for before:
+/// two schemes of a realization see the same channel wherever both transmit, and switching
+/// a model on changes no other draw. Block fading: the channel is constant within a slot.
 pub trait ChannelModel<NF: Dim, NL: Dim>
 where
     DefaultAllocator: Allocator<NF, NL>,
 {
-    /// Overwrites `h` with this slot's channel.
-    fn draw<R: Rng + ?Sized>(&self, rng: &mut R, h: &mut ChannelMatrix<NF, NL>);
+    /// Prepares a realization: draws what is fixed for a whole realization (line-of-sight
+    /// angles, say) and forgets the last realization's state. Called before the first slot.
+    fn start(&mut self, _streams: &Streams) {}
+
+    /// Writes the channel of slot `slot` into `h`.
+    fn draw(&mut self, slot: u64, streams: &Streams, h: &mut ChannelMatrix<NF, NL>);
 }
 
-/// The paper's Rayleigh fading: i.i.d. `CN(0, 1)` entries, independent across slots.
+/// The paper's Rayleigh fading: i.i.d. `CN(0, 1)` entries, independent across slots, each
+/// slot's from the channel stream at that slot.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct RayleighFading;
 
@@ -79,14 +89,22 @@ impl<NF: Dim, NL: Dim> ChannelModel<NF, NL> for RayleighFading
 where
     DefaultAllocator: Allocator<NF, NL>,
 {
-    fn draw<R: Rng + ?Sized>(&self, rng: &mut R, h: &mut ChannelMatrix<NF, NL>) {
-        // CN(0, 1): real and imaginary parts N(0, 1/2).
-        let scale = std::f64::consts::FRAC_1_SQRT_2;
-        for entry in h.as_mut_slice() {
-            let re: f64 = StandardNormal.sample(rng);
-            let im: f64 = StandardNormal.sample(rng);
-            *entry = C64::new(scale * re, scale * im);
-        }
+    fn draw(&mut self, slot: u64, streams: &Streams, h: &mut ChannelMatrix<NF, NL>) {
+        fill_rayleigh(&mut streams.at(Purpose::Channel, slot), h);
+    }
+}
+
+/// Fills `h` with i.i.d. `CN(0, 1)` entries (real and imaginary parts `N(0, 1/2)`), in
+/// column-major order.
+pub fn fill_rayleigh<NF: Dim, NL: Dim, R: Rng + ?Sized>(rng: &mut R, h: &mut ChannelMatrix<NF, NL>)
+where
+    DefaultAllocator: Allocator<NF, NL>,
+{
+    let scale = std::f64::consts::FRAC_1_SQRT_2;
+    for entry in h.as_mut_slice() {
+        let re: f64 = StandardNormal.sample(rng);
+        let im: f64 = StandardNormal.sample(rng);
+        *entry = C64::new(scale * re, scale * im);
     }
 }
 
@@ -183,7 +201,7 @@ where
 mod tests {
     use super::*;
     use crate::estimation::InformationMatrix;
-    use nalgebra::{DMatrix, Dyn, SMatrix, U8};
+    use nalgebra::{DMatrix, Dyn, SMatrix};
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
@@ -228,7 +246,7 @@ mod tests {
         let (mut power, mut mean, mut pseudo) = (0.0, C64::new(0.0, 0.0), C64::new(0.0, 0.0));
         let draws = 4000;
         for _ in 0..draws {
-            ChannelModel::<U8, U8>::draw(&RayleighFading, &mut rng, &mut h);
+            fill_rayleigh(&mut rng, &mut h);
             for z in h.iter() {
                 power += z.norm_sqr();
                 mean += z;
