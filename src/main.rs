@@ -5,8 +5,8 @@
 
 use clap::{Args, Parser, Subcommand};
 use eventmimo::experiments::{
-    Experiment, ExperimentFile, ExperimentResults, FailedRealization, PAPER_EXPERIMENT, Replay,
-    RunFailure, claims, describe, run_experiment, run_traced,
+    Experiment, ExperimentFile, ExperimentResults, FailedRealization, Matching, PAPER_EXPERIMENT,
+    Replay, RunFailure, claims, describe, run_experiment, run_traced,
 };
 use eventmimo::output::record::{OpenMode, RecordError, RunRecord};
 use eventmimo::output::{self, RunSummary, csv, report, write_atomic};
@@ -98,6 +98,10 @@ struct SimulateOptions {
     /// Seed of the stream key [default: the experiment's seed].
     #[arg(long)]
     seed: Option<u64>,
+    /// Run as a point of this sweep: its `match_interval` calibrates the other threshold-type
+    /// schemes (run errors name the sweep).
+    #[arg(long)]
+    sweep: Option<String>,
     /// Point key of the stream key (run errors name it).
     #[arg(long, default_value_t = 0)]
     point_key: u64,
@@ -247,12 +251,7 @@ fn run(
     bar.finish_and_clear();
 
     let total_slots = results.total_slots();
-    let per_point = experiment.runs
-        * experiment.schemes.len() as u64
-        * experiment
-            .scenario
-            .slots(experiment.model.params().sample_time);
-    let simulated_slots = total_slots - finished as u64 * per_point;
+    let simulated_slots = total_slots - record.reused_slots();
     let summary = RunSummary {
         version: env!("CARGO_PKG_VERSION").into(),
         experiment: experiment.name.clone(),
@@ -282,6 +281,9 @@ fn replay_command(f: &FailedRealization, source: Option<&Path>) -> String {
         " --scheme {} --snr-db {} --l-max {} --seed {} --point-key {} --realization {}",
         f.scheme, f.snr_db, f.l_max, f.seed, f.point_key, f.realization
     );
+    if f.sweep != "trajectory" {
+        let _ = write!(command, " --sweep {}", f.sweep);
+    }
     if let Some(interval) = f.interval {
         let _ = write!(command, " --interval {interval}");
     }
@@ -413,12 +415,43 @@ fn simulate(o: &SimulateOptions) -> Result<(), Failure> {
         snr_db: o.snr_db,
         l_max: o.l_max,
     };
+    let sweep = match &o.sweep {
+        None => None,
+        Some(name) => Some(
+            experiment
+                .sweeps
+                .iter()
+                .position(|s| &s.name == name)
+                .ok_or_else(|| Failure::Input(format!("--sweep: no sweep is named \"{name}\"")))?,
+        ),
+    };
+    // A fixed interval or threshold must belong to a scheme that would derive it.
+    for (flag, given, wanted) in [
+        ("--interval", o.interval.is_some(), "interval"),
+        ("--threshold", o.threshold.is_some(), "threshold"),
+    ] {
+        let derives = |i: usize| match experiment.matching(sweep, i) {
+            Matching::Interval(_) => wanted == "interval",
+            Matching::Threshold(_) => wanted == "threshold",
+            Matching::None => false,
+        };
+        if given && !chosen.iter().any(|&i| derives(i)) {
+            return Err(Failure::Input(format!(
+                "{flag}: no chosen scheme has its {wanted} matched to another's{}",
+                if sweep.is_none() && wanted == "threshold" {
+                    " (a sweep's match_interval applies with --sweep)"
+                } else {
+                    ""
+                }
+            )));
+        }
+    }
     let replay = Replay {
         only: (chosen.len() == 1).then(|| chosen[0]),
         interval: o.interval,
         threshold: o.threshold,
     };
-    let runs = run_traced(&experiment, &point, seed, None, &replay)
+    let runs = run_traced(&experiment, &point, seed, sweep, &replay)
         .map_err(|e| Failure::Run(format!("scheme \"{}\": {}", e.0.scheme, e.0.source)))?;
     let mut rows: Vec<(&str, RunMetrics)> = Vec::new();
     let mut traces = Vec::new();

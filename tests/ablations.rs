@@ -191,3 +191,44 @@ fn every_composition_is_a_valid_scheme() {
         assert_eq!(kind, t);
     }
 }
+
+/// A replay of a sweep-calibrated scheme fixes its threshold with `--threshold` under
+/// `--sweep`: the same run as that scheme at that `--l-max` outside any match. Without the
+/// sweep, `--threshold` names no matched scheme and is refused.
+#[test]
+fn a_calibrated_scheme_replays_with_its_threshold() {
+    let metrics_line = |args: &[&str]| -> String {
+        let out = eventmimo(args);
+        assert!(
+            out.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let text = String::from_utf8_lossy(&out.stdout).into_owned();
+        text.lines()
+            .find(|l| l.starts_with("threshold "))
+            .unwrap_or_else(|| panic!("{text}"))
+            .to_string()
+    };
+    let common = [
+        "simulate",
+        "--experiment",
+        "experiments/ablations.toml",
+        "--scheme",
+        "threshold",
+        "--snr-db",
+        "0",
+        "--seed",
+        "4",
+    ];
+    let mut replayed = common.to_vec();
+    replayed.extend(["--sweep", "ablation_snr", "--threshold", "1.3"]);
+    let mut plain = common.to_vec();
+    plain.extend(["--l-max", "1.3"]);
+    assert_eq!(metrics_line(&replayed), metrics_line(&plain));
+    let mut refused = common.to_vec();
+    refused.extend(["--threshold", "1.3"]);
+    let out = eventmimo(&refused);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--threshold"));
+}

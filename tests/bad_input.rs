@@ -563,4 +563,18 @@ fn bad_matches_and_comparisons() {
         &ablations.replacen("trigger = \"threshold\"", "trigger = \"sometimes\"", 1),
         &["sometimes"],
     );
+    rejects(
+        "a sweep match that calibrates nothing",
+        &PAPER_EXPERIMENT.replacen(
+            "l_max = 1.0\n",
+            "l_max = 1.0\nmatch_interval = \"proposed\"\n",
+            1,
+        ),
+        &["sweep[0].match_interval", "calibrate"],
+    );
+    rejects(
+        "a sweep named like the trajectory",
+        &PAPER_EXPERIMENT.replace("name = \"lmax_sweep\"", "name = \"trajectory\""),
+        &["sweep[1].name", "reserved"],
+    );
 }

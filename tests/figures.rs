@@ -3,7 +3,7 @@
 //! including document when it defines `\figurewidth` and `\figureheight`. (That every `.tex`
 //! figure compiles is checked by `scripts/compile-figures.sh`, which the test script runs.)
 
-use eventmimo::output::figures::{Figure, LEGEND_WIDTH, Series, SeriesKind, svg};
+use eventmimo::output::figures::{Figure, Series, SeriesKind, legend_width, svg};
 use eventmimo::output::pgfplots::{LEGEND_PLACEMENT, pgfplots};
 
 /// A figure with many curves spread over the whole plot, corners included: no corner of the
@@ -50,7 +50,7 @@ fn the_svg_legend_is_outside_the_axes() {
         .unwrap()
         .parse()
         .unwrap();
-    let panel = width - LEGEND_WIDTH as f64;
+    let panel = width - legend_width(&fig) as f64;
     let labels: Vec<(f64, &str)> = doc
         .descendants()
         .filter(|n| n.has_tag_name("text"))
@@ -80,6 +80,15 @@ fn the_svg_legend_is_outside_the_axes() {
         }
     }
     assert!(points > 100, "the curves were drawn ({points} points)");
+    // Every label fits in the panel: its estimated end (8.5 px a character) is inside.
+    for s in &fig.series {
+        let (x, _) = labels.iter().find(|(_, t)| *t == s.label).unwrap();
+        assert!(
+            x + 8.5 * s.label.chars().count() as f64 <= width,
+            "{} overflows",
+            s.label
+        );
+    }
 }
 
 /// The pgfplots legend is anchored by its top edge below the axis's bottom edge (in axis

@@ -7,9 +7,9 @@
 //! ΔT/T_s(L) = Σ slots / Σ transmissions over the point's realizations at threshold L
 //! ```
 //!
-//! The interval grows with L (a higher threshold sends less), so L is bracketed by doubling
-//! or halving from the point's `L_max`, then bisected geometrically (arithmetically while the
-//! lower end is 0). Every evaluation runs the same realizations on the same streams, and the
+//! The interval grows with L (a higher threshold sends less), so L is bracketed from the
+//! point's `L_max` — doubling up, or halving and then quartering down until three decades
+//! below it, then 0 — and bisected geometrically (arithmetically while the lower end is 0). Every evaluation runs the same realizations on the same streams, and the
 //! decisions depend only on integer transmission counts, so the calibration — and the
 //! result, which is the first evaluation within [`MATCH_AIM`] (or the closest one) — is
 //! identical for any thread count. The interval is a step function of L (transmissions are counted), so a jump can

@@ -9,6 +9,12 @@ use crate::trigger::DriftForm;
 use nalgebra::SMatrix;
 use std::fmt::Write as _;
 
+/// Free text as a TOML string, quotes and backslashes escaped. (Names need no escaping: they
+/// are letters, digits, `_` and `-`.)
+fn quoted(text: &str) -> String {
+    toml::Value::String(text.to_string()).to_string()
+}
+
 /// A number in the shortest form that reads back to it.
 fn num(v: f64) -> String {
     let text = format!("{v:?}");
@@ -44,7 +50,7 @@ pub fn describe(e: &Experiment) -> String {
     let slots = e.scenario.slots(e.model.params().sample_time);
     let _ = writeln!(
         t,
-        "# experiment \"{}\": valid; {} slots per realization, {} slots in all",
+        "# experiment \"{}\": valid; {} slots per realization, {} slots in all (not counting the searches of calibrated thresholds)",
         e.name,
         slots,
         e.total_slots()
@@ -196,9 +202,9 @@ pub fn describe(e: &Experiment) -> String {
     for c in &e.comparisons {
         let _ = writeln!(
             t,
-            "\n[[comparison]]\nsection = \"{}\"\nquestion = \"{}\"\nsweep = \"{}\"\nbetter = \"{}\"\nthan = \"{}\"",
-            c.section,
-            c.question,
+            "\n[[comparison]]\nsection = {}\nquestion = {}\nsweep = \"{}\"\nbetter = \"{}\"\nthan = \"{}\"",
+            quoted(&c.section),
+            quoted(&c.question),
             e.sweeps[c.sweep].name,
             e.schemes[c.better].name,
             e.schemes[c.than].name

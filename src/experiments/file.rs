@@ -355,9 +355,10 @@ pub enum IntervalValue {
 pub struct SchemeSection {
     /// The scheme's name in outputs (`scheme` column).
     pub name: String,
-    /// `event` or `periodic`.
+    /// `event`, `threshold`, `estimation_error` or `periodic`.
     pub trigger: TriggerKind,
-    /// `lyapunov_drift` or `water_filling`.
+    /// `lyapunov_drift`, `water_filling`, `widely_linear`, `equal_power` or
+    /// `water_filling_aligned`.
     pub precoder: PrecoderKind,
     /// Event trigger only: `exact` (default) or `paper`.
     pub drift: Option<DriftForm>,
@@ -395,7 +396,7 @@ pub struct SweepSection {
     pub name: String,
     /// SNR values in dB.
     pub snr_db: Values,
-    /// Event-trigger thresholds `L_max`.
+    /// Thresholds `L_max` of the event, threshold and estimation-error triggers.
     pub l_max: Values,
     /// The name of a scheme whose average interval every other threshold-type scheme is
     /// calibrated to in this sweep.
@@ -610,10 +611,11 @@ impl ExperimentFile {
         for (i, s) in self.sweeps.iter().enumerate() {
             let at = |f: &str| format!("sweep[{i}].{f}");
             check_name(&at("name"), &s.name)?;
-            if out.iter().any(|o| o.name == s.name) {
+            // "trajectory" names the traced realization in run errors and replays.
+            if out.iter().any(|o| o.name == s.name) || s.name == "trajectory" {
                 return Err(field_error(
                     at("name"),
-                    format!("\"{}\" is used twice", s.name),
+                    format!("\"{}\" is used twice or reserved", s.name),
                 ));
             }
             let (snrs, lmaxs) = (s.snr_db.to_vec(), s.l_max.to_vec());
@@ -764,14 +766,37 @@ fn check_references(experiment: &Experiment) -> Result<(), ExperimentError> {
                     (_, Some(s)) => format!("sweep[{s}].match_interval"),
                     (_, None) => format!("scheme[{i}].match_interval"),
                 };
+                let place = match sweep {
+                    Some(s) => format!(" in sweep \"{}\"", experiment.sweeps[s].name),
+                    None => " in the trajectory".into(),
+                };
                 return Err(field_error(
                     field,
                     format!(
-                        "\"{}\" is matched to another scheme itself; a reference must not be matched",
+                        "\"{}\" is itself matched to another scheme{place}; a reference must not be matched",
                         experiment.schemes[r].name
                     ),
                 ));
             }
+        }
+    }
+    // A sweep's match_interval must calibrate something: the threshold-type schemes other
+    // than its reference that do not name a reference of their own.
+    for (k, sweep) in experiment.sweeps.iter().enumerate() {
+        let Some(r) = sweep.match_interval else {
+            continue;
+        };
+        let calibrated = experiment
+            .schemes
+            .iter()
+            .enumerate()
+            .filter(|&(i, s)| i != r && s.has_threshold() && s.match_interval.is_none())
+            .count();
+        if calibrated == 0 {
+            return Err(field_error(
+                format!("sweep[{k}].match_interval"),
+                "no other event-, threshold- or estimation-error-triggered scheme to calibrate",
+            ));
         }
     }
     Ok(())

@@ -2,7 +2,8 @@
 //! data — a TOML file of model, link, scenario, schemes, sweeps, figures, runs and seed.
 //!
 //! ```text
-//! for each sweep, for each point (SNR, L_max), for each scheme in order:
+//! for each sweep, for each point (SNR, L_max), in two stages — the schemes that match no
+//! other, then the matched ones:
 //!     R realizations keyed by (seed, point, realization) → mean ± 95% CI and median
 //! ```
 //!

@@ -220,23 +220,7 @@ pub fn run_point(
     let p = experiment.sweeps[sweep].points[point];
     let config = config_at(experiment, &p);
     let key = point_key(sweep, point);
-    let failure = |spec: &SchemeSpec, scheme: &Scheme| {
-        let (name, interval) = (spec.name.clone(), periodic_interval(scheme));
-        let threshold = scheme.trigger.l_max().filter(|&l| l != p.l_max);
-        move |realization: u64, source: SimError| FailedRealization {
-            sweep: experiment.sweeps[sweep].name.clone(),
-            point,
-            snr_db: p.snr_db,
-            l_max: p.l_max,
-            scheme: name.clone(),
-            realization,
-            seed: experiment.seed,
-            point_key: key,
-            interval,
-            threshold,
-            source,
-        }
-    };
+    let sweep_name = &experiment.sweeps[sweep].name;
     let realizations = |scheme: &Scheme, spec: &SchemeSpec, counted: bool| {
         let outcomes: Vec<Result<RunMetrics, SimError>> = (0..experiment.runs)
             .into_par_iter()
@@ -253,11 +237,17 @@ pub fn run_point(
                 out
             })
             .collect();
-        let fail = failure(spec, scheme);
         outcomes
             .into_iter()
             .enumerate()
-            .map(|(r, outcome)| outcome.map_err(|e| RunError::from(fail(r as u64, e))))
+            .map(|(r, outcome)| {
+                let seed = RealizationSeed {
+                    seed: experiment.seed,
+                    point: key,
+                    realization: r as u64,
+                };
+                outcome.map_err(|e| failed(sweep_name, point, &p, spec, scheme, seed, e))
+            })
             .collect::<Result<Vec<_>, _>>()
     };
     let schemes = in_stages(experiment, Some(sweep), |_, spec, matching, done| {
@@ -378,26 +368,7 @@ pub fn run_traced(
     replay: &Replay,
 ) -> Result<Vec<Option<(RunMetrics, Trace)>>, RunError> {
     let config = config_at(experiment, point);
-    let fail = |scheme_spec: &SchemeSpec, scheme: &Scheme| {
-        let (name, interval) = (scheme_spec.name.clone(), periodic_interval(scheme));
-        let threshold = scheme.trigger.l_max().filter(|&l| l != point.l_max);
-        let sweep_name = sweep.map_or("trajectory".into(), |s| experiment.sweeps[s].name.clone());
-        move |source: SimError| {
-            RunError::from(FailedRealization {
-                sweep: sweep_name.clone(),
-                point: 0,
-                snr_db: point.snr_db,
-                l_max: point.l_max,
-                scheme: name.clone(),
-                realization: seed.realization,
-                seed: seed.seed,
-                point_key: seed.point,
-                interval,
-                threshold,
-                source,
-            })
-        }
-    };
+    let sweep_name = sweep.map_or("trajectory", |s| experiment.sweeps[s].name.as_str());
     // The schemes to run: all, or the one asked for and the reference it needs.
     let needed: Vec<bool> = (0..experiment.schemes.len())
         .map(|i| match replay.only {
@@ -432,14 +403,14 @@ pub fn run_traced(
                     };
                     simulate(&config, &trial, seed)
                         .map(|run| vec![run.metrics])
-                        .map_err(fail(scheme_spec, &trial))
+                        .map_err(|e| failed(sweep_name, 0, point, scheme_spec, &trial, seed, e))
                 })?;
                 scheme.trigger = scheme.trigger.with_l_max(found.l_max);
                 calibration = Some(found);
             }
         }
-        let run =
-            simulate_with_trace(&config, &scheme, seed).map_err(fail(scheme_spec, &scheme))?;
+        let run = simulate_with_trace(&config, &scheme, seed)
+            .map_err(|e| failed(sweep_name, 0, point, scheme_spec, &scheme, seed, e))?;
         let trace = Trace {
             scheme: scheme_spec.name.clone(),
             records: run.trace.unwrap_or_default(),
@@ -453,6 +424,32 @@ pub fn run_traced(
         )))
     })?;
     Ok(runs)
+}
+
+/// The error of a realization that failed: where it was (sweep, point, scheme, stream key)
+/// and what the scheme ran with, so that `eventmimo simulate` can replay it.
+fn failed(
+    sweep: &str,
+    point_index: usize,
+    point: &Point,
+    spec: &SchemeSpec,
+    scheme: &Scheme,
+    seed: RealizationSeed,
+    source: SimError,
+) -> RunError {
+    RunError::from(FailedRealization {
+        sweep: sweep.to_string(),
+        point: point_index,
+        snr_db: point.snr_db,
+        l_max: point.l_max,
+        scheme: spec.name.clone(),
+        realization: seed.realization,
+        seed: seed.seed,
+        point_key: seed.point,
+        interval: periodic_interval(scheme),
+        threshold: scheme.trigger.l_max().filter(|&l| l != point.l_max),
+        source,
+    })
 }
 
 fn config_at(experiment: &Experiment, p: &Point) -> SimConfig {

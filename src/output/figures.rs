@@ -57,8 +57,11 @@ pub struct Figure {
     pub series: Vec<Series>,
 }
 
-/// Scheme k is drawn in colour k (the paper's red and blue first); the last, black, is the
-/// leader's in Fig. 2.
+/// The colour index of the leader in Fig. 2 (black, which no scheme gets).
+pub const LEADER_COLOUR: usize = usize::MAX;
+
+/// Scheme k is drawn in colour k mod 9 (the paper's red and blue first); black, the last,
+/// is the leader's alone.
 const PALETTE: [RGBColor; 10] = [
     RGBColor(220, 20, 20),
     RGBColor(20, 60, 220),
@@ -71,6 +74,15 @@ const PALETTE: [RGBColor; 10] = [
     RGBColor(120, 120, 0),
     RGBColor(0, 0, 0),
 ];
+/// The palette entry of colour index `index`: the leader's black, or a scheme's colour.
+pub(super) fn palette_index(index: usize) -> usize {
+    if index == LEADER_COLOUR {
+        PALETTE.len() - 1
+    } else {
+        index % (PALETTE.len() - 1)
+    }
+}
+
 /// The same colours for pgfplots (xcolor's names and mixes).
 pub(super) const TEX_COLORS: [&str; 10] = [
     "red",
@@ -173,7 +185,7 @@ pub fn trajectory_figure(name: &str, traces: &[Trace]) -> Figure {
     if let Some(first) = traces.first() {
         series.push(Series {
             label: "leader".into(),
-            color: PALETTE.len() - 1,
+            color: LEADER_COLOUR,
             kind: SeriesKind::Mean,
             points: first
                 .records
@@ -271,7 +283,7 @@ fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure) -> Resul
     register_font();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let b = bounds(fig);
-    let (axes, legend) = root.split_horizontally(SIZE.0 - LEGEND_WIDTH);
+    let (axes, legend) = root.split_horizontally(SIZE.0 - legend_width(fig));
     if b.log_y {
         plot(&axes, fig, &b, (b.y.0..b.y.1).log_scale())
     } else {
@@ -281,9 +293,19 @@ fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure) -> Resul
     root.present().map_err(|e| e.to_string())
 }
 
-/// The width in pixels of the legend panel right of the axes in SVG and PNG figures: the
-/// legend is outside the plot, so it covers no data however many entries it has.
-pub const LEGEND_WIDTH: u32 = 250;
+/// The width in pixels of the legend panel right of the axes in SVG and PNG figures: wide
+/// enough for the longest label (DejaVu Sans at 15 px averages under 8.5 px a character,
+/// after a 48 px line sample), between 160 and 400 px. The legend is outside the plot, so
+/// it covers no data however many entries it has.
+pub fn legend_width(fig: &Figure) -> u32 {
+    let longest = fig
+        .series
+        .iter()
+        .map(|s| s.label.chars().count())
+        .max()
+        .unwrap_or(0);
+    (56.0 + 8.5 * longest as f64).clamp(160.0, 400.0) as u32
+}
 
 /// The legend: one entry per series, a line sample in its style and its label.
 fn draw_legend<DB: DrawingBackend>(
@@ -295,7 +317,7 @@ fn draw_legend<DB: DrawingBackend>(
     let step = (24).min((height.saturating_sub(40) / fig.series.len().max(1) as u32) as i32);
     for (i, s) in fig.series.iter().enumerate() {
         let y = 30 + step * i as i32;
-        let color = PALETTE[s.color % PALETTE.len()];
+        let color = PALETTE[palette_index(s.color)];
         let style = |width: u32| ShapeStyle {
             color: color.to_rgba(),
             filled: false,
@@ -344,7 +366,7 @@ where
         .draw()
         .map_err(err)?;
     for s in &fig.series {
-        let color = PALETTE[s.color % PALETTE.len()];
+        let color = PALETTE[palette_index(s.color)];
         let xy: Vec<(f64, f64)> = s.points.iter().map(|p| (p.0, p.1)).collect();
         let legend_style = move |width: u32| ShapeStyle {
             color: color.to_rgba(),

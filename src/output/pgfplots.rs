@@ -2,11 +2,12 @@
 //! files, sized to sit in one column of a paper.
 //!
 //! It follows matlab2tikz's convention: the axis is `\figurewidth` × `\figureheight` when the
-//! including document defines them (as lengths or macros), and 0.55 × 0.4 `\columnwidth`
+//! including document defines them (as lengths or macros), and 0.8 × 0.5 `\columnwidth`
 //! otherwise — the defaults are set inside a group, so they leak into nothing. The legend
-//! sits outside the axis, to its right, where it covers no data.
+//! sits outside the axis, below the horizontal axis's label, in two columns when it has more
+//! than three entries: it covers no data, and it fits the column the axis fits.
 
-use super::figures::{Figure, SeriesKind, TEX_COLORS, bounds};
+use super::figures::{Figure, SeriesKind, TEX_COLORS, bounds, palette_index};
 use std::fmt::Write as _;
 
 /// Where the legend goes: centred below the axis, clear of its tick labels and its label.
@@ -60,7 +61,7 @@ pub fn pgfplots(fig: &Figure) -> String {
         "{LEGEND_PLACEMENT},\nlegend columns={columns},\nlegend style={{legend cell align=left, align=left, draw=black, font=\\scriptsize, /tikz/every even column/.append style={{column sep=0.6em}}}}\n]"
     );
     for s in &fig.series {
-        let color = TEX_COLORS[s.color % TEX_COLORS.len()];
+        let color = TEX_COLORS[palette_index(s.color)];
         let has_ci = s.points.iter().any(|p| p.2.is_some());
         let style = match s.kind {
             SeriesKind::Mean if has_ci => format!(

@@ -54,12 +54,14 @@ pub enum RecordError {
 }
 
 /// The record of one run in its output folder.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct RunRecord {
     points: PathBuf,
     expected: Vec<Vec<crate::experiments::Point>>,
     schemes: Vec<String>,
     runs: u64,
+    /// Slots behind the points this run took from the record (calibrations included).
+    reused_slots: std::sync::atomic::AtomicU64,
 }
 
 impl RunRecord {
@@ -111,10 +113,11 @@ impl RunRecord {
             expected: experiment.sweeps.iter().map(|s| s.points.clone()).collect(),
             schemes: experiment.schemes.iter().map(|s| s.name.clone()).collect(),
             runs: experiment.runs,
+            reused_slots: 0.into(),
         };
         let finished = (0..record.expected.len())
             .flat_map(|s| (0..record.expected[s].len()).map(move |p| (s, p)))
-            .filter(|&(s, p)| record.load(s, p).is_some())
+            .filter(|&(s, p)| record.read(s, p).is_some())
             .count();
         Ok((record, finished))
     }
@@ -122,12 +125,16 @@ impl RunRecord {
     fn path(&self, sweep: usize, point: usize) -> PathBuf {
         self.points.join(format!("{sweep}-{point}.json"))
     }
-}
 
-impl PointStore for RunRecord {
+    /// The slots simulated to make the points this run loaded from the record (what it did
+    /// not have to simulate itself).
+    pub fn reused_slots(&self) -> u64 {
+        self.reused_slots.load(std::sync::atomic::Ordering::Relaxed)
+    }
+
     /// A finished point, if its file exists, parses and matches this run (its point, schemes
-    /// and number of realizations); anything else is recomputed.
-    fn load(&self, sweep: usize, point: usize) -> Option<PointResult> {
+    /// and number of realizations).
+    fn read(&self, sweep: usize, point: usize) -> Option<PointResult> {
         let text = fs::read_to_string(self.path(sweep, point)).ok()?;
         let result: PointResult = serde_json::from_str(&text).ok()?;
         let expected = self.expected.get(sweep)?.get(point)?;
@@ -137,6 +144,21 @@ impl PointStore for RunRecord {
                 &s.scheme == name && s.runs == self.runs && s.realizations.len() as u64 == self.runs
             });
         fits.then_some(result)
+    }
+}
+
+impl PointStore for RunRecord {
+    /// A finished point, if recorded and matching this run; anything else is recomputed.
+    fn load(&self, sweep: usize, point: usize) -> Option<PointResult> {
+        let result = self.read(sweep, point)?;
+        let slots: u64 = result
+            .schemes
+            .iter()
+            .map(|s| s.slots + s.calibration.as_ref().map_or(0, |c| c.search_slots))
+            .sum();
+        self.reused_slots
+            .fetch_add(slots, std::sync::atomic::Ordering::Relaxed);
+        Some(result)
     }
 
     fn store(&self, sweep: usize, point: usize, result: &PointResult) -> Result<(), String> {

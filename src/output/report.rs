@@ -201,7 +201,7 @@ fn write_comparisons(t: &mut String, experiment: &Experiment, results: &[SweepRe
 /// Where thresholds were calibrated to another scheme's interval: how close each came.
 fn write_calibrations(t: &mut String, experiment: &Experiment, results: &[SweepResult]) {
     let mut rows = Vec::new();
-    let mut worst: f64 = 0.0;
+    let (mut worst, mut all_within): (f64, bool) = (0.0, true);
     for sweep in results {
         for p in &sweep.points {
             for s in &p.schemes {
@@ -213,6 +213,7 @@ fn write_calibrations(t: &mut String, experiment: &Experiment, results: &[SweepR
                     _ => f64::INFINITY,
                 };
                 worst = worst.max(error);
+                all_within &= c.within_tolerance;
                 rows.push(format!(
                     "| `{}` | {} | `{}` | {} | {} | {} | {:.3}% | {} |",
                     sweep.name,
@@ -238,7 +239,7 @@ fn write_calibrations(t: &mut String, experiment: &Experiment, results: &[SweepR
          search evaluates all {} realizations of the point at each step.\n",
         100.0 * calibration::MATCH_TOLERANCE,
         100.0 * worst,
-        if worst <= calibration::MATCH_TOLERANCE {
+        if all_within {
             ", every one within it"
         } else {
             ", **some outside it**"
@@ -280,11 +281,7 @@ fn write_claims(t: &mut String, claims: &[Claim]) {
     for c in claims {
         let _ = writeln!(t, "**Claim {}** ({}):\n", c.number, c.verdict.describe());
         for k in &c.checks {
-            let outcome = match k.outcome {
-                claims::Outcome::Supported => "supported",
-                claims::Outcome::Unresolved => "unresolved",
-                claims::Outcome::Contradicted => "**contradicted**",
-            };
+            let outcome = outcome_word(k.outcome);
             let ci = k.ci95.map(|c| format!(" ± {}", num(c))).unwrap_or_default();
             let _ = writeln!(
                 t,

@@ -6,7 +6,7 @@
 //! lyapunov_drift:         F* = Σ_{i≤r} √pᵢ vᵢ sᵢᵀ,   pᵢ = [ν/πᵢ − σ²/(λᵢπᵢ²)]⁺
 //! water_filling:          F  = Σ_{i≤r} √pᵢ vᵢ eᵢᵀ,   pᵢ = [w − σ²/πᵢ²]⁺
 //! water_filling_aligned:  F  = Σ_{i≤r} √pᵢ vᵢ sᵢᵀ,   pᵢ = [w − σ²/πᵢ²]⁺
-//! equal_power:            F  = Σ_{i≤r} √pᵢ vᵢ sᵢᵀ,   pᵢ = P/r
+//! equal_power:            F  = Σ_{i≤r} √pᵢ vᵢ sᵢᵀ,   pᵢ = P/r'  (r' streams with πᵢ > 0, λᵢ > 0)
 //! widely_linear:          F* of the real channel H̃ (each πᵢ twice, modes vᵢ and j·vᵢ), r̃ = min(2N_L, 2N_F, n)
 //! all:                    Σ pᵢ = tr(FᴴF) = P_max/q
 //! ```

@@ -69,7 +69,6 @@ pub enum DriftForm {
     Paper,
 }
 
-/// The paper's event trigger (Sec. III-B): send when the expected Lyapunov function exceeds
 /// The expected Lyapunov function `E[L_k] = êᵀPê + tr(CᵀPCΣ)` over the follower's
 /// uncertainty about the leader (Sec. III-B).
 pub fn expected_lyapunov(
