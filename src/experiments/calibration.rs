@@ -202,6 +202,7 @@ mod tests {
                 mean_deviation: l,
                 mean_input_power: 0.0,
                 energy: 0.0,
+                lost: 0,
             })
             .collect()
     }

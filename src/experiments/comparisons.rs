@@ -205,6 +205,7 @@ mod tests {
                 mean_deviation: d,
                 mean_input_power: 2.0 * d,
                 energy: 0.0,
+                lost: 0,
             })
             .collect();
         let mut acc = Accumulator::default();

@@ -10,6 +10,7 @@ use super::{
     TrajectorySpec, TriggerSpec,
 };
 use super::{FigureX, FigureY};
+use crate::link::ChannelParams;
 use crate::model::{Model, ModelError, ModelParams};
 use crate::plant::{INPUT_DIM, STATE_DIM};
 use crate::scenario::Scenario;
@@ -68,6 +69,9 @@ pub struct ExperimentFile {
     /// The wireless link (the SNR comes from the sweeps).
     #[serde(default)]
     pub link: LinkSection,
+    /// The link models beyond the paper's (SPEC 10); absent means the paper's link.
+    #[serde(default, skip_serializing_if = "is_neutral")]
+    pub channel: ChannelParams,
     /// The leader's path and initial states.
     #[serde(default)]
     pub scenario: Scenario,
@@ -91,6 +95,12 @@ pub struct ExperimentFile {
 pub const MAX_RUNS: u64 = 1_000_000;
 /// The most points in one sweep.
 pub const MAX_POINTS: usize = 100_000;
+
+/// Whether a `[channel]` section says nothing beyond the paper's link (it is then left out of
+/// the experiment's identity, which older results were recorded under).
+fn is_neutral(channel: &ChannelParams) -> bool {
+    *channel == ChannelParams::default()
+}
 
 fn default_seed() -> u64 {
     1
@@ -473,8 +483,11 @@ impl ExperimentFile {
             state_bound: self.link.state_bound,
             snr_db: 0.0,
         };
-        // The link, the scenario and the horizon in slots, checked as a simulation will.
-        let model = crate::simulation::SimConfig::new(model, link, self.scenario)?.model;
+        // The link, its models, the scenario and the horizon in slots, checked as a simulation
+        // will.
+        let model = crate::simulation::SimConfig::new(model, link, self.scenario)?
+            .with_channel(self.channel)?
+            .model;
         let schemes = self.resolve_schemes()?;
         let sweeps = self.resolve_sweeps()?;
         let trajectory = self
@@ -508,6 +521,7 @@ impl ExperimentFile {
             runs: self.runs,
             model,
             link,
+            channel: self.channel,
             scenario: self.scenario,
             schemes,
             sweeps,

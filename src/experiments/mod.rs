@@ -34,6 +34,7 @@ pub use spec::{
     TrajectorySpec, TriggerSpec,
 };
 
+use crate::link::ChannelParams;
 use crate::model::Model;
 use crate::scenario::Scenario;
 use crate::simulation::LinkParams;
@@ -57,6 +58,8 @@ pub struct Experiment {
     pub model: Model,
     /// The link; its `snr_db` is replaced by each point's.
     pub link: LinkParams,
+    /// The link models (SPEC 10).
+    pub channel: ChannelParams,
     /// The leader's path.
     pub scenario: Scenario,
     /// The schemes, in order.

@@ -458,6 +458,7 @@ fn config_at(experiment: &Experiment, p: &Point) -> SimConfig {
     SimConfig {
         model: experiment.model.clone(),
         link,
+        channel: experiment.channel,
         scenario: experiment.scenario,
     }
 }

@@ -13,6 +13,27 @@
 //!
 //! The antenna counts are type-level dimensions: `U8 × U8` (the paper's arrays) runs with
 //! stack-allocated matrices, `Dyn × Dyn` serves every other size.
+//!
+//! The models of SPEC 10 — Rician line of sight ([`Rician`]), Kronecker spatial correlation
+//! ([`Kronecker`]), Gauss–Markov time correlation ([`GaussMarkov`]), imperfect and outdated
+//! channel knowledge ([`Csi`]) and erasures ([`Erasures`]) — compose; [`ChannelParams`] is
+//! the experiment file's `[channel]` section and builds the composed [`Fading`] model. Each
+//! draws from a stream of its own and is neutral by default.
+
+pub mod bridge;
+mod csi;
+mod erasure;
+mod gauss_markov;
+mod kronecker;
+mod params;
+mod rician;
+
+pub use csi::Csi;
+pub use erasure::{Erasures, GilbertElliott};
+pub use gauss_markov::{GaussMarkov, GaussMarkovLaw, doppler_correlation};
+pub use kronecker::{Kronecker, exponential_correlation};
+pub use params::{ChannelError, ChannelParams, Fading, FadingAllocator, Scattered};
+pub use rician::{Rician, steering};
 
 use crate::estimation::Information;
 use crate::plant::{STATE_DIM, StateMatrix, StateVector};

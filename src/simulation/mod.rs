@@ -30,7 +30,7 @@ pub use crate::streams::RealizationSeed;
 pub use scheme::{PrecoderKind, Scheme, TriggerPolicy};
 
 use crate::estimation::EstimationError;
-use crate::link::{self, ChannelModel, RayleighFading};
+use crate::link::{self, ChannelError, ChannelModel, ChannelParams, RayleighFading};
 use crate::model::Model;
 use crate::plant::{StateMatrix, StateVector};
 use crate::precoding::{Precoder, PrecodingError};
@@ -38,7 +38,7 @@ use crate::scenario::{Scenario, ScenarioError};
 use crate::trigger::Trigger;
 use nalgebra::{Dyn, U8};
 use serde::{Deserialize, Serialize};
-use slot_loop::{FinalState, Recorder, dispatch};
+use slot_loop::{Channel, FinalState, Recorder, dispatch};
 use thiserror::Error;
 
 /// The most antennas on either side: larger arrays would not fit the matrices in memory
@@ -145,6 +145,9 @@ pub enum ConfigError {
         /// What is wrong.
         message: String,
     },
+    /// A link-model parameter is out of range.
+    #[error(transparent)]
+    Channel(#[from] ChannelError),
 }
 
 /// Everything one realization needs except the scheme and the seed.
@@ -154,26 +157,43 @@ pub struct SimConfig {
     pub model: Model,
     /// The wireless link.
     pub link: LinkParams,
+    /// The link models beyond the paper's i.i.d. Rayleigh channel (SPEC 10); all neutral by
+    /// default.
+    pub channel: ChannelParams,
     /// The leader's path and the initial states.
     pub scenario: Scenario,
 }
 
 impl SimConfig {
-    /// A configuration from its parts, validated.
+    /// A configuration from its parts, validated, with the paper's link (no link models).
     pub fn new(model: Model, link: LinkParams, scenario: Scenario) -> Result<Self, ConfigError> {
         let config = Self {
             model,
             link,
+            channel: ChannelParams::default(),
             scenario,
         };
         config.validate()?;
         Ok(config)
     }
 
-    /// Checks the link, the scenario and that the horizon is between one slot and
-    /// [`MAX_SLOTS`] slots of the model's sample time.
+    /// The same configuration with the link models `channel`, validated.
+    pub fn with_channel(self, channel: ChannelParams) -> Result<Self, ConfigError> {
+        let config = Self { channel, ..self };
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// The number of slots of a realization.
+    pub fn slots(&self) -> u64 {
+        self.scenario.slots(self.model.params().sample_time)
+    }
+
+    /// Checks the link, its models, the scenario and that the horizon is between one slot
+    /// and [`MAX_SLOTS`] slots of the model's sample time.
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.link.validate()?;
+        self.channel.validate(self.model.params().sample_time)?;
         self.scenario.validate()?;
         let ts = self.model.params().sample_time;
         let slots = (self.scenario.horizon / ts).round();
@@ -249,6 +269,8 @@ pub struct SlotRecord {
     pub estimate: StateVector,
     /// Whether the leader transmitted in this slot.
     pub transmitted: bool,
+    /// Whether that transmission was lost (an erasure, SPEC 10): the follower did not update.
+    pub lost: bool,
     /// The expected Lyapunov function `E[L_k] = êᵀPê + tr(CᵀPCΣ)` that the trigger saw,
     /// before this slot's transmission (Sec. III-B).
     pub expected_lyapunov: f64,
@@ -276,6 +298,14 @@ pub struct RunMetrics {
     pub mean_input_power: f64,
     /// Radiated energy `Σ_k ‖F_k x_{L,k}‖²` over transmissions, in units of power × slot.
     pub energy: f64,
+    /// Transmissions that were lost (SPEC 10's erasures); they count as transmissions and
+    /// spend their energy.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub lost: u64,
+}
+
+fn is_zero(n: &u64) -> bool {
+    *n == 0
 }
 
 impl RunMetrics {
@@ -392,6 +422,7 @@ where
 {
     config.validate()?;
     let seed = seed.into();
+    let channel = Channel::Given(channel);
     if trace {
         finish(dispatch(
             config,
@@ -406,7 +437,7 @@ where
     }
 }
 
-/// The enum path: the scheme's built-in trigger and precoder on the paper's Rayleigh link.
+/// The enum path: the scheme's built-in trigger and precoder on the configuration's link.
 fn run_scheme<R: Recorder>(
     config: &SimConfig,
     scheme: &Scheme,
@@ -420,7 +451,7 @@ fn run_scheme<R: Recorder>(
         config,
         &mut precoder,
         &mut trigger,
-        &mut RayleighFading,
+        Channel::<RayleighFading>::FromConfig,
         seed,
         recorder,
     )?)

@@ -3,13 +3,13 @@
 
 use super::{RealizationSeed, RunMetrics, SimConfig, SimError, SlotRecord};
 use crate::control::{formation_input, tracking_input};
-use crate::estimation::{Information, KalmanFilter};
+use crate::estimation::{Information, InformationMatrix, KalmanFilter};
 use crate::linalg::{SparseMatrix, all_finite};
 use crate::link::{
     self, C64, ChannelMatrix, ChannelModel, LinkAllocator, PrecoderMatrix, Received,
 };
 use crate::plant::{InputVector, StateMatrix, StateVector};
-use crate::precoding::Precoder;
+use crate::precoding::{Precoder, information_of};
 use crate::scenario::LeaderInput;
 use crate::streams::{Purpose, Streams};
 use crate::trigger::{self, SlotState, Trigger};
@@ -61,13 +61,22 @@ pub(super) struct Parts<'a, P, T, C> {
     pub(super) channel: &'a mut C,
 }
 
+/// The fading model of a realization: one the caller gives, or the composed model of the
+/// configuration's `[channel]` section, built for the arrays' dimensions.
+pub(super) enum Channel<'a, C> {
+    /// The caller's model.
+    Given(&'a mut C),
+    /// [`crate::link::ChannelParams::fading`] of the configuration.
+    FromConfig,
+}
+
 /// Runs the slot loop on fixed-size matrices for the paper's 8×8 arrays, on dynamic ones
 /// otherwise; `config` is validated. Returns the metrics, the final state and the recorder.
 pub(super) fn dispatch<P, T, C, R>(
     config: &SimConfig,
     precoder: &mut P,
     trigger: &mut T,
-    channel: &mut C,
+    channel: Channel<'_, C>,
     seed: RealizationSeed,
     mut recorder: R,
 ) -> Result<(RunMetrics, FinalState, R), SimError>
@@ -78,14 +87,33 @@ where
     R: Recorder,
 {
     let link = &config.link;
-    let parts = Parts {
-        precoder,
-        trigger,
-        channel,
-    };
+    let (ts, slots) = (config.model.params().sample_time, config.slots());
+    macro_rules! with_dims {
+        ($nf:expr, $nl:expr) => {
+            match channel {
+                Channel::Given(model) => {
+                    let parts = Parts {
+                        precoder,
+                        trigger,
+                        channel: model,
+                    };
+                    run(config, parts, seed, $nf, $nl, &mut recorder)
+                }
+                Channel::FromConfig => {
+                    let mut model = config.channel.fading(ts, slots, $nf, $nl);
+                    let parts = Parts {
+                        precoder,
+                        trigger,
+                        channel: &mut model,
+                    };
+                    run(config, parts, seed, $nf, $nl, &mut recorder)
+                }
+            }
+        };
+    }
     let (metrics, last) = match (link.follower_antennas, link.leader_antennas) {
-        (PAPER_ANTENNAS, PAPER_ANTENNAS) => run(config, parts, seed, U8, U8, &mut recorder),
-        (nf, nl) => run(config, parts, seed, Dyn(nf), Dyn(nl), &mut recorder),
+        (PAPER_ANTENNAS, PAPER_ANTENNAS) => with_dims!(U8, U8),
+        (nf, nl) => with_dims!(Dyn(nf), Dyn(nl)),
     }?;
     Ok((metrics, last, recorder))
 }
@@ -125,6 +153,9 @@ where
     let streams = Streams::new(seed);
     let mut plant_rng = streams.sequential(Purpose::PlantNoise);
     channel.start(&streams);
+    let csi = config.channel.csi();
+    let mut erasures = config.channel.erasures(config.slots());
+    erasures.start();
 
     // The model-matched leader draws its input (and its initial error) from a stream of
     // its own, so that switching it on changes no other draw.
@@ -148,13 +179,15 @@ where
     }
     let zero = C64::new(0.0, 0.0);
     let mut h: ChannelMatrix<NF, NL> = OMatrix::from_element_generic(nf, nl, zero);
+    let mut estimate: ChannelMatrix<NF, NL> = OMatrix::from_element_generic(nf, nl, zero);
     let mut f: PrecoderMatrix<NL> = OMatrix::from_element_generic(nl, nalgebra::Const, zero);
     let mut precoded: OVector<C64, NL> = OMatrix::from_element_generic(nl, U1, zero);
     let mut back: OVector<C64, NL> = OMatrix::from_element_generic(nl, U1, zero);
     let mut y: Received<NF> = OMatrix::from_element_generic(nf, U1, zero);
 
     let slots = scenario.slots(ts);
-    let (mut sum_deviation, mut sum_input, mut energy, mut transmissions) = (0.0, 0.0, 0.0, 0u64);
+    let (mut sum_deviation, mut sum_input, mut energy) = (0.0, 0.0, 0.0);
+    let (mut transmissions, mut losses) = (0u64, 0u64);
     for slot in 0..slots {
         let prior_deviation = model.deviation(&follower, filter.estimate());
         let (expected_lyapunov, expected_drift) = if R::ENABLED {
@@ -170,7 +203,7 @@ where
         } else {
             (0.0, 0.0)
         };
-        let mut transmit_power = 0.0;
+        let (mut transmit_power, mut lost) = (0.0, false);
         let transmitted = trigger.decide(
             model,
             &SlotState {
@@ -182,12 +215,19 @@ where
         );
         if transmitted {
             let mut receiver_rng = streams.at(Purpose::ReceiverNoise, slot);
-            channel.draw(slot, &streams, &mut h);
+            channel.draw(csi.true_slot(slot), &streams, &mut h);
+            // The leader precodes for what it knows of the channel (SPEC 10).
+            let known = if csi.perfect() {
+                &h
+            } else {
+                csi.estimate(slot, channel, &streams, &h, &mut estimate);
+                &estimate
+            };
             // The prior's decompositions are computed once, and only if the precoder or the
             // update asks for them.
             let prior = filter.prior();
             let allocation = precoder
-                .precode(&h, &prior, effective_noise, budget, &mut f)
+                .precode(known, &prior, effective_noise, budget, &mut f)
                 .map_err(|source| SimError::Precoding { slot, source })?;
             link::transmit(
                 &h,
@@ -198,20 +238,32 @@ where
                 &mut precoded,
                 &mut y,
             );
-            let information = Information {
-                matrix: allocation.information,
-                vector: link::information_vector(&h, &f, &y, complex_noise, &mut back),
-            };
-            filter
-                .update(&information, &prior)
-                .map_err(|source| SimError::Estimation { slot, source })?;
+            lost = erasures.lost(slot, &streams);
+            if !lost {
+                // The follower knows its effective channel G = HF (pilots through the
+                // precoder): with imperfect CSI its information comes from G, not from the
+                // precoder's claim about the estimate.
+                let matrix = if csi.perfect() {
+                    allocation.information
+                } else {
+                    InformationMatrix::Full(information_of(&h, &f, effective_noise))
+                };
+                let information = Information {
+                    matrix,
+                    vector: link::information_vector(&h, &f, &y, complex_noise, &mut back),
+                };
+                filter
+                    .update(&information, &prior)
+                    .map_err(|source| SimError::Estimation { slot, source })?;
+            }
             // The radiated power of this transmission is ‖F x_L‖².
             transmit_power = precoded.norm_squared();
             energy += transmit_power;
             transmissions += 1;
+            losses += u64::from(lost);
         }
-        // Without a transmission the estimate, and so the deviation estimate, is unchanged.
-        let deviation_estimate = if transmitted {
+        // Without a reception the estimate, and so the deviation estimate, is unchanged.
+        let deviation_estimate = if transmitted && !lost {
             model.deviation(&follower, filter.estimate())
         } else {
             prior_deviation
@@ -253,6 +305,7 @@ where
             follower,
             estimate: *filter.estimate(),
             transmitted,
+            lost,
             expected_lyapunov,
             expected_drift,
             transmit_power,
@@ -286,6 +339,7 @@ where
         mean_deviation: sum_deviation / n,
         mean_input_power: sum_input / n,
         energy,
+        lost: losses,
     };
     Ok((
         metrics,
