@@ -411,10 +411,7 @@ fn simulate(o: &SimulateOptions) -> Result<(), Failure> {
     }
     // Matched schemes take their reference's interval in this realization, or calibrate
     // their threshold to it, unless --interval or --threshold fixes it.
-    let point = eventmimo::experiments::Point {
-        snr_db: o.snr_db,
-        l_max: o.l_max,
-    };
+    let point = eventmimo::experiments::Point::new(o.snr_db, o.l_max);
     let sweep = match &o.sweep {
         None => None,
         Some(name) => Some(

@@ -25,9 +25,9 @@ fn calibrated_intervals_match_within_the_tolerance_on_any_thread_count() {
     let mut experiment = Experiment::from_toml(ABLATIONS).unwrap();
     assert_eq!(experiment.runs, 50);
     let snr = &mut experiment.sweeps[0].points;
-    *snr = vec![snr[0], snr[3]];
+    *snr = vec![snr[0].clone(), snr[3].clone()];
     let pareto = &mut experiment.sweeps[1].points;
-    *pareto = vec![pareto[0], pareto[5]];
+    *pareto = vec![pareto[0].clone(), pareto[5].clone()];
     let run = |threads: usize| {
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)

@@ -29,10 +29,10 @@ fn crowded() -> Figure {
         .collect();
     Figure {
         name: "crowded".into(),
-        x_label: "x",
-        y_label: "y",
-        x_label_tex: "$x$",
-        y_label_tex: "$y$",
+        x_label: "x".into(),
+        y_label: "y".into(),
+        x_label_tex: "$x$".into(),
+        y_label_tex: "$y$".into(),
         series,
     }
 }

@@ -81,10 +81,7 @@ impl Comparison {
                 } else {
                     format!("{lo:.0}–{hi:.0}%")
                 };
-                format!(
-                    "{} (by {spread})",
-                    join(points.iter().map(|p| p.at.as_str()))
-                )
+                format!("{} (by {spread})", self.where_(points))
             };
             let (lower, open, higher) = (
                 list(Outcome::Supported),
@@ -96,23 +93,74 @@ impl Comparison {
                 clauses.push(format!("lower {name} at {}", places(&lower)));
             }
             if !open.is_empty() {
-                clauses.push(format!(
-                    "no resolved difference at {}",
-                    join(open.iter().map(|p| p.at.as_str()))
-                ));
+                clauses.push(format!("no resolved difference at {}", self.where_(&open)));
             }
             if !higher.is_empty() {
                 clauses.push(format!("higher {name} at {}", places(&higher)));
             }
             clauses.join("; ")
         };
-        format!(
+        let mut text = format!(
             "`{}` against `{}`: {}. {}.",
             self.better,
             self.than,
             capitalise(&part("eᵀPe", |p| &p.deviation)),
             capitalise(&part("‖u_F‖²", |p| &p.input_power)),
-        )
+        );
+        // Over a sweep of three points or more, how the advantage moves from end to end.
+        if let [first, .., last] = self.points.as_slice()
+            && self.points.len() >= 3
+        {
+            let trend = |a: f64, b: f64| {
+                if a > 0.0 && b <= 0.0 {
+                    "reverses"
+                } else if a > 0.0 && b < 0.5 * a {
+                    "shrinks"
+                } else if a > 0.0 && b > 1.5 * a {
+                    "grows"
+                } else if a <= 0.0 && b > 0.0 {
+                    "appears"
+                } else {
+                    "holds"
+                }
+            };
+            let (a, b) = (first.deviation.relative, last.deviation.relative);
+            text.push_str(&format!(
+                " Over the sweep the eᵀPe advantage {}: {:+.0}% at {}, {:+.0}% at {}.",
+                trend(a, b),
+                100.0 * a,
+                first.at,
+                100.0 * b,
+                last.at
+            ));
+        }
+        text
+    }
+}
+
+impl Comparison {
+    /// Points in words: "every point", or their labels with a common `field = ` said once.
+    fn where_(&self, points: &[&ComparedPoint]) -> String {
+        if points.len() == self.points.len() && points.len() > 1 {
+            return "every point".into();
+        }
+        let prefix = points
+            .first()
+            .and_then(|p| p.at.split_once(" = "))
+            .map(|(name, _)| format!("{name} = "));
+        match prefix {
+            Some(prefix)
+                if points
+                    .iter()
+                    .all(|p| p.at.starts_with(&prefix) && !p.at.contains(", ")) =>
+            {
+                format!(
+                    "{prefix}{}",
+                    join(points.iter().map(|p| &p.at[prefix.len()..]))
+                )
+            }
+            _ => join(points.iter().map(|p| p.at.as_str())),
+        }
     }
 }
 
@@ -133,15 +181,31 @@ fn capitalise(text: &str) -> String {
     }
 }
 
-/// Where a point lies, in words: the coordinate that varies over the sweep.
+/// Where a point lies, in words: the coordinates that vary over the sweep.
 pub fn point_label(sweep: &SweepResult, point: &PointResult) -> String {
     let first = &sweep.points[0].point;
     let snr_varies = sweep.points.iter().any(|p| p.point.snr_db != first.snr_db);
     let lmax_varies = sweep.points.iter().any(|p| p.point.l_max != first.l_max);
-    match (snr_varies, lmax_varies) {
-        (true, false) => format!("{:.2} dB", point.point.snr_db),
-        (false, true) => format!("L_max {}", point.point.l_max),
-        _ => format!("{:.2} dB, L_max {}", point.point.snr_db, point.point.l_max),
+    let mut parts = Vec::new();
+    if snr_varies {
+        parts.push(format!("{:.2} dB", point.point.snr_db));
+    }
+    if lmax_varies {
+        parts.push(format!("L_max {}", point.point.l_max));
+    }
+    for (k, field) in sweep.fields.iter().enumerate() {
+        let varies = sweep
+            .points
+            .iter()
+            .any(|p| p.point.values[k] != first.values[k]);
+        if varies {
+            parts.push(format!("{field} = {}", point.point.values[k]));
+        }
+    }
+    if parts.is_empty() {
+        format!("{:.2} dB, L_max {}", point.point.snr_db, point.point.l_max)
+    } else {
+        parts.join(", ")
     }
 }
 
@@ -233,30 +297,21 @@ mod tests {
         // Point 2: a noisy difference around zero. Point 3: `b` higher.
         let points = vec![
             PointResult {
-                point: Point {
-                    snr_db: 0.0,
-                    l_max: 1.0,
-                },
+                point: Point::new(0.0, 1.0),
                 schemes: vec![
                     scheme("b", &[1.0, 2.0, 3.0, 4.0]),
                     scheme("t", &[2.0, 3.0, 4.0, 5.0]),
                 ],
             },
             PointResult {
-                point: Point {
-                    snr_db: 10.0,
-                    l_max: 1.0,
-                },
+                point: Point::new(10.0, 1.0),
                 schemes: vec![
                     scheme("b", &[1.0, 2.0, 3.0, 4.0]),
                     scheme("t", &[1.5, 1.5, 3.5, 3.5]),
                 ],
             },
             PointResult {
-                point: Point {
-                    snr_db: 20.0,
-                    l_max: 1.0,
-                },
+                point: Point::new(20.0, 1.0),
                 schemes: vec![
                     scheme("b", &[3.0, 3.1, 3.0, 3.1]),
                     scheme("t", &[1.0, 1.0, 1.1, 1.0]),
@@ -265,6 +320,7 @@ mod tests {
         ];
         let sweep = SweepResult {
             name: "s".into(),
+            fields: Vec::new(),
             points,
         };
         let mut experiment = Experiment::paper();

@@ -189,7 +189,7 @@ pub fn describe(e: &Experiment) -> String {
             "\n[[figure]]\nname = \"{}\"\nsweep = \"{}\"\nx = \"{}\"\ny = \"{}\"",
             f.name,
             e.sweeps[f.sweep].name,
-            f.x.key(),
+            f.x.key(&e.sweeps[f.sweep]),
             f.y.name()
         );
         if let Some(r) = &f.reference {

@@ -5,9 +5,10 @@
 //! default); every missing field takes the paper's value. Resolution checks every value
 //! once and names the offending field in its error.
 
+use super::overrides;
 use super::{
-    ComparisonSpec, Experiment, FigureSpec, IntervalSpec, Matching, Point, SchemeSpec, Sweep,
-    TrajectorySpec, TriggerSpec,
+    ComparisonSpec, Environment, Experiment, FigureSpec, IntervalSpec, Matching, Point, SchemeSpec,
+    Sweep, TrajectorySpec, TriggerSpec,
 };
 use super::{FigureX, FigureY};
 use crate::link::ChannelParams;
@@ -20,6 +21,7 @@ use nalgebra::{SMatrix, SVector};
 use serde::de::{self, Deserializer, SeqAccess, Visitor};
 use serde::{Deserialize, Serialize};
 use std::fmt;
+use std::sync::Arc;
 use thiserror::Error;
 
 /// Why an experiment file was rejected.
@@ -411,6 +413,43 @@ pub struct SweepSection {
     /// The name of a scheme whose average interval every other threshold-type scheme is
     /// calibrated to in this sweep.
     pub match_interval: Option<String>,
+    /// Fields varied beyond SNR and `L_max`, each over its values; the points are every
+    /// combination (SPEC 10: a sweep over any parameter).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub vary: Vec<VarySection>,
+}
+
+/// One varied field (or several tied to the same values) of a sweep, as written.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct VarySection {
+    /// The field's dotted path (`channel.rician_k`), or a list of paths that all take each
+    /// value (`["channel.leader_correlation", "channel.follower_correlation"]`).
+    pub field: FieldPaths,
+    /// The values, numbers as the field takes them (integers for counts).
+    pub values: Vec<toml::Value>,
+    /// The CSV column's and the figures' name for it (default: the path, or the paths
+    /// joined by `+`).
+    pub name: Option<String>,
+}
+
+/// One field path or several.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(untagged)]
+pub enum FieldPaths {
+    /// One field.
+    One(String),
+    /// Several fields, tied to the same values.
+    Tied(Vec<String>),
+}
+
+impl FieldPaths {
+    fn paths(&self) -> Vec<&str> {
+        match self {
+            FieldPaths::One(p) => vec![p.as_str()],
+            FieldPaths::Tied(ps) => ps.iter().map(String::as_str).collect(),
+        }
+    }
 }
 
 /// The traced realization of Fig. 2 as written.
@@ -434,8 +473,8 @@ pub struct FigureSection {
     pub name: String,
     /// The sweep it plots.
     pub sweep: String,
-    /// `snr_db`, `l_max` or `interval_slots`.
-    pub x: FigureX,
+    /// `snr_db`, `l_max`, `interval_slots` or the name of one of the sweep's varied fields.
+    pub x: String,
     /// `deviation`, `input_power`, `interval_slots` or `energy`.
     pub y: FigureY,
     /// Key of the paper's values to draw beside ours.
@@ -475,19 +514,12 @@ impl ExperimentFile {
             ));
         }
         check_name("name", &self.name)?;
-        let model = self.model.resolve()?;
-        let link = LinkParams {
-            leader_antennas: self.link.leader_antennas,
-            follower_antennas: self.link.follower_antennas,
-            max_power: self.link.max_power,
-            state_bound: self.link.state_bound,
-            snr_db: 0.0,
-        };
-        // The link, its models, the scenario and the horizon in slots, checked as a simulation
-        // will.
-        let model = crate::simulation::SimConfig::new(model, link, self.scenario)?
-            .with_channel(self.channel)?
-            .model;
+        let Environment {
+            model,
+            link,
+            channel,
+            scenario,
+        } = self.resolve_environment()?;
         let schemes = self.resolve_schemes()?;
         let sweeps = self.resolve_sweeps()?;
         let trajectory = self
@@ -502,10 +534,7 @@ impl ExperimentFile {
                     ));
                 }
                 Ok(TrajectorySpec {
-                    point: Point {
-                        snr_db: t.snr_db,
-                        l_max: t.l_max,
-                    },
+                    point: Point::new(t.snr_db, t.l_max),
                     realization: t.realization,
                 })
             })
@@ -521,16 +550,38 @@ impl ExperimentFile {
             runs: self.runs,
             model,
             link,
-            channel: self.channel,
-            scenario: self.scenario,
+            channel,
+            scenario,
             schemes,
             sweeps,
             trajectory,
             figures,
             comparisons,
+            file: self.clone(),
         };
         check_references(&experiment)?;
         Ok(experiment)
+    }
+
+    /// The part of the file a point may change — model, link, link models, scenario — each
+    /// checked, with the horizon in slots, as a simulation will.
+    fn resolve_environment(&self) -> Result<Environment, ExperimentError> {
+        let model = self.model.resolve()?;
+        let link = LinkParams {
+            leader_antennas: self.link.leader_antennas,
+            follower_antennas: self.link.follower_antennas,
+            max_power: self.link.max_power,
+            state_bound: self.link.state_bound,
+            snr_db: 0.0,
+        };
+        let config = crate::simulation::SimConfig::new(model, link, self.scenario)?
+            .with_channel(self.channel)?;
+        Ok(Environment {
+            model: config.model,
+            link,
+            channel: self.channel,
+            scenario: self.scenario,
+        })
     }
 
     fn resolve_schemes(&self) -> Result<Vec<SchemeSpec>, ExperimentError> {
@@ -639,18 +690,33 @@ impl ExperimentFile {
             if lmaxs.is_empty() {
                 return Err(field_error(at("l_max"), "is an empty list"));
             }
-            let count = snrs.len().saturating_mul(lmaxs.len());
+            let (fields, combinations) = self.resolve_vary(i, s)?;
+            let count = snrs
+                .len()
+                .saturating_mul(lmaxs.len())
+                .saturating_mul(combinations.len().max(1));
             if count > MAX_POINTS {
                 return Err(field_error(
                     at("snr_db"),
-                    format!("with l_max gives {count} points, more than {MAX_POINTS}"),
+                    format!("with l_max and vary gives {count} points, more than {MAX_POINTS}"),
                 ));
             }
             let mut points = Vec::with_capacity(count);
+            let mut environments = Vec::new();
             for &snr_db in &snrs {
                 for &l_max in &lmaxs {
                     check_point(&format!("sweep[{i}]"), snr_db, l_max)?;
-                    points.push(Point { snr_db, l_max });
+                    if combinations.is_empty() {
+                        points.push(Point::new(snr_db, l_max));
+                    }
+                    for (values, environment) in &combinations {
+                        points.push(Point {
+                            snr_db,
+                            l_max,
+                            values: values.clone(),
+                        });
+                        environments.push(Arc::clone(environment));
+                    }
                 }
             }
             let match_interval = match &s.match_interval {
@@ -669,9 +735,108 @@ impl ExperimentFile {
                 name: s.name.clone(),
                 points,
                 match_interval,
+                fields,
+                environments,
             });
         }
         Ok(out)
+    }
+
+    /// The names of sweep `index`'s varied fields and every combination of their values,
+    /// each with the environment it makes (checked: an unknown field, a wrong type or an
+    /// out-of-range value is an error naming the sweep, the field and the value).
+    #[allow(clippy::type_complexity)]
+    fn resolve_vary(
+        &self,
+        index: usize,
+        sweep: &SweepSection,
+    ) -> Result<(Vec<String>, Vec<(Vec<f64>, Arc<Environment>)>), ExperimentError> {
+        if sweep.vary.is_empty() {
+            return Ok((Vec::new(), Vec::new()));
+        }
+        let mut names: Vec<String> = Vec::new();
+        for (j, v) in sweep.vary.iter().enumerate() {
+            let at = |f: &str| format!("sweep[{index}].vary[{j}].{f}");
+            let paths = v.field.paths();
+            if paths.is_empty() {
+                return Err(field_error(at("field"), "names no field"));
+            }
+            for path in &paths {
+                overrides::check_path(path).map_err(|e| field_error(at("field"), e.to_string()))?;
+                if ["link.snr_db", "link.l_max"].contains(path) {
+                    return Err(field_error(
+                        at("field"),
+                        "snr_db and l_max are the sweep's own",
+                    ));
+                }
+            }
+            if v.values.is_empty() {
+                return Err(field_error(at("values"), "is an empty list"));
+            }
+            for value in &v.values {
+                if number(value).is_none() {
+                    return Err(field_error(
+                        at("values"),
+                        format!("{value} is not a number"),
+                    ));
+                }
+            }
+            let name = v.name.clone().unwrap_or_else(|| paths.join("+"));
+            check_field_name(&at("name"), &name)?;
+            if names.contains(&name) {
+                return Err(field_error(at("name"), format!("\"{name}\" is used twice")));
+            }
+            names.push(name);
+        }
+        // Every combination, the first field outermost.
+        let mut combinations: Vec<Vec<usize>> = vec![Vec::new()];
+        for v in &sweep.vary {
+            combinations = combinations
+                .into_iter()
+                .flat_map(|c| {
+                    (0..v.values.len()).map(move |k| {
+                        let mut next = c.clone();
+                        next.push(k);
+                        next
+                    })
+                })
+                .collect();
+            if combinations.len() > MAX_POINTS {
+                return Err(field_error(
+                    format!("sweep[{index}].vary"),
+                    format!("gives more than {MAX_POINTS} combinations"),
+                ));
+            }
+        }
+        combinations
+            .into_iter()
+            .map(|c| {
+                let assignments: Vec<(&str, &toml::Value)> = sweep
+                    .vary
+                    .iter()
+                    .zip(&c)
+                    .flat_map(|(v, &k)| v.field.paths().into_iter().map(move |p| (p, &v.values[k])))
+                    .collect();
+                let values: Vec<f64> = sweep
+                    .vary
+                    .iter()
+                    .zip(&c)
+                    .map(|(v, &k)| number(&v.values[k]).expect("checked above"))
+                    .collect();
+                let described = assignments
+                    .iter()
+                    .map(|(p, v)| format!("{p} = {v}"))
+                    .collect::<Vec<_>>()
+                    .join(", ");
+                let wrap = |e: ExperimentError| {
+                    field_error(format!("sweep[{index}] at {described}"), e.to_string())
+                };
+                let file = overrides::with_values(self, &assignments).map_err(wrap)?;
+                let environment = file.resolve_environment().map_err(wrap)?;
+                Ok((values, Arc::new(environment)))
+            })
+            .collect::<Result<Vec<_>, _>>()
+            .map(|c| (names, c))
     }
 
     fn resolve_figures(
@@ -706,10 +871,28 @@ impl ExperimentFile {
                     ),
                 ));
             }
+            let x = match f.x.as_str() {
+                "snr_db" => FigureX::SnrDb,
+                "l_max" => FigureX::LMax,
+                "interval_slots" => FigureX::IntervalSlots,
+                field => match sweeps[sweep].fields.iter().position(|n| n == field) {
+                    Some(k) => FigureX::Field(k),
+                    None => {
+                        return Err(field_error(
+                            at("x"),
+                            format!(
+                                "\"{field}\" is none of snr_db, l_max, interval_slots or a field sweep \"{}\" varies ({})",
+                                f.sweep,
+                                sweeps[sweep].fields.join(", ")
+                            ),
+                        ));
+                    }
+                },
+            };
             out.push(FigureSpec {
                 name: f.name.clone(),
                 sweep,
-                x: f.x,
+                x,
                 y: f.y,
                 reference: f.reference.clone(),
                 medians: f.medians.unwrap_or(true),
@@ -764,7 +947,7 @@ impl ExperimentFile {
 fn check_references(experiment: &Experiment) -> Result<(), ExperimentError> {
     let contexts = (0..experiment.sweeps.len())
         .map(Some)
-        .chain(experiment.trajectory.map(|_| None));
+        .chain(experiment.trajectory.as_ref().map(|_| None));
     for sweep in contexts {
         for (i, spec) in experiment.schemes.iter().enumerate() {
             let matching = experiment.matching(sweep, i);
@@ -821,7 +1004,9 @@ fn default_figures(sweeps: &[Sweep]) -> Vec<FigureSpec> {
     let mut out = Vec::new();
     for (i, s) in sweeps.iter().enumerate() {
         let snr_varies = s.points.iter().any(|p| p.snr_db != s.points[0].snr_db);
-        let x = if snr_varies {
+        let x = if !s.fields.is_empty() {
+            FigureX::Field(0)
+        } else if snr_varies {
             FigureX::SnrDb
         } else {
             FigureX::LMax
@@ -842,6 +1027,33 @@ fn default_figures(sweeps: &[Sweep]) -> Vec<FigureSpec> {
         }
     }
     out
+}
+
+/// A varied value as a number (an integer or a float), or `None`.
+fn number(value: &toml::Value) -> Option<f64> {
+    match value {
+        toml::Value::Integer(i) => Some(*i as f64),
+        toml::Value::Float(x) if x.is_finite() => Some(*x),
+        _ => None,
+    }
+}
+
+/// A varied field's name becomes a CSV column and an axis: letters, digits, `_`, `-`, `.`
+/// and `+`.
+fn check_field_name(field: &str, name: &str) -> Result<(), ExperimentError> {
+    let ok = !name.is_empty()
+        && name.len() <= 128
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || "_-.+".contains(c));
+    if ok {
+        Ok(())
+    } else {
+        Err(field_error(
+            field,
+            format!("\"{name}\" must be 1–128 letters, digits, '_', '-', '.' or '+'"),
+        ))
+    }
 }
 
 fn check_point(at: &str, snr_db: f64, l_max: f64) -> Result<(), ExperimentError> {

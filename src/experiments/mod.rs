@@ -19,6 +19,7 @@ pub mod comparisons;
 mod describe;
 mod file;
 mod monte_carlo;
+pub mod overrides;
 pub mod reference;
 mod spec;
 pub mod stats;
@@ -30,8 +31,8 @@ pub use monte_carlo::{
     SchemeResult, SweepResult, Trace, point_key, run_point, run_sweep, run_traced, run_trajectory,
 };
 pub use spec::{
-    ComparisonSpec, FigureSpec, FigureX, FigureY, IntervalSpec, Matching, Point, SchemeSpec, Sweep,
-    TrajectorySpec, TriggerSpec,
+    ComparisonSpec, Environment, FigureSpec, FigureX, FigureY, IntervalSpec, Matching, Point,
+    SchemeSpec, Sweep, TrajectorySpec, TriggerSpec,
 };
 
 use crate::link::ChannelParams;
@@ -72,12 +73,26 @@ pub struct Experiment {
     pub figures: Vec<FigureSpec>,
     /// The paired comparisons `report.md` answers.
     pub comparisons: Vec<ComparisonSpec>,
+    /// The file it was resolved from, for [`Experiment::with_values`].
+    file: ExperimentFile,
 }
 
 impl Experiment {
     /// Parses and validates an experiment file's text.
     pub fn from_toml(text: &str) -> Result<Self, ExperimentError> {
         ExperimentFile::parse(text)?.resolve()
+    }
+
+    /// The experiment with fields set by their dotted paths (`link.leader_antennas`,
+    /// `channel.rician_k`, …), validated exactly as the file is.
+    pub fn with_values(&self, values: &[(&str, toml::Value)]) -> Result<Self, ExperimentError> {
+        let pairs: Vec<(&str, &toml::Value)> = values.iter().map(|(p, v)| (*p, v)).collect();
+        overrides::with_values(&self.file, &pairs)?.resolve()
+    }
+
+    /// The file the experiment was resolved from (with any values set since).
+    pub fn file(&self) -> &ExperimentFile {
+        &self.file
     }
 
     /// The paper's experiment ([`PAPER_EXPERIMENT`]).

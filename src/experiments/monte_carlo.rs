@@ -10,13 +10,14 @@
 
 use super::calibration::{Calibration, calibrate};
 use super::stats::{Accumulator, Summary};
-use super::{Experiment, Matching, Point, SchemeSpec};
+use super::{Environment, Experiment, Matching, Point, SchemeSpec};
 use crate::simulation::{
-    RealizationSeed, RunMetrics, Scheme, SimConfig, SimError, SlotRecord, TriggerPolicy, simulate,
-    simulate_with_trace,
+    LinkParams, RealizationSeed, RunMetrics, Scheme, SimConfig, SimError, SlotRecord,
+    TriggerPolicy, simulate, simulate_with_trace,
 };
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 use thiserror::Error;
 
 /// A realization failed (boxed: the details are large and errors are rare).
@@ -124,6 +125,8 @@ pub struct PointResult {
 pub struct SweepResult {
     /// The sweep's name.
     pub name: String,
+    /// The fields it varies beyond SNR and `L_max` ([`super::Sweep::fields`]).
+    pub fields: Vec<String>,
     /// One result per point, in order.
     pub points: Vec<PointResult>,
 }
@@ -205,6 +208,7 @@ pub fn run_sweep(
     }
     Ok(SweepResult {
         name: experiment.sweeps[sweep].name.clone(),
+        fields: experiment.sweeps[sweep].fields.clone(),
         points,
     })
 }
@@ -217,8 +221,12 @@ pub fn run_point(
     point: usize,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<PointResult, RunError> {
-    let p = experiment.sweeps[sweep].points[point];
-    let config = config_at(experiment, &p);
+    let p = experiment.sweeps[sweep].points[point].clone();
+    let config = config_at(
+        experiment,
+        &p,
+        experiment.sweeps[sweep].environments.get(point),
+    );
     let key = point_key(sweep, point);
     let sweep_name = &experiment.sweeps[sweep].name;
     let realizations = |scheme: &Scheme, spec: &SchemeSpec, counted: bool| {
@@ -327,7 +335,7 @@ fn in_stages(
 /// Runs the traced realization of Fig. 2 for every scheme; matched intervals and
 /// calibrated thresholds come from the same realization of the scheme they match.
 pub fn run_trajectory(experiment: &Experiment) -> Result<Option<Vec<Trace>>, RunError> {
-    let Some(spec) = experiment.trajectory else {
+    let Some(spec) = &experiment.trajectory else {
         return Ok(None);
     };
     let seed = RealizationSeed {
@@ -367,7 +375,7 @@ pub fn run_traced(
     sweep: Option<usize>,
     replay: &Replay,
 ) -> Result<Vec<Option<(RunMetrics, Trace)>>, RunError> {
-    let config = config_at(experiment, point);
+    let config = config_at(experiment, point, None);
     let sweep_name = sweep.map_or("trajectory", |s| experiment.sweeps[s].name.as_str());
     // The schemes to run: all, or the one asked for and the reference it needs.
     let needed: Vec<bool> = (0..experiment.schemes.len())
@@ -452,14 +460,30 @@ fn failed(
     })
 }
 
-fn config_at(experiment: &Experiment, p: &Point) -> SimConfig {
-    let mut link = experiment.link;
-    link.snr_db = p.snr_db;
+/// The configuration of point `p`: the experiment's, or the point's own environment when its
+/// sweep varies fields; the SNR is the point's.
+fn config_at(
+    experiment: &Experiment,
+    p: &Point,
+    environment: Option<&Arc<Environment>>,
+) -> SimConfig {
+    let (model, link, channel, scenario) = match environment {
+        Some(e) => (&e.model, e.link, e.channel, e.scenario),
+        None => (
+            &experiment.model,
+            experiment.link,
+            experiment.channel,
+            experiment.scenario,
+        ),
+    };
     SimConfig {
-        model: experiment.model.clone(),
-        link,
-        channel: experiment.channel,
-        scenario: experiment.scenario,
+        model: model.clone(),
+        link: LinkParams {
+            snr_db: p.snr_db,
+            ..link
+        },
+        channel,
+        scenario,
     }
 }
 

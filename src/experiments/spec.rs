@@ -1,9 +1,13 @@
 //! The resolved parts of an experiment: schemes, points, sweeps, figures and comparisons,
 //! each valid once it exists (the file's resolution checks them).
 
-use crate::simulation::{PrecoderKind, Scheme, TriggerPolicy};
+use crate::link::ChannelParams;
+use crate::model::Model;
+use crate::scenario::Scenario;
+use crate::simulation::{LinkParams, PrecoderKind, Scheme, TriggerPolicy};
 use crate::trigger::DriftForm;
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// A scheme of an experiment: a trigger rule and a precoder.
 #[derive(Debug, Clone, PartialEq)]
@@ -100,28 +104,75 @@ pub enum IntervalSpec {
 }
 
 /// One operating point.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Point {
     /// SNR in dB.
     pub snr_db: f64,
     /// Event-trigger threshold.
     pub l_max: f64,
+    /// The values of the sweep's varied fields ([`Sweep::fields`]) at this point.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub values: Vec<f64>,
+}
+
+impl Point {
+    /// A point that varies no field.
+    pub fn new(snr_db: f64, l_max: f64) -> Self {
+        Self {
+            snr_db,
+            l_max,
+            values: Vec::new(),
+        }
+    }
+}
+
+/// What a point may change of an experiment: the model, the link, its models and the
+/// scenario (the fields a sweep varies), all validated.
+#[derive(Debug, Clone)]
+pub struct Environment {
+    /// The model of Table I.
+    pub model: Model,
+    /// The link (its `snr_db` is the point's).
+    pub link: LinkParams,
+    /// The link models.
+    pub channel: ChannelParams,
+    /// The leader's path.
+    pub scenario: Scenario,
 }
 
 /// A named list of points.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct Sweep {
     /// Name; results go to `NAME.csv`.
     pub name: String,
-    /// The points, in file order (SNR outer, `L_max` inner).
+    /// The points, in file order (SNR outer, `L_max`, then the varied fields in order).
     pub points: Vec<Point>,
     /// In this sweep every other threshold-type scheme is calibrated to the interval of the
     /// scheme with this index (SPEC 11).
     pub match_interval: Option<usize>,
+    /// The names of the fields (or tied groups of fields) the sweep varies beyond SNR and
+    /// `L_max`, e.g. `channel.rician_k`: each gets a CSV column.
+    pub fields: Vec<String>,
+    /// Each point's environment when the sweep varies fields (empty otherwise: the
+    /// experiment's own).
+    pub environments: Vec<Arc<Environment>>,
+}
+
+impl PartialEq for Sweep {
+    /// Environments follow from the fields and the points' values, so they are not compared.
+    fn eq(&self, other: &Self) -> bool {
+        (&self.name, &self.points, self.match_interval, &self.fields)
+            == (
+                &other.name,
+                &other.points,
+                other.match_interval,
+                &other.fields,
+            )
+    }
 }
 
 /// The traced realization (Fig. 2).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct TrajectorySpec {
     /// Its operating point.
     pub point: Point,
@@ -130,8 +181,7 @@ pub struct TrajectorySpec {
 }
 
 /// What a figure plots on its horizontal axis.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FigureX {
     /// The SNR in dB.
     SnrDb,
@@ -139,6 +189,8 @@ pub enum FigureX {
     LMax,
     /// Each scheme's average interval `ΔT/T_s` at the point (Fig. 4).
     IntervalSlots,
+    /// The sweep's varied field with this index ([`Sweep::fields`]).
+    Field(usize),
 }
 
 /// What a figure plots on its vertical axis.
@@ -156,12 +208,24 @@ pub enum FigureY {
 }
 
 impl FigureX {
-    /// The axis's name in experiment files.
-    pub fn key(self) -> &'static str {
+    /// The axis's name in experiment files (a varied field by its name in `sweep`).
+    pub fn key(self, sweep: &Sweep) -> &str {
         match self {
             FigureX::SnrDb => "snr_db",
             FigureX::LMax => "l_max",
             FigureX::IntervalSlots => "interval_slots",
+            FigureX::Field(i) => &sweep.fields[i],
+        }
+    }
+
+    /// The horizontal coordinate of `point` (`None` for the per-scheme interval, which the
+    /// scheme's result gives).
+    pub fn of(self, point: &Point) -> Option<f64> {
+        match self {
+            FigureX::SnrDb => Some(point.snr_db),
+            FigureX::LMax => Some(point.l_max),
+            FigureX::IntervalSlots => None,
+            FigureX::Field(i) => Some(point.values[i]),
         }
     }
 }

@@ -25,7 +25,8 @@ fn opt(v: Option<f64>) -> String {
 pub const CALIBRATED_COLUMN: &str = "calibrated_l_max";
 
 /// One row per (point, scheme): the statistics of SPEC 9. `energy` is the mean radiated
-/// energy per realization.
+/// energy per realization. A sweep over other fields adds a column per field with the
+/// point's value, and one with calibrated thresholds the `calibrated_l_max` column.
 pub fn sweep_table(sweep: &SweepResult) -> String {
     let calibrated = sweep
         .points
@@ -33,6 +34,11 @@ pub fn sweep_table(sweep: &SweepResult) -> String {
         .flat_map(|p| &p.schemes)
         .any(|s| s.calibration.is_some());
     let mut out = String::from(SWEEP_HEADER);
+    // One column per varied field (SPEC 10), named by the field.
+    for field in &sweep.fields {
+        out.push(',');
+        out.push_str(field);
+    }
     if calibrated {
         out.push(',');
         out.push_str(CALIBRATED_COLUMN);
@@ -59,6 +65,9 @@ pub fn sweep_table(sweep: &SweepResult) -> String {
                 s.energy.mean,
             )
             .expect("writing to a String");
+            for value in &point.point.values {
+                let _ = write!(out, ",{value}");
+            }
             if calibrated {
                 out.push(',');
                 out.push_str(&opt(s.calibration.as_ref().map(|c| c.l_max)));

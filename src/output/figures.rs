@@ -46,13 +46,13 @@ pub struct Figure {
     /// File stem.
     pub name: String,
     /// Horizontal-axis label (plain text).
-    pub x_label: &'static str,
+    pub x_label: String,
     /// Vertical-axis label (plain text).
-    pub y_label: &'static str,
+    pub y_label: String,
     /// Horizontal-axis label (LaTeX).
-    pub x_label_tex: &'static str,
+    pub x_label_tex: String,
     /// Vertical-axis label (LaTeX).
-    pub y_label_tex: &'static str,
+    pub y_label_tex: String,
     /// The curves.
     pub series: Vec<Series>,
 }
@@ -97,11 +97,15 @@ pub(super) const TEX_COLORS: [&str; 10] = [
     "black",
 ];
 
-fn labels(x: FigureX, y: FigureY) -> [&'static str; 4] {
+fn labels(x: FigureX, y: FigureY, fields: &[String]) -> [String; 4] {
     let (xl, xt) = match x {
-        FigureX::SnrDb => ("SNR (dB)", "SNR (dB)"),
-        FigureX::LMax => ("L_max", "$L_\\mathrm{max}$"),
-        FigureX::IntervalSlots => ("ΔT/Ts", "$\\Delta T/T_\\mathrm{s}$"),
+        FigureX::SnrDb => ("SNR (dB)".into(), "SNR (dB)".into()),
+        FigureX::LMax => ("L_max".into(), "$L_\\mathrm{max}$".into()),
+        FigureX::IntervalSlots => ("ΔT/Ts".into(), "$\\Delta T/T_\\mathrm{s}$".into()),
+        FigureX::Field(i) => (
+            fields[i].clone(),
+            format!("\\texttt{{{}}}", fields[i].replace('_', "\\_")),
+        ),
     };
     let (yl, yt) = match y {
         FigureY::Deviation => ("eᵀPe", "$\\mathbf{e}^T \\mathbf{P} \\mathbf{e}$"),
@@ -109,12 +113,12 @@ fn labels(x: FigureX, y: FigureY) -> [&'static str; 4] {
         FigureY::IntervalSlots => ("ΔT/Ts", "$\\Delta T/T_\\mathrm{s}$"),
         FigureY::Energy => ("radiated energy", "radiated energy"),
     };
-    [xl, yl, xt, yt]
+    [xl, yl.into(), xt, yt.into()]
 }
 
 /// The figure `spec` from its sweep's results, with the paper's values if it names them.
 pub fn sweep_figure(spec: &FigureSpec, sweep: &SweepResult) -> Figure {
-    let [x_label, y_label, x_label_tex, y_label_tex] = labels(spec.x, spec.y);
+    let [x_label, y_label, x_label_tex, y_label_tex] = labels(spec.x, spec.y, &sweep.fields);
     let scheme_names: Vec<&str> = sweep
         .points
         .first()
@@ -126,11 +130,7 @@ pub fn sweep_figure(spec: &FigureSpec, sweep: &SweepResult) -> Figure {
         let mut median = Vec::new();
         for point in &sweep.points {
             let s = &point.schemes[k];
-            let x = match spec.x {
-                FigureX::SnrDb => Some(point.point.snr_db),
-                FigureX::LMax => Some(point.point.l_max),
-                FigureX::IntervalSlots => s.interval_slots(),
-            };
+            let x = spec.x.of(&point.point).or_else(|| s.interval_slots());
             if let (Some(x), Some((y, ci, med))) = (x, s.metric(spec.y)) {
                 mean.push((x, y, ci));
                 if let Some(m) = med {
@@ -208,10 +208,10 @@ pub fn trajectory_figure(name: &str, traces: &[Trace]) -> Figure {
     }
     Figure {
         name: name.into(),
-        x_label: "time (s)",
-        y_label: "s_y (m)",
-        x_label_tex: "time (s)",
-        y_label_tex: "$s_y$ (m)",
+        x_label: "time (s)".into(),
+        y_label: "s_y (m)".into(),
+        x_label_tex: "time (s)".into(),
+        y_label_tex: "$s_y$ (m)".into(),
         series,
     }
 }
@@ -358,8 +358,8 @@ where
         .map_err(err)?;
     chart
         .configure_mesh()
-        .x_desc(fig.x_label)
-        .y_desc(fig.y_label)
+        .x_desc(fig.x_label.as_str())
+        .y_desc(fig.y_label.as_str())
         .label_style(("sans-serif", 17))
         .axis_desc_style(("sans-serif", 19))
         .light_line_style(WHITE.mix(0.0))

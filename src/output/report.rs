@@ -306,6 +306,7 @@ fn write_figure_table(
         FigureX::SnrDb => "SNR (dB)",
         FigureX::LMax => "L_max",
         FigureX::IntervalSlots => "ΔT/Ts",
+        FigureX::Field(i) => sweep.fields[i].as_str(),
     };
     let _ = writeln!(
         t,
@@ -322,11 +323,7 @@ fn write_figure_table(
     );
     for p in &sweep.points {
         for s in &p.schemes {
-            let x = match fig.x {
-                FigureX::SnrDb => Some(p.point.snr_db),
-                FigureX::LMax => Some(p.point.l_max),
-                FigureX::IntervalSlots => s.interval_slots(),
-            };
+            let x = fig.x.of(&p.point).or_else(|| s.interval_slots());
             let Some((mean, ci, median)) = s.metric(fig.y) else {
                 continue;
             };
