@@ -86,3 +86,72 @@ fn realizations_allocate_nothing() {
         assert_eq!(count, 1);
     }
 }
+
+/// The link models of SPEC 10 allocate nothing per slot: a realization of 2·10⁴ slots makes
+/// exactly as many allocations as one of 10⁴ (their setup, e.g. the Kronecker roots, is done
+/// once, before the loop).
+#[test]
+fn link_models_allocate_nothing_per_slot() {
+    use eventmimo::link::{ChannelParams, GilbertElliott};
+    let models = [
+        ChannelParams {
+            rician_k: Some(3.0),
+            ..ChannelParams::default()
+        },
+        ChannelParams {
+            leader_correlation: 0.5,
+            follower_correlation: 0.7,
+            ..ChannelParams::default()
+        },
+        ChannelParams {
+            time_correlation: Some(0.9),
+            csi_delay: 2,
+            ..ChannelParams::default()
+        },
+        ChannelParams {
+            csi_error: 0.2,
+            ..ChannelParams::default()
+        },
+        ChannelParams {
+            erasure_probability: 0.3,
+            ..ChannelParams::default()
+        },
+        ChannelParams {
+            gilbert_elliott: Some(GilbertElliott {
+                good_to_bad: 0.1,
+                bad_to_good: 0.3,
+                loss_good: 0.0,
+                loss_bad: 1.0,
+            }),
+            ..ChannelParams::default()
+        },
+    ];
+    for channel in models {
+        let count = |horizon: f64| {
+            let scenario = Scenario {
+                horizon,
+                ..Scenario::default()
+            };
+            let link = LinkParams {
+                snr_db: 0.0,
+                ..LinkParams::default()
+            };
+            let config = SimConfig::new(eventmimo::model::Model::paper(), link, scenario)
+                .unwrap()
+                .with_channel(channel)
+                .unwrap();
+            let mut transmissions = 0;
+            let n = allocations_during(|| {
+                transmissions = simulate(&config, &Scheme::proposed(0.5), 1)
+                    .unwrap()
+                    .metrics
+                    .transmissions
+            });
+            (n, transmissions)
+        };
+        let (short, sent_short) = count(1000.0);
+        let (long, sent_long) = count(2000.0);
+        assert!(sent_long > sent_short + 1000, "{channel:?}");
+        assert_eq!(short, long, "{channel:?}: allocations grow with the slots");
+    }
+}

@@ -578,3 +578,109 @@ fn bad_matches_and_comparisons() {
         &["sweep[1].name", "reserved"],
     );
 }
+
+/// Sweeps over fields (SPEC 10) reject what the file would: an unknown field, a field outside
+/// the settable sections, and values out of range — ρ ≥ 1, p > 1, K < 0, σ_e² outside [0, 1) —
+/// each named with the sweep and the value.
+#[test]
+fn bad_varied_fields() {
+    let sweep = |vary: &str| {
+        format!(
+            "{}\n[[sweep]]\nname = \"v\"\nsnr_db = 10.0\nl_max = 1.0\nvary = [{vary}]\n",
+            PAPER_EXPERIMENT
+        )
+    };
+    for (name, vary, expected) in [
+        (
+            "unknown field",
+            "{ field = \"channel.rician_kk\", values = [1] }",
+            vec!["rician_kk"],
+        ),
+        (
+            "outside the sections",
+            "{ field = \"runs\", values = [3] }",
+            vec!["sweep[2].vary[0].field", "runs"],
+        ),
+        (
+            "ρ ≥ 1",
+            "{ field = \"channel.leader_correlation\", values = [0.5, 1.0] }",
+            vec!["channel.leader_correlation", "1"],
+        ),
+        (
+            "time ρ ≥ 1",
+            "{ field = \"channel.time_correlation\", values = [1.0] }",
+            vec!["channel.time_correlation"],
+        ),
+        (
+            "p > 1",
+            "{ field = \"channel.erasure_probability\", values = [1.5] }",
+            vec!["channel.erasure_probability", "1.5"],
+        ),
+        (
+            "K < 0",
+            "{ field = \"channel.rician_k\", values = [-1] }",
+            vec!["channel.rician_k", "-1"],
+        ),
+        (
+            "σ_e² = 1",
+            "{ field = \"channel.csi_error\", values = [1.0] }",
+            vec!["channel.csi_error"],
+        ),
+        (
+            "σ_e² < 0",
+            "{ field = \"channel.csi_error\", values = [-0.1] }",
+            vec!["channel.csi_error"],
+        ),
+        (
+            "not a number",
+            "{ field = \"channel.csi_error\", values = [\"x\"] }",
+            vec!["sweep[2].vary[0].values"],
+        ),
+        (
+            "antennas out of range",
+            "{ field = \"link.leader_antennas\", values = [0] }",
+            vec!["link.leader_antennas"],
+        ),
+        (
+            "a float for a count",
+            "{ field = \"link.leader_antennas\", values = [2.5] }",
+            vec!["link.leader_antennas"],
+        ),
+        (
+            "empty values",
+            "{ field = \"channel.csi_error\", values = [] }",
+            vec!["sweep[2].vary[0].values", "empty"],
+        ),
+    ] {
+        rejects(name, &sweep(vary), &expected);
+    }
+    // The channel section itself is checked the same way.
+    let with_channel = |body: &str| {
+        PAPER_EXPERIMENT.replacen("[[scheme]]", &format!("[channel]\n{body}\n\n[[scheme]]"), 1)
+    };
+    rejects(
+        "delay without time correlation",
+        &with_channel("csi_delay = 2"),
+        &["channel.csi_delay", "time correlation"],
+    );
+    rejects(
+        "both K forms",
+        &with_channel("rician_k = 1\nrician_k_db = 0"),
+        &["channel.rician_k_db"],
+    );
+    rejects(
+        "one angle",
+        &with_channel("rician_k = 1\nleader_angle_deg = 30"),
+        &["channel.follower_angle_deg"],
+    );
+    rejects(
+        "a frozen chain",
+        &with_channel("[channel.gilbert_elliott]\ngood_to_bad = 0\nbad_to_good = 0"),
+        &["channel.gilbert_elliott.bad_to_good"],
+    );
+    rejects(
+        "unknown channel key",
+        &with_channel("rician = 3"),
+        &["rician"],
+    );
+}

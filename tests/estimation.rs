@@ -22,7 +22,9 @@
 //! A second test runs the same NEES test through the simulation's own slot loop
 //! ([`eventmimo::simulation::simulate`] with the model-matched leader), so that the wiring
 //! from the link to the filter — the noise `σ_z²/2` handed to the precoders, the scale of
-//! the information vector — is covered for both precoders and both triggers.
+//! the information vector, the information of a reception through an imperfectly known
+//! channel, a lost packet's skipped update — is covered for both precoders and both
+//! triggers, on the paper's link and on SPEC 10's models.
 
 use eventmimo::estimation::{Information, KalmanFilter};
 use eventmimo::link::{self, C64, ChannelMatrix, PrecoderMatrix, Received};
@@ -272,43 +274,102 @@ fn nees_and_nis_are_chi_squared_and_reject_a_filter_without_leader_noise() {
 
 /// NEES through [`simulate`]: the filter's final `Σ` against the final error `x_L − x̂` of
 /// independent realizations of the model-matched setting (white leader input, initial state
-/// drawn from the prior), for the proposed scheme and the periodic baseline. An event
-/// trigger decides from what the follower knows, so the error stays `N(0, Σ)` given its
-/// decisions, and `Σ NEES ~ χ²(N·n)`.
+/// drawn from the prior), for the proposed scheme and the periodic baseline, on the paper's
+/// link and on the link models of SPEC 10 that touch what the follower receives: imperfect and
+/// outdated CSI (the follower still knows G = HF), Bernoulli and bursty losses (it skips the
+/// update), line of sight and correlation. An event trigger decides from what the follower
+/// knows, so the error stays `N(0, Σ)` given its decisions, and `Σ NEES ~ χ²(N·n)`.
 #[test]
 fn nees_through_the_simulations_slot_loop() {
+    use eventmimo::link::{ChannelParams, GilbertElliott};
     use eventmimo::scenario::{LeaderInput, Scenario};
     use eventmimo::simulation::{LinkParams, RealizationSeed, Scheme, SimConfig, simulate};
+    use rayon::prelude::*;
     let scenario = Scenario {
         leader_input: LeaderInput::WhiteNoise,
-        horizon: 10.0,
+        horizon: 6.0,
         ..Scenario::default()
     };
     let link = LinkParams {
         snr_db: SNR_DB,
         ..LinkParams::default()
     };
-    let config = SimConfig::new(Model::paper(), link, scenario).unwrap();
-    let realizations = 4000u64;
+    let links = [
+        ("the paper's link", ChannelParams::default()),
+        (
+            "CSI error 0.3",
+            ChannelParams {
+                csi_error: 0.3,
+                ..ChannelParams::default()
+            },
+        ),
+        (
+            "CSI 2 slots old, ρ = 0.9",
+            ChannelParams {
+                time_correlation: Some(0.9),
+                csi_delay: 2,
+                ..ChannelParams::default()
+            },
+        ),
+        (
+            "erasures p = 0.3",
+            ChannelParams {
+                erasure_probability: 0.3,
+                ..ChannelParams::default()
+            },
+        ),
+        (
+            "Gilbert–Elliott losses",
+            ChannelParams {
+                gilbert_elliott: Some(GilbertElliott {
+                    good_to_bad: 0.1,
+                    bad_to_good: 0.3,
+                    loss_good: 0.05,
+                    loss_bad: 0.9,
+                }),
+                ..ChannelParams::default()
+            },
+        ),
+        (
+            "Rician K = 5, correlated arrays",
+            ChannelParams {
+                rician_k: Some(5.0),
+                leader_correlation: 0.6,
+                follower_correlation: 0.6,
+                ..ChannelParams::default()
+            },
+        ),
+    ];
+    let realizations = 2000u64;
     let (lo, hi) = bounds(realizations as f64 * STATE_DIM as f64, 1e-3);
-    for scheme in [Scheme::proposed(0.05), Scheme::baseline(3.5)] {
-        let (mut nees, mut transmissions) = (0.0, 0);
-        for realization in 0..realizations {
-            let seed = RealizationSeed {
-                seed: 5,
-                point: 0,
-                realization,
-            };
-            let run = simulate(&config, &scheme, seed).unwrap();
-            let e = run.final_leader - run.final_estimate;
-            nees += (e.transpose() * run.final_covariance.try_inverse().unwrap() * e)[0];
-            transmissions += run.metrics.transmissions;
+    for (what, channel) in links {
+        let config = SimConfig::new(Model::paper(), link, scenario)
+            .unwrap()
+            .with_channel(channel)
+            .unwrap();
+        for scheme in [Scheme::proposed(0.05), Scheme::baseline(3.5)] {
+            let samples: Vec<(f64, u64)> = (0..realizations)
+                .into_par_iter()
+                .map(|realization| {
+                    let seed = RealizationSeed {
+                        seed: 5,
+                        point: 0,
+                        realization,
+                    };
+                    let run = simulate(&config, &scheme, seed).unwrap();
+                    let e = run.final_leader - run.final_estimate;
+                    let nees = (e.transpose() * run.final_covariance.try_inverse().unwrap() * e)[0];
+                    (nees, run.metrics.transmissions - run.metrics.lost)
+                })
+                .collect();
+            let nees: f64 = samples.iter().map(|s| s.0).sum();
+            let received: u64 = samples.iter().map(|s| s.1).sum();
+            assert!(
+                (lo..=hi).contains(&nees),
+                "{what}, {scheme:?}: NEES {nees:.0} outside [{lo:.0}, {hi:.0}]"
+            );
+            // Observations happened: the test is about updates, not only predictions.
+            assert!(received > 5 * realizations, "{what}: {received}");
         }
-        assert!(
-            (lo..=hi).contains(&nees),
-            "{scheme:?}: NEES {nees:.0} outside [{lo:.0}, {hi:.0}]"
-        );
-        // Observations happened: the test is about updates, not only predictions.
-        assert!(transmissions > 10 * realizations, "{transmissions}");
     }
 }

@@ -269,3 +269,49 @@ fn event_with_a_drift_test_that_always_passes_is_the_threshold_trigger() {
     assert_ne!(with_drift.metrics, plain.metrics);
     assert!(with_drift.metrics.transmissions < plain.metrics.transmissions);
 }
+
+/// A lost transmission (SPEC 10's erasures) is sent — it counts, and radiates its energy —
+/// but not received: the estimate stays at its prediction `A x̂` in that slot, while every
+/// received transmission moves it.
+#[test]
+fn a_lost_transmission_spends_energy_and_leaves_the_estimate() {
+    use eventmimo::link::ChannelParams;
+    let c = SimConfig::paper(10.0)
+        .with_channel(ChannelParams {
+            erasure_probability: 0.4,
+            ..ChannelParams::default()
+        })
+        .unwrap();
+    let a = Model::paper().a;
+    let run = simulate_with_trace(&c, &Scheme::proposed(1.0), 2).unwrap();
+    let trace = run.trace.unwrap();
+    let (mut lost, mut received) = (0, 0);
+    for w in trace.windows(2) {
+        let (before, now) = (&w[0], &w[1]);
+        let predicted = a * before.estimate;
+        let moved = (now.estimate - predicted).norm() / predicted.norm().max(1e-300);
+        if now.lost {
+            assert!(now.transmitted && now.transmit_power > 0.0);
+            assert!(
+                moved < 1e-12,
+                "slot {}: the estimate moved by {moved}",
+                now.slot
+            );
+            lost += 1;
+        } else if now.transmitted {
+            assert!(
+                moved > 1e-9,
+                "slot {}: a reception left the estimate",
+                now.slot
+            );
+            received += 1;
+        } else {
+            assert!(moved < 1e-12);
+        }
+    }
+    assert!(lost > 5 && received > 5, "lost {lost}, received {received}");
+    assert_eq!(
+        run.metrics.lost,
+        trace.iter().filter(|r| r.lost).count() as u64
+    );
+}

@@ -35,6 +35,16 @@ pub struct GaussMarkovLaw<NF, NL> {
     dims: PhantomData<(NF, NL)>,
 }
 
+impl<NF, NL> GaussMarkovLaw<NF, NL> {
+    /// The law with lag-one correlation `rho` (`|ρ| ≤ 1`).
+    pub fn new(rho: f64) -> Self {
+        Self {
+            rho,
+            dims: PhantomData,
+        }
+    }
+}
+
 fn add_noise<NF: Dim, NL: Dim>(
     out: &mut ChannelMatrix<NF, NL>,
     std: f64,
@@ -120,10 +130,7 @@ where
     /// `nf × nl` antennas.
     pub fn new(rho: f64, horizon: u64, nf: NF, nl: NL) -> Self {
         let blank = ChannelMatrix::<NF, NL>::from_element_generic(nf, nl, C64::new(0.0, 0.0));
-        let law = GaussMarkovLaw {
-            rho,
-            dims: PhantomData,
-        };
+        let law = GaussMarkovLaw::new(rho);
         Self {
             process: KeyedMarkov::new(law, Purpose::ChannelProcess, horizon, blank),
         }

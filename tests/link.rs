@@ -1,0 +1,459 @@
+//! The link models of SPEC 10 against their closed forms, by Monte Carlo within stated
+//! standard errors: Rician mean and power, Kronecker covariance, Gauss–Markov autocorrelation
+//! and its exact d-slot step, the CSI error's covariance, Gilbert–Elliott loss rate and burst
+//! length; and the properties the simulation relies on: each model keeps to its own stream,
+//! both schemes of a realization see one channel process.
+
+use eventmimo::link::{
+    C64, ChannelMatrix, ChannelModel, ChannelParams, Csi, Erasures, GaussMarkovLaw, GilbertElliott,
+    bridge::MarkovLaw, doppler_correlation, exponential_correlation, steering,
+};
+use eventmimo::streams::{Purpose, RealizationSeed, Streams};
+use nalgebra::{DMatrix, Dyn, U8};
+use rand::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+fn streams(realization: u64) -> Streams {
+    Streams::new(RealizationSeed {
+        seed: 17,
+        point: 0,
+        realization,
+    })
+}
+
+/// A channel model built from `[channel]` parameters for 8×8 arrays over 64 slots.
+fn model(params: ChannelParams) -> impl ChannelModel<U8, U8> {
+    params.validate(0.1).unwrap();
+    params.fading(0.1, 64, U8, U8)
+}
+
+fn zero() -> ChannelMatrix<U8, U8> {
+    ChannelMatrix::<U8, U8>::zeros()
+}
+
+/// Rician with fixed angles: the mean is the line-of-sight term √(K/(K+1)) a_F a_Lᴴ and
+/// E|h|² = 1, per entry, over 20 000 realizations (standard errors: √((1/(K+1))/(2N)) per
+/// part of the mean, and the sample power's, from |h|²'s own spread).
+#[test]
+fn rician_mean_is_the_line_of_sight_and_power_is_one() {
+    let k = 3.0;
+    let (leader, follower) = (20.0f64, -35.0f64);
+    let params = ChannelParams {
+        rician_k: Some(k),
+        leader_angle_deg: Some(leader),
+        follower_angle_deg: Some(follower),
+        ..ChannelParams::default()
+    };
+    let mut m = model(params);
+    let n = 20_000;
+    let mut mean = DMatrix::<C64>::zeros(8, 8);
+    let (mut power, mut power2) = (0.0, 0.0);
+    let mut h = zero();
+    for r in 0..n {
+        let s = streams(r);
+        m.start(&s);
+        m.draw(5, &s, &mut h);
+        for i in 0..8 {
+            for j in 0..8 {
+                mean[(i, j)] += h[(i, j)] / n as f64;
+                let p = h[(i, j)].norm_sqr();
+                power += p / (64 * n) as f64;
+                power2 += p * p / (64 * n) as f64;
+            }
+        }
+    }
+    let se_part = (1.0 / (k + 1.0) / (2.0 * n as f64)).sqrt();
+    let los = (k / (k + 1.0)).sqrt();
+    for i in 0..8 {
+        for j in 0..8 {
+            let expected =
+                steering(follower.to_radians(), i) * steering(leader.to_radians(), j).conj() * los;
+            let d = mean[(i, j)] - expected;
+            assert!(
+                d.re.abs() < 5.0 * se_part && d.im.abs() < 5.0 * se_part,
+                "({i},{j}): {d}"
+            );
+        }
+    }
+    let se_power = ((power2 - power * power) / (64 * n) as f64).sqrt();
+    assert!(
+        (power - 1.0).abs() < 5.0 * se_power,
+        "E|h|² = {power} ± {se_power}"
+    );
+}
+
+/// Random angles per realization: the power is still one, and the mean vanishes (the
+/// phases average out over uniformly drawn angles).
+#[test]
+fn rician_with_random_angles_keeps_unit_power() {
+    let mut m = model(ChannelParams {
+        rician_k_db: Some(10.0),
+        ..ChannelParams::default()
+    });
+    let n = 5000;
+    let (mut power, mut h) = (0.0, zero());
+    for r in 0..n {
+        let s = streams(r);
+        m.start(&s);
+        m.draw(1, &s, &mut h);
+        power += h.norm_squared() / (64 * n) as f64;
+    }
+    assert!((power - 1.0).abs() < 0.02, "{power}");
+}
+
+/// Kronecker: the covariance of vec H is R_Lᵀ ⊗ R_F, entry by entry, within 5 standard
+/// errors (a sample covariance of unit-variance complex entries has standard error ≤ 1/√N).
+#[test]
+fn kronecker_covariance_is_the_kronecker_product() {
+    let (rho_l, rho_f) = (0.7, 0.4);
+    let mut m = model(ChannelParams {
+        leader_correlation: rho_l,
+        follower_correlation: rho_f,
+        ..ChannelParams::default()
+    });
+    let n = 20_000;
+    let mut cov = DMatrix::<C64>::zeros(64, 64);
+    let mut h = zero();
+    for r in 0..n {
+        let s = streams(r);
+        m.start(&s);
+        m.draw(3, &s, &mut h);
+        let v = DMatrix::from_column_slice(64, 1, h.as_slice());
+        cov += &v * v.adjoint() / C64::new(n as f64, 0.0);
+    }
+    let expected = exponential_correlation(rho_l, 8)
+        .transpose()
+        .kronecker(&exponential_correlation(rho_f, 8));
+    let se = 1.0 / (n as f64).sqrt();
+    for i in 0..64 {
+        for j in 0..64 {
+            let d = cov[(i, j)] - C64::new(expected[(i, j)], 0.0);
+            assert!(
+                d.norm() < 5.0 * se * 2f64.sqrt(),
+                "({i},{j}): {} vs {}",
+                cov[(i, j)],
+                expected[(i, j)]
+            );
+        }
+    }
+}
+
+/// J₀ at known values (Abramowitz & Stegun, Table 9.1): J₀(0) = 1, J₀(1) = 0.7651976866,
+/// J₀(2.404825557695773) = 0 (its first zero), J₀(5) = −0.1775967713; and ρ = J₀(2π f_D T_s).
+#[test]
+fn doppler_correlation_is_bessel_j0() {
+    let j0 = |x: f64| doppler_correlation(x / (2.0 * std::f64::consts::PI), 1.0);
+    assert_eq!(j0(0.0), 1.0);
+    assert!((j0(1.0) - 0.7651976865579666).abs() < 1e-12);
+    assert!(j0(2.404825557695773).abs() < 1e-12);
+    assert!((j0(5.0) + 0.1775967713143383).abs() < 1e-12);
+    // 5 Hz at T_s = 0.1 s is 1/(2T_s): ρ = J₀(π) = −0.3042.
+    assert!((doppler_correlation(5.0, 0.1) + 0.30424217764409).abs() < 1e-10);
+}
+
+/// Gauss–Markov through the fading model: the autocorrelation at lags 1…5 is ρ^d within 5
+/// standard errors, whatever slots were asked for before (queries in a shuffled order give
+/// the same channels).
+#[test]
+fn gauss_markov_autocorrelation_is_rho_to_the_lag() {
+    let rho = 0.8;
+    let mut m = model(ChannelParams {
+        time_correlation: Some(rho),
+        ..ChannelParams::default()
+    });
+    let n = 4000;
+    let mut sums = [C64::new(0.0, 0.0); 6];
+    let (mut h0, mut hd) = (zero(), zero());
+    for r in 0..n {
+        let s = streams(r);
+        m.start(&s);
+        m.draw(21, &s, &mut h0);
+        for (d, sum) in sums.iter_mut().enumerate() {
+            m.draw(21 + d as u64, &s, &mut hd);
+            for (a, b) in hd.iter().zip(h0.iter()) {
+                *sum += a * b.conj() / (64 * n) as f64;
+            }
+        }
+    }
+    for (d, sum) in sums.iter().enumerate() {
+        let c = rho.powi(d as i32);
+        // 64 entries per realization, independent: standard error √((1 + c²)/(2·64N)) per part.
+        let se = ((1.0 + c * c) / (2.0 * 64.0 * n as f64)).sqrt();
+        assert!(
+            (sum.re - c).abs() < 5.0 * se && sum.im.abs() < 5.0 * se,
+            "lag {d}: {sum} vs {c}"
+        );
+    }
+    // Order of queries does not matter.
+    let s = streams(3);
+    let (mut a, mut b) = (zero(), zero());
+    m.start(&s);
+    m.draw(40, &s, &mut a);
+    m.start(&s);
+    for slot in [7, 63, 2, 40] {
+        m.draw(slot, &s, &mut b);
+    }
+    assert_eq!(a, b);
+}
+
+/// The exact d-slot step equals d single steps in distribution: both give X_d with
+/// E[X_d X̄_0] = ρ^d and unit variance, over 40 000 draws of one entry each.
+#[test]
+fn the_exact_step_equals_repeated_single_steps() {
+    let rho: f64 = 0.9;
+    let d = 7u64;
+    let law = GaussMarkovLaw::<Dyn, Dyn>::new(rho);
+    let n = 40_000;
+    let (mut direct, mut stepped) = ([0.0f64; 3], [0.0f64; 3]);
+    for r in 0..n {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(r);
+        let mut x0 = ChannelMatrix::<Dyn, Dyn>::zeros(1, 1);
+        law.stationary(&mut rng, &mut x0);
+        let mut out = x0.clone();
+        law.forward(&x0, d, &mut rng, &mut out);
+        let mut walk = x0.clone();
+        let mut next = x0.clone();
+        for _ in 0..d {
+            law.forward(&walk, 1, &mut rng, &mut next);
+            std::mem::swap(&mut walk, &mut next);
+        }
+        for (acc, x) in [(&mut direct, out[0]), (&mut stepped, walk[0])] {
+            acc[0] += (x * x0[0].conj()).re / n as f64;
+            acc[1] += x.norm_sqr() / n as f64;
+            acc[2] += (x * x0[0].conj()).im / n as f64;
+        }
+    }
+    let c = rho.powi(d as i32);
+    let se = ((1.0 + c * c) / (2.0 * n as f64)).sqrt();
+    for acc in [direct, stepped] {
+        assert!(
+            (acc[0] - c).abs() < 5.0 * se,
+            "covariance {} vs {c}",
+            acc[0]
+        );
+        assert!(
+            (acc[1] - 1.0).abs() < 5.0 / (n as f64).sqrt(),
+            "variance {}",
+            acc[1]
+        );
+        assert!(acc[2].abs() < 5.0 * se);
+    }
+}
+
+/// CSI error: H − Ĥ has covariance σ_e² I, Ĥ has variance 1 − σ_e², and the two are
+/// uncorrelated (the MMSE model), over 20 000 slots of an i.i.d. channel.
+#[test]
+fn csi_error_has_the_stated_covariance() {
+    let sigma_e2 = 0.3;
+    let csi = Csi {
+        error: sigma_e2,
+        delay: 0,
+    };
+    let mut m = model(ChannelParams::default());
+    let n = 20_000;
+    let (mut h, mut hat) = (zero(), zero());
+    let mut error_cov = DMatrix::<C64>::zeros(64, 64);
+    let (mut hat_power, mut cross) = (0.0, C64::new(0.0, 0.0));
+    for r in 0..n {
+        let s = streams(r);
+        m.start(&s);
+        m.draw(9, &s, &mut h);
+        csi.estimate(9, &mut m, &s, &h, &mut hat);
+        let e = DMatrix::from_column_slice(64, 1, (h - hat).as_slice());
+        error_cov += &e * e.adjoint() / C64::new(n as f64, 0.0);
+        hat_power += hat.norm_squared() / (64 * n) as f64;
+        cross += hat
+            .iter()
+            .zip(e.iter())
+            .map(|(a, b)| a * b.conj())
+            .sum::<C64>()
+            / (64 * n) as f64;
+    }
+    let se = 1.0 / (n as f64).sqrt();
+    for i in 0..64 {
+        for j in 0..64 {
+            let expected = if i == j { sigma_e2 } else { 0.0 };
+            assert!(
+                (error_cov[(i, j)] - C64::new(expected, 0.0)).norm() < 5.0 * se * sigma_e2 * 2.0,
+                "({i},{j}) {}",
+                error_cov[(i, j)]
+            );
+        }
+    }
+    assert!((hat_power - (1.0 - sigma_e2)).abs() < 5.0 / (64.0 * n as f64).sqrt());
+    assert!(cross.norm() < 5.0 / (64.0 * n as f64).sqrt(), "{cross}");
+}
+
+/// Gilbert–Elliott: over 2·10⁵ slots the loss rate is the chain's stationary one and the
+/// mean burst of consecutive losses (p_good = 0, p_bad = 1) is 1/b, within 5 standard errors
+/// of a Markov chain's (batch means over 40 batches).
+#[test]
+fn gilbert_elliott_loss_rate_and_burst_length() {
+    let chain = GilbertElliott {
+        good_to_bad: 0.05,
+        bad_to_good: 0.25,
+        loss_good: 0.0,
+        loss_bad: 1.0,
+    };
+    let slots = 200_000u64;
+    let mut erasures = Erasures::gilbert_elliott(chain, slots);
+    erasures.start();
+    let s = streams(1);
+    let lost: Vec<bool> = (0..slots).map(|k| erasures.lost(k, &s)).collect();
+    let batch = (slots / 40) as usize;
+    let rates: Vec<f64> = lost
+        .chunks(batch)
+        .map(|c| c.iter().filter(|&&l| l).count() as f64 / c.len() as f64)
+        .collect();
+    let mean = rates.iter().sum::<f64>() / rates.len() as f64;
+    let sd =
+        (rates.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / (rates.len() - 1) as f64).sqrt();
+    let se = sd / (rates.len() as f64).sqrt();
+    assert!(
+        (mean - chain.loss_rate()).abs() < 5.0 * se,
+        "loss rate {mean} vs {} ± {se}",
+        chain.loss_rate()
+    );
+    assert!((chain.loss_rate() - 1.0 / 6.0).abs() < 1e-15);
+    // Bursts: runs of consecutive losses; geometric with mean 1/b = 4.
+    let mut bursts = Vec::new();
+    let mut run = 0u64;
+    for &l in &lost {
+        if l {
+            run += 1;
+        } else if run > 0 {
+            bursts.push(run as f64);
+            run = 0;
+        }
+    }
+    let mean_burst = bursts.iter().sum::<f64>() / bursts.len() as f64;
+    let var = bursts.iter().map(|b| (b - mean_burst).powi(2)).sum::<f64>() / bursts.len() as f64;
+    let se_burst = (var / bursts.len() as f64).sqrt();
+    assert!(
+        (mean_burst - 4.0).abs() < 5.0 * se_burst,
+        "burst {mean_burst} ± {se_burst}"
+    );
+    // Sampled only at every 7th slot (as transmissions would), the chain is the same chain.
+    let mut sparse = Erasures::gilbert_elliott(chain, slots);
+    sparse.start();
+    for k in (0..slots).step_by(7).take(3000) {
+        assert_eq!(sparse.lost(k, &s), lost[k as usize], "slot {k}");
+    }
+    // Bernoulli: the rate is p.
+    let mut bernoulli = Erasures::Bernoulli(0.3);
+    let count = (0..slots).filter(|&k| bernoulli.lost(k, &s)).count() as f64 / slots as f64;
+    assert!((count - 0.3).abs() < 5.0 * (0.21 / slots as f64).sqrt());
+}
+
+/// Each model keeps to its own stream: a Rician channel is the same scattered draw as the
+/// plain one, scaled, plus the line of sight; and the streams of other purposes at a slot are
+/// untouched by any model.
+#[test]
+fn models_draw_from_their_own_streams() {
+    let s = streams(5);
+    let (mut plain, mut rician) = (zero(), zero());
+    let mut m0 = model(ChannelParams::default());
+    m0.start(&s);
+    m0.draw(12, &s, &mut plain);
+    let k = 4.0;
+    let params = ChannelParams {
+        rician_k: Some(k),
+        leader_angle_deg: Some(10.0),
+        follower_angle_deg: Some(50.0),
+        ..ChannelParams::default()
+    };
+    let mut m1 = model(params);
+    m1.start(&s);
+    m1.draw(12, &s, &mut rician);
+    for i in 0..8 {
+        for j in 0..8 {
+            let los = steering(50f64.to_radians(), i) * steering(10f64.to_radians(), j).conj();
+            let expected = plain[(i, j)] * (1.0 / (k + 1.0)).sqrt() + los * (k / (k + 1.0)).sqrt();
+            assert!((rician[(i, j)] - expected).norm() < 1e-15);
+        }
+    }
+    // A purpose's numbers do not depend on what other purposes drew.
+    use rand::RngExt;
+    let before: u64 = s.at(Purpose::ReceiverNoise, 12).random();
+    let mut m2 = model(ChannelParams {
+        time_correlation: Some(0.5),
+        leader_correlation: 0.3,
+        ..ChannelParams::default()
+    });
+    m2.start(&s);
+    m2.draw(12, &s, &mut rician);
+    assert_eq!(s.at(Purpose::ReceiverNoise, 12).random::<u64>(), before);
+}
+
+/// Both schemes of a realization see one channel process under time correlation: wherever
+/// both transmit, the channel is the same, although each asks for other slots in between.
+#[test]
+fn both_schemes_see_one_time_correlated_channel() {
+    use eventmimo::simulation::PrecoderKind;
+    use eventmimo::simulation::{SimConfig, simulate_with};
+    use eventmimo::trigger::{DriftForm, EventTrigger, PeriodicSchedule};
+    /// Records every channel the loop asks for.
+    struct Recording<C> {
+        inner: C,
+        seen: Vec<(u64, Vec<C64>)>,
+    }
+    impl<C: ChannelModel<U8, U8>> ChannelModel<U8, U8> for Recording<C> {
+        fn start(&mut self, s: &Streams) {
+            self.inner.start(s);
+        }
+        fn draw(&mut self, slot: u64, s: &Streams, h: &mut ChannelMatrix<U8, U8>) {
+            self.inner.draw(slot, s, h);
+            self.seen.push((slot, h.as_slice().to_vec()));
+        }
+    }
+    impl<C> ChannelModel<Dyn, Dyn> for Recording<C> {
+        fn draw(&mut self, _: u64, _: &Streams, _: &mut ChannelMatrix<Dyn, Dyn>) {
+            unreachable!("8×8 arrays")
+        }
+    }
+    let params = ChannelParams {
+        time_correlation: Some(0.95),
+        ..ChannelParams::default()
+    };
+    let config = SimConfig::paper(5.0).with_channel(params).unwrap();
+    let fading = || Recording {
+        inner: params.fading(0.1, 500, U8, U8),
+        seen: Vec::new(),
+    };
+    let (mut a, mut b) = (fading(), fading());
+    let mut event = EventTrigger {
+        l_max: 1.0,
+        drift: DriftForm::Exact,
+    };
+    let mut periodic = PeriodicSchedule::new(3.0).unwrap();
+    simulate_with(
+        &config,
+        &mut PrecoderKind::LyapunovDrift,
+        &mut event,
+        &mut a,
+        8,
+        false,
+    )
+    .unwrap();
+    simulate_with(
+        &config,
+        &mut PrecoderKind::WaterFilling,
+        &mut periodic,
+        &mut b,
+        8,
+        false,
+    )
+    .unwrap();
+    let mut common = 0;
+    for (slot, h) in &a.seen {
+        if let Some((_, other)) = b.seen.iter().find(|(s, _)| s == slot) {
+            assert_eq!(h, other, "slot {slot}");
+            common += 1;
+        }
+    }
+    assert!(
+        common > 10 && common < a.seen.len(),
+        "{common} common slots of {}",
+        a.seen.len()
+    );
+}
