@@ -3,6 +3,7 @@
 //! (what `eventmimo check` prints).
 
 use super::{Experiment, IntervalSpec, Matching, TriggerSpec};
+use crate::link::ChannelParams;
 use crate::plant::{INPUT_DIM, STATE_DIM};
 use crate::scenario::LeaderInput;
 use crate::trigger::DriftForm;
@@ -98,6 +99,20 @@ pub fn describe(e: &Experiment) -> String {
         num(l.state_bound)
     );
 
+    if e.channel != ChannelParams::default() {
+        // The section as TOML, every field the file gave or took by default.
+        let mut channel = toml::Table::new();
+        channel.insert(
+            "channel".into(),
+            toml::Value::try_from(e.channel).expect("the channel parameters serialise"),
+        );
+        let _ = write!(
+            t,
+            "\n{}",
+            toml::to_string(&channel).expect("a table serialises")
+        );
+    }
+
     let s = &e.scenario;
     let _ = writeln!(t, "\n[scenario]");
     for (key, value) in [
@@ -164,9 +179,15 @@ pub fn describe(e: &Experiment) -> String {
         }
         let _ = writeln!(t, "points = [   # {} points", sweep.points.len());
         for point in &sweep.points {
+            let fields: String = sweep
+                .fields
+                .iter()
+                .zip(&point.values)
+                .map(|(f, v)| format!(", \"{f}\" = {}", num(*v)))
+                .collect();
             let _ = writeln!(
                 t,
-                "  {{ snr_db = {}, l_max = {} }},",
+                "  {{ snr_db = {}, l_max = {}{fields} }},",
                 num(point.snr_db),
                 num(point.l_max)
             );
