@@ -23,6 +23,7 @@ pub mod overrides;
 pub mod reference;
 mod spec;
 pub mod stats;
+pub mod units;
 
 pub use describe::describe;
 pub use file::{ExperimentError, ExperimentFile};

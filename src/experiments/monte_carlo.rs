@@ -10,12 +10,12 @@
 
 use super::calibration::{Calibration, calibrate};
 use super::stats::{Accumulator, Summary};
+use super::units::{UnitResult, assemble, point_units, run_unit};
 use super::{Environment, Experiment, Matching, Point, SchemeSpec};
 use crate::simulation::{
     LinkParams, RealizationSeed, RunMetrics, Scheme, SimConfig, SimError, SlotRecord,
     TriggerPolicy, simulate, simulate_with_trace,
 };
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use thiserror::Error;
@@ -213,83 +213,23 @@ pub fn run_sweep(
     })
 }
 
-/// Runs all schemes at point `point` of sweep `sweep`, the matched ones after the schemes
-/// they match.
+/// Runs all schemes at point `point` of sweep `sweep`: its units ([`super::units`]), stage 1
+/// before stage 2, assembled — the same computation a sharded run spreads over machines.
 pub fn run_point(
     experiment: &Experiment,
     sweep: usize,
     point: usize,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<PointResult, RunError> {
-    let p = experiment.sweeps[sweep].points[point].clone();
-    let config = config_at(
-        experiment,
-        &p,
-        experiment.sweeps[sweep].environments.get(point),
-    );
-    let key = point_key(sweep, point);
-    let sweep_name = &experiment.sweeps[sweep].name;
-    let realizations = |scheme: &Scheme, spec: &SchemeSpec, counted: bool| {
-        let outcomes: Vec<Result<RunMetrics, SimError>> = (0..experiment.runs)
-            .into_par_iter()
-            .map(|realization| {
-                let seed = RealizationSeed {
-                    seed: experiment.seed,
-                    point: key,
-                    realization,
-                };
-                let out = simulate(&config, scheme, seed).map(|r| r.metrics);
-                if counted {
-                    progress(1);
-                }
-                out
-            })
-            .collect();
-        outcomes
-            .into_iter()
-            .enumerate()
-            .map(|(r, outcome)| {
-                let seed = RealizationSeed {
-                    seed: experiment.seed,
-                    point: key,
-                    realization: r as u64,
-                };
-                outcome.map_err(|e| failed(sweep_name, point, &p, spec, scheme, seed, e))
-            })
-            .collect::<Result<Vec<_>, _>>()
-    };
-    let schemes = in_stages(experiment, Some(sweep), |_, spec, matching, done| {
-        let scheme = spec.at(&p, |r| done.get(r).interval_slots());
-        match matching {
-            Matching::Threshold(r) => {
-                let target = done.get(r).interval_slots();
-                let (metrics, calibration) = calibrate(target, p.l_max, |l_max| {
-                    let trial = Scheme {
-                        trigger: scheme.trigger.with_l_max(l_max),
-                        ..scheme
-                    };
-                    realizations(&trial, spec, false)
-                })?;
-                progress(experiment.runs);
-                let calibrated = Scheme {
-                    trigger: scheme.trigger.with_l_max(calibration.l_max),
-                    ..scheme
-                };
-                Ok(Some(reduce(spec, &calibrated, &metrics, Some(calibration))))
-            }
-            _ => Ok(Some(reduce(
-                spec,
-                &scheme,
-                &realizations(&scheme, spec, true)?,
-                None,
-            ))),
+    let units = point_units(experiment, sweep, point);
+    let mut done: Vec<UnitResult> = Vec::with_capacity(units.len());
+    for stage in [1, 2] {
+        for unit in units.iter().filter(|u| u.stage == stage) {
+            let result = run_unit(experiment, unit, &done, progress)?;
+            done.push(result);
         }
-    })?;
-    let schemes = schemes
-        .into_iter()
-        .map(|s| s.expect("every scheme ran"))
-        .collect();
-    Ok(PointResult { point: p, schemes })
+    }
+    Ok(assemble(experiment, sweep, point, &done))
 }
 
 /// The results of the schemes that have run at a point.
@@ -436,7 +376,7 @@ pub fn run_traced(
 
 /// The error of a realization that failed: where it was (sweep, point, scheme, stream key)
 /// and what the scheme ran with, so that `eventmimo simulate` can replay it.
-fn failed(
+pub(super) fn failed(
     sweep: &str,
     point_index: usize,
     point: &Point,
@@ -462,7 +402,7 @@ fn failed(
 
 /// The configuration of point `p`: the experiment's, or the point's own environment when its
 /// sweep varies fields; the SNR is the point's.
-fn config_at(
+pub(super) fn config_at(
     experiment: &Experiment,
     p: &Point,
     environment: Option<&Arc<Environment>>,
@@ -494,7 +434,7 @@ fn periodic_interval(scheme: &Scheme) -> Option<f64> {
     }
 }
 
-fn reduce(
+pub(super) fn reduce(
     spec: &SchemeSpec,
     scheme: &Scheme,
     metrics: &[RunMetrics],

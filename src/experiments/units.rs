@@ -1,0 +1,314 @@
+//! The work of an experiment split into deterministic units (SPEC 13), so that any split
+//! over shards — one machine or a cluster — gives the results of one run, byte for byte.
+//!
+//! ```text
+//! stage 1, per point:  blocks of ≤ BLOCK realizations of the schemes that match no other
+//! stage 2, per point:  blocks of the periodic schemes matched to a stage-1 scheme's interval
+//!                      (which needs all of stage 1's blocks of the point), and one unit per
+//!                      scheme whose threshold is calibrated (each evaluation runs every
+//!                      realization of the point, so it is a whole point)
+//! ```
+//!
+//! A unit's realizations run on the same (seed, point, realization) streams as always, and a
+//! point is assembled from its units' metrics in realization order with the same reduction,
+//! so sharding changes no number. The traced realization of Fig. 2 is one realization per
+//! scheme; whoever assembles the results runs it.
+
+use super::calibration::{Calibration, calibrate};
+use super::monte_carlo::{config_at, failed, point_key, reduce};
+use super::{Experiment, Matching, PointResult, RunError};
+use crate::simulation::{RealizationSeed, RunMetrics, Scheme, SimError, simulate};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// The most realizations in one block: a point of 10⁶ realizations is a thousand units, a
+/// point of the paper's 50 one.
+pub const BLOCK: u64 = 1000;
+
+/// What a unit computes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Work {
+    /// Realizations `first .. first + count` of the stage's block schemes.
+    Block {
+        /// The first realization.
+        first: u64,
+        /// How many.
+        count: u64,
+    },
+    /// The calibration of this scheme's threshold over all of the point's realizations.
+    Calibration {
+        /// The scheme's index.
+        scheme: usize,
+    },
+}
+
+/// One deterministic piece of an experiment's work.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Unit {
+    /// 1 (the schemes that match no other) or 2 (the matched ones).
+    pub stage: u8,
+    /// The sweep's index.
+    pub sweep: usize,
+    /// The point's index in the sweep.
+    pub point: usize,
+    /// What it computes.
+    pub work: Work,
+}
+
+impl Unit {
+    /// The unit's file name in a run record: unique per unit.
+    pub fn file_name(&self) -> String {
+        match self.work {
+            Work::Block { first, .. } => {
+                format!(
+                    "s{}-{}-{}-r{first}.json",
+                    self.stage, self.sweep, self.point
+                )
+            }
+            Work::Calibration { scheme } => {
+                format!(
+                    "s{}-{}-{}-c{scheme}.json",
+                    self.stage, self.sweep, self.point
+                )
+            }
+        }
+    }
+}
+
+/// What one scheme of a unit produced.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct UnitScheme {
+    /// The scheme's index.
+    pub scheme: usize,
+    /// The metrics of the unit's realizations, in order.
+    pub metrics: Vec<RunMetrics>,
+    /// How its threshold was calibrated (calibration units).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<Calibration>,
+}
+
+/// A unit's results.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct UnitResult {
+    /// The unit.
+    pub unit: Unit,
+    /// One entry per scheme it ran.
+    pub schemes: Vec<UnitScheme>,
+}
+
+/// The schemes of sweep `sweep` that stage `stage` runs in blocks.
+fn block_schemes(experiment: &Experiment, sweep: usize, stage: u8) -> Vec<usize> {
+    (0..experiment.schemes.len())
+        .filter(|&i| match experiment.matching(Some(sweep), i) {
+            Matching::None => stage == 1,
+            Matching::Interval(_) => stage == 2,
+            Matching::Threshold(_) => false,
+        })
+        .collect()
+}
+
+/// The units of one point, stage 1 first.
+pub fn point_units(experiment: &Experiment, sweep: usize, point: usize) -> Vec<Unit> {
+    let mut units = Vec::new();
+    for stage in [1u8, 2] {
+        if !block_schemes(experiment, sweep, stage).is_empty() {
+            let mut first = 0;
+            while first < experiment.runs {
+                let count = BLOCK.min(experiment.runs - first);
+                units.push(Unit {
+                    stage,
+                    sweep,
+                    point,
+                    work: Work::Block { first, count },
+                });
+                first += count;
+            }
+        }
+        if stage == 2 {
+            for scheme in 0..experiment.schemes.len() {
+                if let Matching::Threshold(_) = experiment.matching(Some(sweep), scheme) {
+                    units.push(Unit {
+                        stage,
+                        sweep,
+                        point,
+                        work: Work::Calibration { scheme },
+                    });
+                }
+            }
+        }
+    }
+    units
+}
+
+/// Every unit of the experiment, in a fixed order: sweep, point, stage 1 before 2.
+pub fn all_units(experiment: &Experiment) -> Vec<Unit> {
+    (0..experiment.sweeps.len())
+        .flat_map(|s| (0..experiment.sweeps[s].points.len()).map(move |p| (s, p)))
+        .flat_map(|(s, p)| point_units(experiment, s, p))
+        .collect()
+}
+
+/// The units of stage `stage` that shard `shard` of `shards` (1-based) computes: every
+/// `shards`-th unit of the stage, starting at the `shard`-th.
+pub fn shard_units(experiment: &Experiment, stage: u8, shard: usize, shards: usize) -> Vec<Unit> {
+    all_units(experiment)
+        .into_iter()
+        .filter(|u| u.stage == stage)
+        .enumerate()
+        .filter(|(i, _)| i % shards == shard - 1)
+        .map(|(_, u)| u)
+        .collect()
+}
+
+/// The pooled interval `Σ slots / Σ transmissions` of scheme `scheme` over the given units'
+/// results at one point (its reference for stage 2), `None` if it never transmitted or has
+/// no results among them.
+pub fn pooled_interval(results: &[UnitResult], scheme: usize) -> Option<f64> {
+    let (mut slots, mut sent) = (0u64, 0u64);
+    for m in results
+        .iter()
+        .flat_map(|r| &r.schemes)
+        .filter(|s| s.scheme == scheme)
+        .flat_map(|s| &s.metrics)
+    {
+        slots += m.slots;
+        sent += m.transmissions;
+    }
+    (sent > 0).then(|| slots as f64 / sent as f64)
+}
+
+/// Runs `unit`; a stage-2 unit needs the stage-1 results of its point (`earlier`), from
+/// which its references' intervals come. `progress` is told of each finished realization.
+pub fn run_unit(
+    experiment: &Experiment,
+    unit: &Unit,
+    earlier: &[UnitResult],
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<UnitResult, RunError> {
+    let (sweep, point) = (unit.sweep, unit.point);
+    let p = &experiment.sweeps[sweep].points[point];
+    let config = config_at(
+        experiment,
+        p,
+        experiment.sweeps[sweep].environments.get(point),
+    );
+    let key = point_key(sweep, point);
+    let sweep_name = &experiment.sweeps[sweep].name;
+    let interval = |r: usize| pooled_interval(earlier, r);
+    let seed = |realization: u64| RealizationSeed {
+        seed: experiment.seed,
+        point: key,
+        realization,
+    };
+    let realizations =
+        |scheme: &Scheme, index: usize, range: std::ops::Range<u64>, counted: bool| {
+            let outcomes: Vec<Result<RunMetrics, SimError>> = range
+                .clone()
+                .into_par_iter()
+                .map(|realization| {
+                    let out = simulate(&config, scheme, seed(realization)).map(|r| r.metrics);
+                    if counted {
+                        progress(1);
+                    }
+                    out
+                })
+                .collect();
+            let spec = &experiment.schemes[index];
+            outcomes
+                .into_iter()
+                .zip(range)
+                .map(|(outcome, r)| {
+                    outcome.map_err(|e| failed(sweep_name, point, p, spec, scheme, seed(r), e))
+                })
+                .collect::<Result<Vec<_>, _>>()
+        };
+    let schemes = match unit.work {
+        Work::Block { first, count } => block_schemes(experiment, sweep, unit.stage)
+            .into_iter()
+            .map(|index| {
+                let scheme = experiment.schemes[index].at(p, interval);
+                let metrics = realizations(&scheme, index, first..first + count, true)?;
+                Ok(UnitScheme {
+                    scheme: index,
+                    metrics,
+                    calibration: None,
+                })
+            })
+            .collect::<Result<Vec<_>, RunError>>()?,
+        Work::Calibration { scheme: index } => {
+            let Matching::Threshold(r) = experiment.matching(Some(sweep), index) else {
+                unreachable!("a calibration unit is a calibrated scheme's");
+            };
+            let scheme = experiment.schemes[index].at(p, interval);
+            let (metrics, calibration) = calibrate(interval(r), p.l_max, |l_max| {
+                let trial = Scheme {
+                    trigger: scheme.trigger.with_l_max(l_max),
+                    ..scheme
+                };
+                realizations(&trial, index, 0..experiment.runs, false)
+            })?;
+            progress(experiment.runs);
+            vec![UnitScheme {
+                scheme: index,
+                metrics,
+                calibration: Some(calibration),
+            }]
+        }
+    };
+    Ok(UnitResult {
+        unit: *unit,
+        schemes,
+    })
+}
+
+/// The result of one point from the results of all its units (in any order): each scheme's
+/// metrics in realization order, reduced as a single run reduces them.
+pub fn assemble(
+    experiment: &Experiment,
+    sweep: usize,
+    point: usize,
+    results: &[UnitResult],
+) -> PointResult {
+    let p = &experiment.sweeps[sweep].points[point];
+    let mut ordered: Vec<&UnitResult> = results
+        .iter()
+        .filter(|r| r.unit.sweep == sweep && r.unit.point == point)
+        .collect();
+    ordered.sort_by_key(|r| match r.unit.work {
+        Work::Block { first, .. } => first,
+        Work::Calibration { .. } => 0,
+    });
+    let stage_one: Vec<UnitResult> = ordered
+        .iter()
+        .filter(|r| r.unit.stage == 1)
+        .map(|r| (*r).clone())
+        .collect();
+    let interval = |r: usize| pooled_interval(&stage_one, r);
+    let schemes = experiment
+        .schemes
+        .iter()
+        .enumerate()
+        .map(|(index, spec)| {
+            let mut metrics = Vec::with_capacity(experiment.runs as usize);
+            let mut calibration = None;
+            for s in ordered
+                .iter()
+                .flat_map(|r| &r.schemes)
+                .filter(|s| s.scheme == index)
+            {
+                metrics.extend_from_slice(&s.metrics);
+                calibration = calibration.or_else(|| s.calibration.clone());
+            }
+            let mut scheme = spec.at(p, interval);
+            if let Some(c) = &calibration {
+                scheme.trigger = scheme.trigger.with_l_max(c.l_max);
+            }
+            reduce(spec, &scheme, &metrics, calibration)
+        })
+        .collect();
+    PointResult {
+        point: p.clone(),
+        schemes,
+    }
+}
