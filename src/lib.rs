@@ -20,6 +20,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod cluster;
 pub mod control;
 pub mod estimation;
 pub mod experiments;

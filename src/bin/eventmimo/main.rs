@@ -3,7 +3,12 @@
 //! Exit codes: 0 success, 2 bad input (file, flags, values, an output folder that holds
 //! another experiment), 1 a failure during a run.
 
+mod cluster;
+
 use clap::{Args, Parser, Subcommand};
+use eventmimo::cluster::Shard;
+use eventmimo::cluster::identity;
+use eventmimo::cluster::slurm::SlurmOptions;
 use eventmimo::experiments::{
     Experiment, ExperimentFile, ExperimentResults, FailedRealization, Matching, PAPER_EXPERIMENT,
     Replay, RunFailure, claims, describe, run_experiment, run_traced,
@@ -40,6 +45,55 @@ enum Command {
         file: PathBuf,
         #[command(flatten)]
         options: RunOptions,
+        /// Compute only shard I of N of the experiment's units into --out's run record, for
+        /// `eventmimo merge` to put together (units already there are skipped).
+        #[arg(long, conflicts_with_all = ["resume", "force"])]
+        shard: Option<Shard>,
+        /// With --shard: stage 1 (the schemes that match no other) or 2 (the matched ones,
+        /// once every shard's stage 1 is done) [default: 1, then 2].
+        #[arg(long, requires = "shard", value_parser = clap::value_parser!(u8).range(1..=2))]
+        stage: Option<u8>,
+    },
+    /// Put a sharded run's units together into the outputs a single run writes; refuses a
+    /// folder with units missing or from another experiment.
+    Merge {
+        /// The output folder the shards wrote into.
+        dir: PathBuf,
+        /// Worker threads for the traced realization [default: all cores].
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+    /// Print how far a sharded run is: units done and missing, per stage.
+    Status {
+        /// The output folder the shards write into.
+        dir: PathBuf,
+    },
+    /// Write Slurm array jobs (one per stage) and a merge job for an experiment, and with
+    /// --submit submit them.
+    Slurm {
+        /// The experiment file (TOML).
+        file: PathBuf,
+        /// Array tasks per stage.
+        #[arg(long)]
+        shards: usize,
+        /// Output folder (on a file system every node sees).
+        #[arg(long)]
+        out: PathBuf,
+        /// Realizations per point [default: the experiment's].
+        #[arg(long)]
+        runs: Option<u64>,
+        /// Slurm partition.
+        #[arg(long)]
+        partition: Option<String>,
+        /// Slurm time limit per task (e.g. 30, 1:00:00).
+        #[arg(long)]
+        time: Option<String>,
+        /// CPUs per task: each shard's threads.
+        #[arg(long, default_value_t = 1)]
+        cpus_per_task: usize,
+        /// Submit the jobs with sbatch and print their ids.
+        #[arg(long)]
+        submit: bool,
     },
     /// Validate an experiment file and print the resolved experiment; runs nothing.
     Check {
@@ -53,23 +107,23 @@ enum Command {
 }
 
 #[derive(Args)]
-struct RunOptions {
+pub(crate) struct RunOptions {
     /// Output folder.
     #[arg(long, default_value = "results")]
-    out: PathBuf,
+    pub(crate) out: PathBuf,
     /// Realizations per point [default: the experiment's, 50 for the paper].
     #[arg(long)]
-    runs: Option<u64>,
+    pub(crate) runs: Option<u64>,
     /// Worker threads [default: all cores]. Results do not depend on it.
     #[arg(long)]
-    threads: Option<usize>,
+    pub(crate) threads: Option<usize>,
     /// Keep the points an interrupted run of the same experiment already finished in --out
     /// and compute only the missing ones.
     #[arg(long, conflicts_with = "force")]
-    resume: bool,
+    pub(crate) resume: bool,
     /// Replace the results of another experiment in --out.
     #[arg(long)]
-    force: bool,
+    pub(crate) force: bool,
 }
 
 #[derive(Args)]
@@ -114,7 +168,7 @@ struct SimulateOptions {
 }
 
 /// A failure, classified for the exit code.
-enum Failure {
+pub(crate) enum Failure {
     /// Bad input: exit code 2.
     Input(String),
     /// A failure during a run: exit code 1.
@@ -126,7 +180,36 @@ fn main() -> ExitCode {
     let outcome = match cli.command {
         Command::Reproduce(options) => parse(PAPER_EXPERIMENT, "the embedded paper experiment")
             .and_then(|f| run(f, &options, None)),
-        Command::Run { file, options } => read(&file).and_then(|f| run(f, &options, Some(&file))),
+        Command::Run {
+            file,
+            options,
+            shard: Some(shard),
+            stage,
+        } => read(&file).and_then(|f| cluster::shard(f, &options, shard, stage)),
+        Command::Run { file, options, .. } => {
+            read(&file).and_then(|f| run(f, &options, Some(&file)))
+        }
+        Command::Merge { dir, threads } => cluster::merge(&dir, threads),
+        Command::Status { dir } => cluster::status(&dir),
+        Command::Slurm {
+            file,
+            shards,
+            out,
+            runs,
+            partition,
+            time,
+            cpus_per_task,
+            submit,
+        } => read(&file).and_then(|f| {
+            let options = SlurmOptions {
+                shards,
+                partition,
+                time,
+                cpus_per_task,
+                runs,
+            };
+            cluster::slurm(f, &file, &out, &options, submit)
+        }),
         Command::Check { file } => read(&file).and_then(|f| check(&f)),
         Command::Simulate(options) => simulate(&options),
     };
@@ -145,7 +228,7 @@ fn main() -> ExitCode {
 
 /// Writes to standard output; a closed pipe (`eventmimo … | head`) ends the output quietly,
 /// since the results are already on disk.
-fn emit(text: &str) {
+pub(crate) fn emit(text: &str) {
     let mut stdout = std::io::stdout().lock();
     if let Err(e) = stdout
         .write_all(text.as_bytes())
@@ -156,17 +239,17 @@ fn emit(text: &str) {
     }
 }
 
-fn read(path: &Path) -> Result<ExperimentFile, Failure> {
+pub(crate) fn read(path: &Path) -> Result<ExperimentFile, Failure> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| Failure::Input(format!("cannot read {}: {e}", path.display())))?;
     parse(&text, &path.display().to_string())
 }
 
-fn parse(text: &str, origin: &str) -> Result<ExperimentFile, Failure> {
+pub(crate) fn parse(text: &str, origin: &str) -> Result<ExperimentFile, Failure> {
     ExperimentFile::parse(text).map_err(|e| Failure::Input(format!("{origin}: {e}")))
 }
 
-fn resolve(file: &ExperimentFile) -> Result<Experiment, Failure> {
+pub(crate) fn resolve(file: &ExperimentFile) -> Result<Experiment, Failure> {
     file.resolve().map_err(|e| Failure::Input(e.to_string()))
 }
 
@@ -198,12 +281,7 @@ fn run(
         .map_err(|e| Failure::Run(format!("cannot start {threads} threads: {e}")))?;
 
     // The experiment as run identifies the record: another experiment's results are kept.
-    let identity = format!(
-        "# eventmimo {}: the experiment whose results this folder holds\n{}",
-        env!("CARGO_PKG_VERSION"),
-        toml::to_string(&file)
-            .map_err(|e| Failure::Run(format!("cannot serialise the experiment: {e}")))?
-    );
+    let identity = identity(&file).map_err(|e| Failure::Run(e.to_string()))?;
     let mode = if options.resume {
         OpenMode::Resume
     } else if options.force {
@@ -271,7 +349,7 @@ fn run(
 }
 
 /// The `eventmimo simulate` command that reruns a failed realization.
-fn replay_command(f: &FailedRealization, source: Option<&Path>) -> String {
+pub(crate) fn replay_command(f: &FailedRealization, source: Option<&Path>) -> String {
     let mut command = String::from("eventmimo simulate");
     if let Some(path) = source {
         let _ = write!(command, " --experiment {}", path.display());
@@ -293,7 +371,7 @@ fn replay_command(f: &FailedRealization, source: Option<&Path>) -> String {
     command
 }
 
-fn print_summary(
+pub(crate) fn print_summary(
     experiment: &Experiment,
     results: &ExperimentResults,
     summary: &RunSummary,

@@ -1,0 +1,200 @@
+//! The commands of a run past one machine (SPEC 13): `run --shard`, `merge`, `status` and
+//! `slurm`, each a thin layer over [`eventmimo::cluster`].
+
+use super::{Failure, RunOptions, emit, print_summary, resolve};
+use eventmimo::cluster::slurm::{self, SlurmOptions};
+use eventmimo::cluster::{self as shards, ClusterError, Shard, identity};
+use eventmimo::experiments::{Experiment, ExperimentFile};
+use eventmimo::output::{self, RunSummary};
+use std::fmt::Write as _;
+use std::path::Path;
+use std::time::Instant;
+
+impl From<ClusterError> for Failure {
+    fn from(e: ClusterError) -> Self {
+        match e {
+            ClusterError::Input(m) => Failure::Input(m),
+            ClusterError::Realization(e) => Failure::Run(e.to_string()),
+            ClusterError::Io(e) => Failure::Run(e.to_string()),
+        }
+    }
+}
+
+fn pool(threads: Option<usize>) -> Result<(rayon::ThreadPool, usize), Failure> {
+    let threads = match threads {
+        Some(0) => return Err(Failure::Input("--threads must be at least 1".into())),
+        Some(n) => n,
+        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| Failure::Run(format!("cannot start {threads} threads: {e}")))?;
+    Ok((pool, threads))
+}
+
+fn with_runs(
+    mut file: ExperimentFile,
+    runs: Option<u64>,
+) -> Result<(ExperimentFile, Experiment), Failure> {
+    if let Some(r) = runs {
+        file.runs = r;
+    }
+    let experiment = resolve(&file).map_err(|e| match (e, runs) {
+        (Failure::Input(m), Some(_)) if m.starts_with("runs") => Failure::Input(format!("--{m}")),
+        (e, _) => e,
+    })?;
+    Ok((file, experiment))
+}
+
+/// `eventmimo run FILE --shard I/N [--stage S]`.
+pub(crate) fn shard(
+    file: ExperimentFile,
+    options: &RunOptions,
+    shard: Shard,
+    stage: Option<u8>,
+) -> Result<(), Failure> {
+    let (file, experiment) = with_runs(file, options.runs)?;
+    let identity = identity(&file)?;
+    let (pool, threads) = pool(options.threads)?;
+    let start = Instant::now();
+    let mut text = String::new();
+    for stage in stage.map_or(vec![1, 2], |s| vec![s]) {
+        let report = pool.install(|| {
+            shards::run_shard(&experiment, &identity, &options.out, shard, stage, &|_| {})
+        })?;
+        let _ = writeln!(
+            text,
+            "{}: shard {}/{} stage {stage}: {} units computed, {} already there, {} slots, {threads} threads, {:.3} s",
+            experiment.name,
+            shard.index,
+            shard.count,
+            report.computed,
+            report.reused,
+            report.slots,
+            start.elapsed().as_secs_f64()
+        );
+    }
+    emit(&text);
+    Ok(())
+}
+
+/// `eventmimo merge DIR`.
+pub(crate) fn merge(dir: &Path, threads: Option<usize>) -> Result<(), Failure> {
+    let (pool, threads) = pool(threads)?;
+    let start = Instant::now();
+    let (experiment, results) = pool.install(|| shards::merge(dir))?;
+    let wall = start.elapsed().as_secs_f64();
+    // The merge simulates only the traced realization.
+    let simulated: u64 = results
+        .trajectory
+        .iter()
+        .flatten()
+        .map(|t| t.records.len() as u64)
+        .sum();
+    let summary = RunSummary {
+        version: env!("CARGO_PKG_VERSION").into(),
+        experiment: experiment.name.clone(),
+        seed: experiment.seed,
+        runs: experiment.runs,
+        threads,
+        total_slots: results.total_slots(),
+        simulated_slots: simulated,
+        wall_time_s: wall,
+        slots_per_second: simulated as f64 / wall,
+        ns_per_slot: wall * 1e9 / simulated.max(1) as f64,
+    };
+    let written = output::write_all(dir, &experiment, &results, &summary)
+        .map_err(|e| Failure::Run(e.to_string()))?;
+    print_summary(&experiment, &results, &summary, dir, written.len());
+    Ok(())
+}
+
+/// `eventmimo status DIR`.
+pub(crate) fn status(dir: &Path) -> Result<(), Failure> {
+    let (experiment, status) = shards::status(dir)?;
+    let mut text = format!("{}: {}\n", experiment.name, dir.display());
+    for (stage, done, missing) in &status.stages {
+        let total = done + missing.len();
+        let _ = write!(text, "stage {stage}: {done} of {total} units done");
+        if !missing.is_empty() {
+            let shown: Vec<&str> = missing.iter().take(5).map(String::as_str).collect();
+            let more = if missing.len() > shown.len() {
+                ", …"
+            } else {
+                ""
+            };
+            let _ = write!(text, "; missing {}{more}", shown.join(", "));
+        }
+        text.push('\n');
+    }
+    for (name, why) in &status.foreign {
+        let _ = writeln!(text, "foreign: {name} ({why})");
+    }
+    let complete = status.stages.iter().all(|s| s.2.is_empty()) && status.foreign.is_empty();
+    let _ = writeln!(
+        text,
+        "{}",
+        if complete {
+            "complete: `eventmimo merge` can put it together"
+        } else {
+            "incomplete"
+        }
+    );
+    emit(&text);
+    Ok(())
+}
+
+/// `eventmimo slurm FILE --shards N --out DIR …`.
+pub(crate) fn slurm(
+    file: ExperimentFile,
+    path: &Path,
+    out: &Path,
+    options: &SlurmOptions,
+    submit: bool,
+) -> Result<(), Failure> {
+    let (file, experiment) = with_runs(file, options.runs)?;
+    let identity = identity(&file)?;
+    // Check the options before anything is written.
+    let probe = slurm::scripts(
+        Path::new("/"),
+        Path::new("/"),
+        Path::new("/"),
+        &experiment.name,
+        options,
+    )?;
+    drop(probe);
+    shards::claim(out, &identity)?;
+    let absolute = |p: &Path| {
+        std::fs::canonicalize(p).map_err(|e| Failure::Input(format!("{}: {e}", p.display())))
+    };
+    let binary = std::env::current_exe()
+        .map_err(|e| Failure::Run(format!("cannot find eventmimo's own path: {e}")))?;
+    let scripts = slurm::scripts(
+        &binary,
+        &absolute(path)?,
+        &absolute(out)?,
+        &experiment.name,
+        options,
+    )?;
+    let written = slurm::write_scripts(out, &scripts)?;
+    let mut text = String::new();
+    for p in &written {
+        let _ = writeln!(text, "wrote {}", p.display());
+    }
+    if submit {
+        let [one, two, three] = slurm::submit(out)?;
+        let _ = writeln!(
+            text,
+            "submitted: stage 1 job {one}, stage 2 job {two} (afterok), merge job {three} (afterok)"
+        );
+    } else {
+        let _ = writeln!(
+            text,
+            "submit with: {}",
+            out.join("slurm/submit.sh").display()
+        );
+    }
+    emit(&text);
+    Ok(())
+}

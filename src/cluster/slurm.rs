@@ -1,0 +1,240 @@
+//! Slurm scripts for a sharded experiment (SPEC 13): one array job per stage, the second
+//! `--dependency=afterok` on the first, and a merge job after both; Slurm schedules, nothing
+//! home-made does.
+//!
+//! ```text
+//! DIR/slurm/stage1.sbatch   array 1..N:  eventmimo run FILE --out DIR --shard $ID/N --stage 1
+//! DIR/slurm/stage2.sbatch   array 1..N:  … --stage 2              (afterok: stage 1)
+//! DIR/slurm/merge.sbatch    eventmimo merge DIR                    (afterok: stage 2)
+//! DIR/slurm/submit.sh       sbatch the three in order, print their ids
+//! ```
+//!
+//! Every path is absolute, so a script runs from any directory on any node that sees the
+//! same file system. A task that failed is resubmitted alone (`sbatch --array=K
+//! stage1.sbatch`): its shard skips the units already written.
+
+use super::ClusterError;
+use crate::output::{ensure_dir, write_atomic};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// What the array jobs ask of Slurm.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SlurmOptions {
+    /// Shards (array tasks) per stage, at least 1.
+    pub shards: usize,
+    /// `--partition`, if any.
+    pub partition: Option<String>,
+    /// `--time` per task, if any (Slurm's formats, e.g. `30`, `1:00:00`, `1-12:00:00`).
+    pub time: Option<String>,
+    /// CPUs per task; each shard runs that many threads.
+    pub cpus_per_task: usize,
+    /// A `--runs` override, if any.
+    pub runs: Option<u64>,
+}
+
+/// A value in single quotes for the shell.
+fn quote(text: &str) -> String {
+    format!("'{}'", text.replace('\'', r"'\''"))
+}
+
+fn check_option(name: &str, value: &Option<String>) -> Result<(), ClusterError> {
+    if let Some(v) = value
+        && (v.is_empty()
+            || !v
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "_-:.,".contains(c)))
+    {
+        return Err(ClusterError::Input(format!(
+            "--{name}: \"{v}\" is not a Slurm {name} (letters, digits, '_', '-', ':', '.', ',')"
+        )));
+    }
+    Ok(())
+}
+
+/// The scripts' contents: `(file name, text)` for the three jobs and the submitter.
+pub fn scripts(
+    binary: &Path,
+    file: &Path,
+    dir: &Path,
+    name: &str,
+    options: &SlurmOptions,
+) -> Result<Vec<(&'static str, String)>, ClusterError> {
+    if options.shards == 0 || options.shards > 100_000 {
+        return Err(ClusterError::Input(format!(
+            "--shards: must be between 1 and 100000, got {}",
+            options.shards
+        )));
+    }
+    if options.cpus_per_task == 0 || options.cpus_per_task > 4096 {
+        return Err(ClusterError::Input(format!(
+            "--cpus-per-task: must be between 1 and 4096, got {}",
+            options.cpus_per_task
+        )));
+    }
+    check_option("partition", &options.partition)?;
+    check_option("time", &options.time)?;
+    let logs = dir.join("slurm").join("logs");
+    let (binary, file, out) = (
+        quote(&binary.display().to_string()),
+        quote(&file.display().to_string()),
+        quote(&dir.display().to_string()),
+    );
+    let runs = options
+        .runs
+        .map(|r| format!(" --runs {r}"))
+        .unwrap_or_default();
+    let header = |job: &str, array: bool| {
+        let mut h = format!(
+            "#!/bin/bash\n# eventmimo: {job} of experiment \"{name}\" (written by `eventmimo slurm`).\n\
+             #SBATCH --job-name=eventmimo-{name}-{job}\n#SBATCH --cpus-per-task={}\n",
+            if array { options.cpus_per_task } else { 1 }
+        );
+        if array {
+            h += &format!(
+                "#SBATCH --array=1-{}\n#SBATCH --output={}/{job}-%a.out\n",
+                options.shards,
+                logs.display()
+            );
+        } else {
+            h += &format!("#SBATCH --output={}/{job}.out\n", logs.display());
+        }
+        if let Some(p) = &options.partition {
+            h += &format!("#SBATCH --partition={p}\n");
+        }
+        if let Some(t) = &options.time {
+            h += &format!("#SBATCH --time={t}\n");
+        }
+        h + "set -euo pipefail\n"
+    };
+    let stage = |k: u8| {
+        format!(
+            "{}exec {binary} run {file} --out {out}{runs} --shard \"$SLURM_ARRAY_TASK_ID/{}\" \
+             --stage {k} --threads \"${{SLURM_CPUS_PER_TASK:-1}}\"\n",
+            header(&format!("stage{k}"), true),
+            options.shards
+        )
+    };
+    let merge = format!("{}exec {binary} merge {out}\n", header("merge", false));
+    let submit = "#!/usr/bin/env bash\n\
+        # Submits stage 1, stage 2 after it (afterok) and the merge after that; prints the ids.\n\
+        # A failed task: `sbatch --array=K stage1.sbatch`, then stage2.sbatch and merge.sbatch\n\
+        # with --dependency=afterok on it.\n\
+        set -euo pipefail\n\
+        cd \"$(dirname \"$0\")\"\n\
+        one=$(sbatch --parsable stage1.sbatch); one=${one%%;*}\n\
+        two=$(sbatch --parsable --dependency=afterok:$one stage2.sbatch); two=${two%%;*}\n\
+        three=$(sbatch --parsable --dependency=afterok:$two merge.sbatch); three=${three%%;*}\n\
+        echo \"stage 1: $one  stage 2: $two  merge: $three\"\n"
+        .to_string();
+    Ok(vec![
+        ("stage1.sbatch", stage(1)),
+        ("stage2.sbatch", stage(2)),
+        ("merge.sbatch", merge),
+        ("submit.sh", submit),
+    ])
+}
+
+/// Writes the scripts into `DIR/slurm/` (and the log folder Slurm writes into), each
+/// atomically and executable; returns their paths.
+pub fn write_scripts(
+    dir: &Path,
+    scripts: &[(&'static str, String)],
+) -> Result<Vec<PathBuf>, ClusterError> {
+    let folder = dir.join("slurm");
+    ensure_dir(&folder.join("logs"))?;
+    let mut written = Vec::new();
+    for (name, text) in scripts {
+        let path = folder.join(name);
+        write_atomic(&path, text.as_bytes())?;
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let _ = std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755));
+        }
+        written.push(path);
+    }
+    Ok(written)
+}
+
+/// Submits the three jobs with `sbatch`, each after the last (`afterok`); returns the ids.
+pub fn submit(dir: &Path) -> Result<[String; 3], ClusterError> {
+    let folder = dir.join("slurm");
+    let sbatch = |script: &str, after: Option<&str>| -> Result<String, ClusterError> {
+        let mut command = Command::new("sbatch");
+        command.arg("--parsable");
+        if let Some(id) = after {
+            command.arg(format!("--dependency=afterok:{id}"));
+        }
+        let out = command
+            .arg(folder.join(script))
+            .output()
+            .map_err(|e| ClusterError::Input(format!("cannot run sbatch: {e}")))?;
+        if !out.status.success() {
+            return Err(ClusterError::Input(format!(
+                "sbatch {script} failed: {}",
+                String::from_utf8_lossy(&out.stderr).trim()
+            )));
+        }
+        let text = String::from_utf8_lossy(&out.stdout);
+        let id = text.trim().split(';').next().unwrap_or("").to_string();
+        if id.is_empty() {
+            return Err(ClusterError::Input(format!(
+                "sbatch {script} printed no job id"
+            )));
+        }
+        Ok(id)
+    };
+    let one = sbatch("stage1.sbatch", None)?;
+    let two = sbatch("stage2.sbatch", Some(&one))?;
+    let three = sbatch("merge.sbatch", Some(&two))?;
+    Ok([one, two, three])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scripts_chain_the_stages_and_quote_paths() {
+        let options = SlurmOptions {
+            shards: 4,
+            partition: Some("debug".into()),
+            time: Some("1:00:00".into()),
+            cpus_per_task: 2,
+            runs: Some(8),
+        };
+        let s = scripts(
+            Path::new("/opt/bin/eventmimo"),
+            Path::new("/data/it's.toml"),
+            Path::new("/scratch/out"),
+            "paper",
+            &options,
+        )
+        .unwrap();
+        let text = |name: &str| s.iter().find(|(n, _)| *n == name).unwrap().1.clone();
+        let one = text("stage1.sbatch");
+        for needle in [
+            "#SBATCH --array=1-4",
+            "#SBATCH --cpus-per-task=2",
+            "#SBATCH --partition=debug",
+            "#SBATCH --time=1:00:00",
+            "--shard \"$SLURM_ARRAY_TASK_ID/4\" --stage 1",
+            "--threads \"${SLURM_CPUS_PER_TASK:-1}\"",
+            "'/data/it'\\''s.toml'",
+            "--runs 8",
+        ] {
+            assert!(one.contains(needle), "missing {needle} in\n{one}");
+        }
+        assert!(text("stage2.sbatch").contains("--stage 2"));
+        assert!(text("merge.sbatch").contains("merge '/scratch/out'"));
+        let submit = text("submit.sh");
+        assert!(submit.contains("--dependency=afterok:$one stage2.sbatch"));
+        assert!(submit.contains("--dependency=afterok:$two merge.sbatch"));
+        let bad = SlurmOptions {
+            partition: Some("a b".into()),
+            ..options
+        };
+        assert!(scripts(Path::new("/b"), Path::new("/f"), Path::new("/d"), "x", &bad).is_err());
+    }
+}
