@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# The whole test suite, one command (the README's): the Rust tests, then every pgfplots
-# figure that `reproduce` and the ablation experiment write, compiled with pdflatex.
+# The whole test suite, one command (the README's): the Rust tests; every pgfplots figure
+# that `reproduce` and the ablation experiment write, compiled with pdflatex; and the paper's
+# experiment as a 4-shard, 2-stage array job on a real local Slurm cluster, merged
+# byte-identical to `reproduce` (scripts/test-slurm.sh).
 # Installs what it needs and lacks from Debian's packages when it runs as root (as CI does);
 # otherwise it says which packages to install and fails. A part that cannot run fails the
 # script: nothing is skipped silently.
@@ -35,5 +37,8 @@ cargo build --release -q
 target/release/eventmimo reproduce --out "$figures/paper" >/dev/null
 target/release/eventmimo run experiments/ablations.toml --runs 8 --out "$figures/ablations" >/dev/null
 scripts/compile-figures.sh "$figures/paper" "$figures/ablations"
+
+log "Slurm: the paper's experiment as array jobs on a local cluster"
+scripts/test-slurm.sh
 
 log "all tests passed"

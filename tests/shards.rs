@@ -1,0 +1,339 @@
+//! Sweeps past one machine (issue "Sweeps past one machine", SPEC 13): any split into shards,
+//! merged, writes the outputs of a plain run byte for byte; a merge with a unit missing or
+//! from another experiment or seed is refused, naming the unit; `status` counts per stage.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn eventmimo(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_eventmimo"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = eventmimo(args);
+    assert!(
+        out.status.success(),
+        "eventmimo {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+fn refused(args: &[&str]) -> String {
+    let out = eventmimo(args);
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "eventmimo {args:?} should be refused (exit 2); stdout {} stderr {}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stderr).unwrap()
+}
+
+fn paper() -> String {
+    format!("{}/experiments/paper.toml", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Every output file of a run, by name; `summary.json` without what depends on the machine
+/// (the wall time, the threads, the slots simulated by this process).
+fn outputs(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    let mut files = BTreeMap::new();
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let entry = entry.unwrap();
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if entry.file_type().unwrap().is_dir() {
+            continue;
+        }
+        let mut bytes = std::fs::read(entry.path()).unwrap();
+        if name == "summary.json" {
+            let mut summary: serde_json::Value = serde_json::from_slice(&bytes).unwrap();
+            let map = summary.as_object_mut().unwrap();
+            for timing in [
+                "threads",
+                "simulated_slots",
+                "wall_time_s",
+                "slots_per_second",
+                "ns_per_slot",
+            ] {
+                assert!(map.remove(timing).is_some(), "summary.json has no {timing}");
+            }
+            bytes = serde_json::to_vec(&summary).unwrap();
+        }
+        files.insert(name, bytes);
+    }
+    files
+}
+
+fn assert_same_outputs(plain: &Path, merged: &Path, what: &str) {
+    let (a, b) = (outputs(plain), outputs(merged));
+    assert_eq!(
+        a.keys().collect::<Vec<_>>(),
+        b.keys().collect::<Vec<_>>(),
+        "{what}: other files"
+    );
+    for (name, bytes) in &a {
+        assert!(
+            bytes == &b[name],
+            "{what}: {name} differs from the plain run's"
+        );
+    }
+}
+
+/// Runs every shard of `count` (each its own process, in reverse order, as a cluster might)
+/// and merges; returns the folder.
+fn sharded(file: &str, extra: &[&str], count: usize, dir: &Path) -> PathBuf {
+    let out = dir.to_str().unwrap();
+    for stage in ["1", "2"] {
+        for index in (1..=count).rev() {
+            let shard = format!("{index}/{count}");
+            let mut args = vec![
+                "run", file, "--out", out, "--shard", &shard, "--stage", stage,
+            ];
+            args.extend_from_slice(extra);
+            ok(&args);
+        }
+    }
+    ok(&["merge", out, "--threads", "1"]);
+    dir.to_path_buf()
+}
+
+#[test]
+fn any_split_of_the_paper_merges_to_the_plain_run_bytes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let plain = tmp.path().join("plain");
+    let file = paper();
+    ok(&[
+        "run",
+        &file,
+        "--runs",
+        "8",
+        "--out",
+        plain.to_str().unwrap(),
+    ]);
+    // 13 points, each one stage-1 unit (proposed) and one stage-2 unit (baseline, matched to
+    // its interval): 40 shards leave most of them idle.
+    for count in [1, 2, 3, 4, 5, 6, 7, 40] {
+        let dir = sharded(
+            &file,
+            &["--runs", "8", "--threads", "2"],
+            count,
+            &tmp.path().join(format!("n{count}")),
+        );
+        assert_same_outputs(&plain, &dir, &format!("{count} shards"));
+    }
+}
+
+/// A short experiment with every kind of unit: points split into blocks of realizations
+/// (more than one block), a periodic scheme matched to an interval, a calibrated threshold,
+/// and a sweep over a field of the link model.
+fn every_kind_of_unit(runs: u64) -> String {
+    format!(
+        r#"name = "units"
+seed = 11
+runs = {runs}
+[scenario]
+horizon = 3.0
+[[scheme]]
+name = "proposed"
+trigger = "event"
+precoder = "lyapunov_drift"
+[[scheme]]
+name = "estimation_error"
+trigger = "estimation_error"
+precoder = "lyapunov_drift"
+match_interval = "proposed"
+[[scheme]]
+name = "baseline"
+trigger = "periodic"
+precoder = "water_filling"
+interval = "proposed"
+[[sweep]]
+name = "snr"
+snr_db = [0.0, 20.0]
+l_max = 1.0
+[[sweep]]
+name = "fading"
+snr_db = 10.0
+l_max = 1.0
+vary = [{{ field = "channel.rician_k", values = [0.0, 3.0] }}]
+"#
+    )
+}
+
+#[test]
+fn blocks_calibrations_and_varied_fields_merge_to_the_plain_run_bytes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("units.toml");
+    // 2 blocks of 1000 realizations and one of 5 per point and stage.
+    std::fs::write(&file, every_kind_of_unit(2005)).unwrap();
+    let file = file.to_str().unwrap().to_string();
+    let plain = tmp.path().join("plain");
+    ok(&["run", &file, "--out", plain.to_str().unwrap()]);
+    for count in [3, 7] {
+        let dir = sharded(&file, &[], count, &tmp.path().join(format!("n{count}")));
+        assert_same_outputs(&plain, &dir, &format!("{count} shards"));
+        let status = ok(&["status", dir.to_str().unwrap()]);
+        // 4 points × (3 stage-1 blocks; 3 stage-2 blocks and 1 calibration).
+        assert!(status.contains("stage 1: 12 of 12 units done"), "{status}");
+        assert!(status.contains("stage 2: 16 of 16 units done"), "{status}");
+        assert!(status.contains("\ncomplete"), "{status}");
+    }
+}
+
+fn units_dir(dir: &Path) -> PathBuf {
+    dir.join(".eventmimo/units")
+}
+
+#[test]
+fn a_merge_names_missing_and_foreign_units_and_refuses() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = paper();
+    let dir = tmp.path().join("run");
+    let out = dir.to_str().unwrap();
+    // Shard 1 of 2 only: the other half is missing.
+    ok(&["run", &file, "--runs", "4", "--out", out, "--shard", "1/2"]);
+    let status = ok(&["status", out]);
+    assert!(status.contains("stage 1: 7 of 13 units done"), "{status}");
+    assert!(status.contains("missing s1-0-1-r0.json"), "{status}");
+    assert!(status.contains("incomplete"), "{status}");
+    let message = refused(&["merge", out]);
+    assert!(message.contains("misses 12 unit(s)"), "{message}");
+    assert!(message.contains("s1-0-1-r0.json"), "{message}");
+    assert!(
+        !dir.join("snr_sweep.csv").exists(),
+        "a refused merge writes nothing"
+    );
+
+    // Stage 2 before its stage 1 is refused, naming the stage-1 unit it needs.
+    let message = refused(&[
+        "run", &file, "--runs", "4", "--out", out, "--shard", "2/2", "--stage", "2",
+    ]);
+    assert!(message.contains("s1-0-1-r0.json is missing"), "{message}");
+
+    ok(&["run", &file, "--runs", "4", "--out", out, "--shard", "2/2"]);
+    assert!(ok(&["status", out]).contains("\ncomplete"));
+
+    // A unit of another seed: the same experiment with seed + 1, its unit copied in.
+    let text = std::fs::read_to_string(&file)
+        .unwrap()
+        .replace("seed = 20200315", "seed = 20200316");
+    let other_file = tmp.path().join("other.toml");
+    std::fs::write(&other_file, text).unwrap();
+    let other = tmp.path().join("other");
+    ok(&[
+        "run",
+        other_file.to_str().unwrap(),
+        "--runs",
+        "4",
+        "--out",
+        other.to_str().unwrap(),
+        "--shard",
+        "1/1",
+        "--stage",
+        "1",
+    ]);
+    let name = "s1-0-3-r0.json";
+    let original = std::fs::read(units_dir(&dir).join(name)).unwrap();
+    std::fs::copy(units_dir(&other).join(name), units_dir(&dir).join(name)).unwrap();
+    let message = refused(&["merge", out]);
+    assert!(message.contains(name), "{message}");
+    assert!(message.contains("from another experiment"), "{message}");
+    // A shard run again refuses to build on it, too.
+    let message = refused(&["run", &file, "--runs", "4", "--out", out, "--shard", "2/2"]);
+    assert!(message.contains(name), "{message}");
+
+    // The same unit with only its seed changed: named for the seed.
+    let mut unit: serde_json::Value = serde_json::from_slice(&original).unwrap();
+    unit["seed"] = serde_json::json!(1);
+    std::fs::write(
+        units_dir(&dir).join(name),
+        serde_json::to_vec(&unit).unwrap(),
+    )
+    .unwrap();
+    let message = refused(&["merge", out]);
+    assert!(
+        message.contains(&format!("{name} (from seed 1)")),
+        "{message}"
+    );
+
+    // Of another version.
+    let mut unit: serde_json::Value = serde_json::from_slice(&original).unwrap();
+    unit["version"] = serde_json::json!("0.0.1");
+    std::fs::write(
+        units_dir(&dir).join(name),
+        serde_json::to_vec(&unit).unwrap(),
+    )
+    .unwrap();
+    let message = refused(&["merge", out]);
+    assert!(message.contains("from eventmimo 0.0.1"), "{message}");
+
+    // A file that is no unit of this experiment.
+    std::fs::write(units_dir(&dir).join(name), &original).unwrap();
+    std::fs::write(units_dir(&dir).join("s1-9-9-r0.json"), "{}").unwrap();
+    let message = refused(&["merge", out]);
+    assert!(
+        message.contains("s1-9-9-r0.json (no unit of this experiment)"),
+        "{message}"
+    );
+    std::fs::remove_file(units_dir(&dir).join("s1-9-9-r0.json")).unwrap();
+
+    // Restored, it merges.
+    ok(&["merge", out]);
+    assert!(dir.join("snr_sweep.csv").exists());
+}
+
+#[test]
+fn a_shard_refuses_a_folder_of_another_experiment_and_bad_shards() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = paper();
+    let out = tmp.path().join("run");
+    let out = out.to_str().unwrap();
+    ok(&["run", &file, "--runs", "4", "--out", out, "--shard", "1/3"]);
+    // Another number of realizations is another experiment.
+    let message = refused(&["run", &file, "--runs", "5", "--out", out, "--shard", "2/3"]);
+    assert!(message.contains("another experiment"), "{message}");
+    for bad in ["0/3", "4/3", "3", "a/b", "1/0"] {
+        let message = refused(&["run", &file, "--out", out, "--shard", bad]);
+        assert!(message.contains("--shard"), "{bad}: {message}");
+    }
+    let message = refused(&["merge", tmp.path().to_str().unwrap()]);
+    assert!(message.contains("no run record"), "{message}");
+    let message = refused(&["status", tmp.path().join("nowhere").to_str().unwrap()]);
+    assert!(message.contains("no run record"), "{message}");
+}
+
+/// A resubmitted shard computes nothing it already wrote, and a unit deleted (a task killed
+/// before its rename) is computed again, to the same bytes.
+#[test]
+fn a_resubmitted_shard_redoes_only_what_is_missing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = paper();
+    let out = tmp.path().join("run");
+    let out = out.to_str().unwrap();
+    let first = ok(&["run", &file, "--runs", "4", "--out", out, "--shard", "1/1"]);
+    assert!(
+        first.contains("stage 1: 13 units computed, 0 already there"),
+        "{first}"
+    );
+    let name = "s2-1-2-r0.json";
+    let before = std::fs::read(units_dir(Path::new(out)).join(name)).unwrap();
+    std::fs::remove_file(units_dir(Path::new(out)).join(name)).unwrap();
+    let again = ok(&["run", &file, "--runs", "4", "--out", out, "--shard", "1/1"]);
+    assert!(
+        again.contains("stage 1: 0 units computed, 13 already there"),
+        "{again}"
+    );
+    assert!(
+        again.contains("stage 2: 1 units computed, 12 already there"),
+        "{again}"
+    );
+    assert_eq!(
+        std::fs::read(units_dir(Path::new(out)).join(name)).unwrap(),
+        before
+    );
+}
