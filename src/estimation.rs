@@ -327,7 +327,18 @@ impl KalmanFilter {
         if !finite {
             return Err(EstimationError::NonFinite);
         }
-        let posterior_root = match &observation.matrix {
+        // Information that respects the filter's blocks but for rounding — an `F` of the
+        // caller's that couples no axes — keeps them, as the structured forms do; so a
+        // precoder written outside the crate follows the built-in one to rounding (SPEC 14).
+        let respects = self.blocks.respected_by(prior.covariance());
+        let projected = match &observation.matrix {
+            InformationMatrix::Full(j) if respects => {
+                self.blocks.project_rounding(j).map(InformationMatrix::Full)
+            }
+            _ => None,
+        };
+        let matrix = projected.as_ref().unwrap_or(&observation.matrix);
+        let posterior_root = match matrix {
             InformationMatrix::PriorEigenbasis(d) => {
                 // M = I + Λ^{1/2} D Λ^{1/2} is diagonal: T = S diag(√(λᵢ/(1 + λᵢdᵢ))).
                 let modes = prior.modes()?;
@@ -361,13 +372,14 @@ impl KalmanFilter {
                 root
             }
         };
-        let innovation = observation.vector - observation.matrix.times(prior, &self.estimate)?;
+        let innovation = observation.vector - matrix.times(prior, &self.estimate)?;
         self.estimate += posterior_root * posterior_root.tr_mul(&innovation);
         // Each column of a structured update's root stays inside one block of a prior that
         // respects the blocks (eigenvectors of a block, a block-diagonal Cholesky factor,
-        // Potter steps along one state), so T Tᵀ has no entry between blocks.
-        let structured = !matches!(observation.matrix, InformationMatrix::Full(_))
-            && self.blocks.respected_by(prior.covariance());
+        // Potter steps along one state or along an eigenvector of one block of a projected
+        // J), so T Tᵀ has no entry between blocks.
+        let structured = respects
+            && (!matches!(observation.matrix, InformationMatrix::Full(_)) || projected.is_some());
         let blocks = if structured {
             self.blocks
         } else {

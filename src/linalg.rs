@@ -773,7 +773,31 @@ impl DiagonalBlocks {
             (0..lo).chain(hi..STATE_DIM).all(|i| m[(i, j)] == 0.0)
         })
     }
+
+    /// `m` with its entries outside the blocks set to zero, when every one of them is below
+    /// [`ROUNDING_ACROSS_BLOCKS`] of its largest entry: a matrix that respects the blocks in
+    /// exact arithmetic but was computed in floating point (the information `Re(GᴴG)/σ²` of
+    /// a precoder that couples no axes). `None` when one carries more than rounding.
+    pub fn project_rounding(&self, m: &StateMatrix) -> Option<StateMatrix> {
+        let scale = m.amax();
+        let mut out = *m;
+        for j in 0..STATE_DIM {
+            let (lo, hi) = self.ranges[j];
+            for i in (0..lo).chain(hi..STATE_DIM) {
+                if m[(i, j)].abs() > ROUNDING_ACROSS_BLOCKS * scale {
+                    return None;
+                }
+                out[(i, j)] = 0.0;
+            }
+        }
+        Some(out)
+    }
 }
+
+/// The relative size below which an entry between blocks is taken for rounding
+/// ([`DiagonalBlocks::project_rounding`]): about 4500 ulps, far above the error of a Gram
+/// matrix of a thousand antennas' products, far below any coupling that matters.
+pub const ROUNDING_ACROSS_BLOCKS: f64 = 1e-12;
 
 #[cfg(test)]
 mod tests {
