@@ -101,7 +101,7 @@ fn sweep_point_50_realizations(b: Bencher) {
         .unwrap();
     let slots = 2 * e.runs * e.scenario.slots(e.model.params().sample_time);
     b.counter(ItemsCount::new(slots))
-        .bench(|| pool.install(|| run_point(&e, 0, 3, &|_| {}).unwrap()));
+        .bench(|| pool.install(|| run_point(&e, 0, 3, &|_: u64| {}).unwrap()));
 }
 
 fn parts() -> (ChannelMatrix<U8, U8>, KalmanFilter, Prior) {

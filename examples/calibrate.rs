@@ -34,7 +34,7 @@ fn score(base: &Experiment, scenario: Scenario) -> (f64, String) {
     let mut notes = Vec::new();
     for (sweep, s) in e.sweeps.iter().enumerate() {
         for (i, p) in s.points.iter().enumerate() {
-            let r = run_point(&e, sweep, i, &|_| {}).unwrap();
+            let r = run_point(&e, sweep, i, &|_: u64| {}).unwrap();
             let ours = &r.schemes[0];
             let interval = ours.interval_slots().unwrap_or(f64::INFINITY);
             let mut check = |ratio: f64, limit: f64, what: &str| {

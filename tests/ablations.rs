@@ -33,7 +33,7 @@ fn calibrated_intervals_match_within_the_tolerance_on_any_thread_count() {
             .num_threads(threads)
             .build()
             .unwrap()
-            .install(|| run_experiment(&experiment, &|_| {}, &NoStore))
+            .install(|| run_experiment(&experiment, &|_: u64| {}, &NoStore))
             .unwrap()
     };
     let (one, two) = (run(1), run(2));

@@ -102,7 +102,7 @@ fn exercise(text: &str) {
     let Ok(experiment) = file.resolve() else {
         return;
     };
-    let _ = run_point(&experiment, 0, 0, &|_| {});
+    let _ = run_point(&experiment, 0, 0, &|_: u64| {});
 }
 
 proptest! {
@@ -143,7 +143,7 @@ fn mutations_exercise_every_stage() {
             match file.resolve() {
                 Ok(experiment) => {
                     valid += 1;
-                    if let Ok(point) = run_point(&experiment, 0, 0, &|_| {}) {
+                    if let Ok(point) = run_point(&experiment, 0, 0, &|_: u64| {}) {
                         ran += 1;
                         assert!(point.schemes.iter().all(|s| s.slots > 0));
                     }

@@ -48,7 +48,7 @@ fn embedded_experiment_supports_the_papers_claims() {
         .build()
         .unwrap();
     let results = pool
-        .install(|| run_experiment(&experiment, &|_| {}, &eventmimo::experiments::NoStore))
+        .install(|| run_experiment(&experiment, &|_: u64| {}, &eventmimo::experiments::NoStore))
         .unwrap();
     let claims = claims::evaluate(&results.sweeps).expect("both sweeps and both schemes");
     let claim = |n: u8| claims.iter().find(|c| c.number == n).unwrap();

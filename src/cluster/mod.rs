@@ -19,7 +19,7 @@ pub mod slurm;
 
 use crate::experiments::units::{UnitResult, all_units, shard_units};
 use crate::experiments::{Experiment, ExperimentFile, ExperimentResults, RunError, SweepResult};
-use crate::experiments::{run_trajectory, units};
+use crate::experiments::{Progress, run_trajectory, units};
 use crate::output::{OutputError, ensure_dir, write_atomic};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
@@ -200,7 +200,7 @@ pub fn run_shard(
     dir: &Path,
     shard: Shard,
     stage: u8,
-    progress: &(dyn Fn(u64) + Sync),
+    progress: &dyn Progress,
 ) -> Result<ShardReport, ClusterError> {
     claim(dir, identity)?;
     let identity_hash = hash(identity);

@@ -28,8 +28,9 @@ pub mod units;
 pub use describe::describe;
 pub use file::{ExperimentError, ExperimentFile};
 pub use monte_carlo::{
-    FailedRealization, NoStore, PointResult, PointStore, Replay, RunError, RunFailure,
-    SchemeResult, SweepResult, Trace, point_key, run_point, run_sweep, run_traced, run_trajectory,
+    FailedRealization, NoStore, PointResult, PointStore, Progress, Replay, RunError, RunFailure,
+    SchemeResult, SweepResult, Trace, TracedRun, point_key, run_point, run_sweep, run_traced,
+    run_trajectory,
 };
 pub use spec::{
     ComparisonSpec, Environment, FigureSpec, FigureX, FigureY, IntervalSpec, Matching, Point,
@@ -94,6 +95,13 @@ impl Experiment {
     /// The file the experiment was resolved from (with any values set since).
     pub fn file(&self) -> &ExperimentFile {
         &self.file
+    }
+
+    /// The configuration of one realization at `point` of the experiment's own model, link,
+    /// link models and scenario (a point of a sweep that varies fields has its own; see
+    /// [`Sweep::environments`]): what [`run_traced`] runs.
+    pub fn config(&self, point: &Point) -> crate::simulation::SimConfig {
+        monte_carlo::config_at(self, point, None)
     }
 
     /// The paper's experiment ([`PAPER_EXPERIMENT`]).
@@ -164,7 +172,7 @@ impl ExperimentResults {
 /// realizations finished.
 pub fn run_experiment(
     experiment: &Experiment,
-    progress: &(dyn Fn(u64) + Sync),
+    progress: &dyn Progress,
     store: &dyn PointStore,
 ) -> Result<ExperimentResults, RunFailure> {
     let sweeps = (0..experiment.sweeps.len())

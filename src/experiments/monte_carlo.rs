@@ -20,6 +20,26 @@ use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use thiserror::Error;
 
+/// What a long run tells its caller and asks of it: realizations finished, for a progress
+/// bar, and whether to stop — a notebook's Ctrl-C (SPEC 14). A closure `Fn(u64)` is a
+/// progress that never stops the run.
+pub trait Progress: Sync {
+    /// `realizations` more have finished.
+    fn advance(&self, realizations: u64);
+
+    /// Whether the caller wants the run to stop. Asked before every realization: a run
+    /// stops within one realization per thread, with [`SimError::Cancelled`].
+    fn cancelled(&self) -> bool {
+        false
+    }
+}
+
+impl<F: Fn(u64) + Sync> Progress for F {
+    fn advance(&self, realizations: u64) {
+        self(realizations)
+    }
+}
+
 /// A realization failed (boxed: the details are large and errors are rare).
 #[derive(Debug, Error, Clone, PartialEq)]
 #[error("{0}")]
@@ -61,6 +81,34 @@ pub struct FailedRealization {
     pub threshold: Option<f64>,
     /// What went wrong.
     pub source: SimError,
+}
+
+impl FailedRealization {
+    /// The `eventmimo simulate` command that reruns this realization alone, with its trace:
+    /// the stream key, and the interval or threshold that depended on the other
+    /// realizations. `experiment` is the experiment file, if not the paper's.
+    pub fn replay_command(&self, experiment: Option<&std::path::Path>) -> String {
+        use std::fmt::Write as _;
+        let mut command = String::from("eventmimo simulate");
+        if let Some(path) = experiment {
+            let _ = write!(command, " --experiment {}", path.display());
+        }
+        let _ = write!(
+            command,
+            " --scheme {} --snr-db {} --l-max {} --seed {} --point-key {} --realization {}",
+            self.scheme, self.snr_db, self.l_max, self.seed, self.point_key, self.realization
+        );
+        if self.sweep != "trajectory" {
+            let _ = write!(command, " --sweep {}", self.sweep);
+        }
+        if let Some(interval) = self.interval {
+            let _ = write!(command, " --interval {interval}");
+        }
+        if let Some(threshold) = self.threshold {
+            let _ = write!(command, " --threshold {threshold}");
+        }
+        command
+    }
 }
 
 /// The statistics of one scheme at one point.
@@ -187,7 +235,7 @@ const TRAJECTORY_KEY: u64 = u64::MAX;
 pub fn run_sweep(
     experiment: &Experiment,
     sweep: usize,
-    progress: &(dyn Fn(u64) + Sync),
+    progress: &dyn Progress,
     store: &dyn PointStore,
 ) -> Result<SweepResult, RunFailure> {
     let per_point = experiment.runs * experiment.schemes.len() as u64;
@@ -195,7 +243,7 @@ pub fn run_sweep(
     for p in 0..experiment.sweeps[sweep].points.len() {
         let result = match store.load(sweep, p) {
             Some(done) => {
-                progress(per_point);
+                progress.advance(per_point);
                 done
             }
             None => {
@@ -219,7 +267,7 @@ pub fn run_point(
     experiment: &Experiment,
     sweep: usize,
     point: usize,
-    progress: &(dyn Fn(u64) + Sync),
+    progress: &dyn Progress,
 ) -> Result<PointResult, RunError> {
     let units = point_units(experiment, sweep, point);
     let mut done: Vec<UnitResult> = Vec::with_capacity(units.len());
@@ -286,7 +334,7 @@ pub fn run_trajectory(experiment: &Experiment) -> Result<Option<Vec<Trace>>, Run
     let runs = run_traced(experiment, &spec.point, seed, None, &Replay::default())?;
     Ok(Some(
         runs.into_iter()
-            .map(|run| run.expect("every scheme ran").1)
+            .map(|run| run.expect("every scheme ran").trace)
             .collect(),
     ))
 }
@@ -302,6 +350,19 @@ pub struct Replay {
     pub threshold: Option<f64>,
 }
 
+/// One scheme's run in [`run_traced`]: its metrics, its trace, and the scheme as it ran —
+/// with the interval or threshold its match gave it, so that a precoder or trigger of one's
+/// own can run in its place on the same terms ([`crate::simulation::simulate_custom`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TracedRun {
+    /// The realization's metrics.
+    pub metrics: RunMetrics,
+    /// Its per-slot trace.
+    pub trace: Trace,
+    /// The scheme with its matched interval or calibrated threshold.
+    pub scheme: Scheme,
+}
+
 /// Runs one realization (stream key `seed`) of the experiment's schemes at `point` with a
 /// per-slot trace, in stages as a sweep point does (sweep-level matching from `sweep`, if
 /// any): a matched scheme takes its reference's interval, or calibrates its threshold to it,
@@ -314,7 +375,7 @@ pub fn run_traced(
     seed: RealizationSeed,
     sweep: Option<usize>,
     replay: &Replay,
-) -> Result<Vec<Option<(RunMetrics, Trace)>>, RunError> {
+) -> Result<Vec<Option<TracedRun>>, RunError> {
     let config = config_at(experiment, point, None);
     let sweep_name = sweep.map_or("trajectory", |s| experiment.sweeps[s].name.as_str());
     // The schemes to run: all, or the one asked for and the reference it needs.
@@ -331,7 +392,7 @@ pub fn run_traced(
             }
         })
         .collect();
-    let mut runs: Vec<Option<(RunMetrics, Trace)>> = vec![None; experiment.schemes.len()];
+    let mut runs: Vec<Option<TracedRun>> = vec![None; experiment.schemes.len()];
     in_stages(experiment, sweep, |index, scheme_spec, matching, done| {
         if !needed[index] {
             return Ok(None);
@@ -363,7 +424,11 @@ pub fn run_traced(
             scheme: scheme_spec.name.clone(),
             records: run.trace.unwrap_or_default(),
         };
-        runs[index] = Some((run.metrics, trace));
+        runs[index] = Some(TracedRun {
+            metrics: run.metrics,
+            trace,
+            scheme,
+        });
         Ok(Some(reduce(
             scheme_spec,
             &scheme,

@@ -16,7 +16,7 @@
 
 use super::calibration::{Calibration, calibrate};
 use super::monte_carlo::{config_at, failed, point_key, reduce};
-use super::{Experiment, Matching, PointResult, RunError};
+use super::{Experiment, Matching, PointResult, Progress, RunError};
 use crate::simulation::{RealizationSeed, RunMetrics, Scheme, SimError, simulate};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -184,7 +184,7 @@ pub fn run_unit(
     experiment: &Experiment,
     unit: &Unit,
     earlier: &[UnitResult],
-    progress: &(dyn Fn(u64) + Sync),
+    progress: &dyn Progress,
 ) -> Result<UnitResult, RunError> {
     let (sweep, point) = (unit.sweep, unit.point);
     let p = &experiment.sweeps[sweep].points[point];
@@ -207,9 +207,12 @@ pub fn run_unit(
                 .clone()
                 .into_par_iter()
                 .map(|realization| {
+                    if progress.cancelled() {
+                        return Err(SimError::Cancelled);
+                    }
                     let out = simulate(&config, scheme, seed(realization)).map(|r| r.metrics);
                     if counted {
-                        progress(1);
+                        progress.advance(1);
                     }
                     out
                 })
@@ -248,7 +251,7 @@ pub fn run_unit(
                 };
                 realizations(&trial, index, 0..experiment.runs, false)
             })?;
-            progress(experiment.runs);
+            progress.advance(experiment.runs);
             vec![UnitScheme {
                 scheme: index,
                 metrics,

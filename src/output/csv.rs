@@ -24,56 +24,115 @@ fn opt(v: Option<f64>) -> String {
 /// [`SWEEP_HEADER`] exactly.
 pub const CALIBRATED_COLUMN: &str = "calibrated_l_max";
 
-/// One row per (point, scheme): the statistics of SPEC 9. `energy` is the mean radiated
-/// energy per realization. A sweep over other fields adds a column per field with the
-/// point's value, and one with calibrated thresholds the `calibrated_l_max` column.
-pub fn sweep_table(sweep: &SweepResult) -> String {
-    let calibrated = sweep
+/// The values of one column of a sweep table, one per row.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ColumnValues {
+    /// Names (the scheme).
+    Text(Vec<String>),
+    /// Counts.
+    Integer(Vec<u64>),
+    /// Numbers; `None` where the quantity does not exist (an empty CSV field).
+    Number(Vec<Option<f64>>),
+}
+
+/// One column of a sweep table: what [`sweep_table`] writes and what the Python package
+/// returns as one NumPy array (SPEC 14), from this one source so the two cannot differ.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Column {
+    /// The header.
+    pub name: String,
+    /// One value per row.
+    pub values: ColumnValues,
+}
+
+/// The columns of a sweep table, one row per (point, scheme): the statistics of SPEC 9.
+/// `energy` is the mean radiated energy per realization. A sweep over other fields adds a
+/// column per field with the point's value, and one with calibrated thresholds the
+/// `calibrated_l_max` column.
+pub fn sweep_columns(sweep: &SweepResult) -> Vec<Column> {
+    let rows: Vec<(
+        &crate::experiments::Point,
+        &crate::experiments::SchemeResult,
+    )> = sweep
         .points
         .iter()
-        .flat_map(|p| &p.schemes)
-        .any(|s| s.calibration.is_some());
-    let mut out = String::from(SWEEP_HEADER);
+        .flat_map(|p| p.schemes.iter().map(move |s| (&p.point, s)))
+        .collect();
+    let text = |f: &dyn Fn(&crate::experiments::SchemeResult) -> String| {
+        ColumnValues::Text(rows.iter().map(|(_, s)| f(s)).collect())
+    };
+    let int = |f: &dyn Fn(&crate::experiments::SchemeResult) -> u64| {
+        ColumnValues::Integer(rows.iter().map(|(_, s)| f(s)).collect())
+    };
+    let num = |f: &dyn Fn(
+        &crate::experiments::Point,
+        &crate::experiments::SchemeResult,
+    ) -> Option<f64>| {
+        ColumnValues::Number(rows.iter().map(|(p, s)| f(p, s)).collect())
+    };
+    let mut columns = vec![
+        ("scheme", text(&|s| s.scheme.clone())),
+        ("snr_db", num(&|p, _| Some(p.snr_db))),
+        ("l_max", num(&|p, _| Some(p.l_max))),
+        ("runs", int(&|s| s.runs)),
+        ("slots", int(&|s| s.slots)),
+        ("deviation_mean", num(&|_, s| Some(s.deviation.mean))),
+        ("deviation_ci95", num(&|_, s| s.deviation.ci95)),
+        ("deviation_median", num(&|_, s| Some(s.deviation.median))),
+        ("input_power_mean", num(&|_, s| Some(s.input_power.mean))),
+        ("input_power_ci95", num(&|_, s| s.input_power.ci95)),
+        (
+            "input_power_median",
+            num(&|_, s| Some(s.input_power.median)),
+        ),
+        ("interval_slots", num(&|_, s| s.interval_slots())),
+        ("transmissions", int(&|s| s.transmissions)),
+        ("energy", num(&|_, s| Some(s.energy.mean))),
+    ]
+    .into_iter()
+    .map(|(name, values)| Column {
+        name: name.into(),
+        values,
+    })
+    .collect::<Vec<_>>();
     // One column per varied field (SPEC 10), named by the field.
-    for field in &sweep.fields {
-        out.push(',');
-        out.push_str(field);
+    for (i, field) in sweep.fields.iter().enumerate() {
+        columns.push(Column {
+            name: field.clone(),
+            values: num(&|p, _| Some(p.values[i])),
+        });
     }
-    if calibrated {
-        out.push(',');
-        out.push_str(CALIBRATED_COLUMN);
+    if rows.iter().any(|(_, s)| s.calibration.is_some()) {
+        columns.push(Column {
+            name: CALIBRATED_COLUMN.into(),
+            values: num(&|_, s| s.calibration.as_ref().map(|c| c.l_max)),
+        });
     }
+    columns
+}
+
+/// One row per (point, scheme) of [`sweep_columns`], headed by [`SWEEP_HEADER`] and the
+/// extra columns' names.
+pub fn sweep_table(sweep: &SweepResult) -> String {
+    let columns = sweep_columns(sweep);
+    let header: Vec<&str> = columns.iter().map(|c| c.name.as_str()).collect();
+    let mut out = header.join(",");
     out.push('\n');
-    for point in &sweep.points {
-        for s in &point.schemes {
-            write!(
-                out,
-                "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-                s.scheme,
-                point.point.snr_db,
-                point.point.l_max,
-                s.runs,
-                s.slots,
-                s.deviation.mean,
-                opt(s.deviation.ci95),
-                s.deviation.median,
-                s.input_power.mean,
-                opt(s.input_power.ci95),
-                s.input_power.median,
-                opt(s.interval_slots()),
-                s.transmissions,
-                s.energy.mean,
-            )
-            .expect("writing to a String");
-            for value in &point.point.values {
-                let _ = write!(out, ",{value}");
-            }
-            if calibrated {
+    let rows = sweep.points.iter().map(|p| p.schemes.len()).sum::<usize>();
+    for row in 0..rows {
+        for (i, column) in columns.iter().enumerate() {
+            if i > 0 {
                 out.push(',');
-                out.push_str(&opt(s.calibration.as_ref().map(|c| c.l_max)));
             }
-            out.push('\n');
+            match &column.values {
+                ColumnValues::Text(v) => out.push_str(&v[row]),
+                ColumnValues::Integer(v) => {
+                    let _ = write!(out, "{}", v[row]);
+                }
+                ColumnValues::Number(v) => out.push_str(&opt(v[row])),
+            }
         }
+        out.push('\n');
     }
     out
 }

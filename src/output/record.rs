@@ -185,7 +185,7 @@ mod tests {
         let (record, finished) =
             RunRecord::open(&dir, "identity A", &experiment, OpenMode::Fresh).unwrap();
         assert_eq!(finished, 0);
-        let point = run_point(&experiment, 0, 2, &|_| {}).unwrap();
+        let point = run_point(&experiment, 0, 2, &|_: u64| {}).unwrap();
         record.store(0, 2, &point).unwrap();
         assert_eq!(record.load(0, 2), Some(point.clone()));
         assert_eq!(record.load(0, 3), None);

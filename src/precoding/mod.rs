@@ -34,9 +34,11 @@
 //! identity `Σλᵢ = tr(M)`, so a silent failure becomes an error.
 //!
 //! A precoder of one's own implements [`Precoder`] for every array size, and runs through
-//! [`crate::simulation::simulate_with`].
+//! [`crate::simulation::simulate_with`]; one whose `F` comes from outside Rust is checked by
+//! [`external::check_output`].
 
 mod equal_power;
+pub mod external;
 mod lyapunov_drift;
 mod modes;
 mod water_filling;
@@ -74,6 +76,10 @@ pub enum PrecodingError {
     /// An eigendecomposition converged but violates the trace identity `Σλᵢ = tr(M)`.
     #[error("the eigendecomposition of the {0} is inaccurate (trace identity violated)")]
     Inaccurate(&'static str),
+    /// A precoder of the caller's returned an `F` that breaks a rule ([`external`]): the rule
+    /// and what broke it.
+    #[error("the precoder's output was rejected ({0})")]
+    Rejected(&'static str),
 }
 
 /// What a precoder did: the streams it powered, its water level, and the information its

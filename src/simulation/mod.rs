@@ -27,7 +27,7 @@ mod scheme;
 mod slot_loop;
 
 pub use crate::streams::RealizationSeed;
-pub use scheme::{PrecoderKind, Scheme, TriggerPolicy};
+pub use scheme::{AnyTrigger, PrecoderKind, Scheme, TriggerPolicy};
 
 use crate::estimation::EstimationError;
 use crate::link::{self, ChannelError, ChannelModel, ChannelParams, RayleighFading};
@@ -35,7 +35,7 @@ use crate::model::Model;
 use crate::plant::{StateMatrix, StateVector};
 use crate::precoding::{Precoder, PrecodingError};
 use crate::scenario::{Scenario, ScenarioError};
-use crate::trigger::Trigger;
+use crate::trigger::{Trigger, TriggerError};
 use nalgebra::{Dyn, U8};
 use serde::{Deserialize, Serialize};
 use slot_loop::{Channel, FinalState, Recorder, dispatch};
@@ -244,6 +244,18 @@ pub enum SimError {
         /// The cause.
         source: PrecodingError,
     },
+    /// The trigger failed (one of the caller's: the built-in ones cannot).
+    #[error("in slot {slot}: {source}")]
+    Trigger {
+        /// The slot.
+        slot: u64,
+        /// The cause.
+        source: TriggerError,
+    },
+    /// The caller asked the run to stop ([`crate::experiments::Progress::cancelled`]); no
+    /// result was produced.
+    #[error("the run was cancelled")]
+    Cancelled,
     /// The filter failed.
     #[error("the Kalman update failed in slot {slot}: {source}")]
     Estimation {
@@ -423,6 +435,39 @@ where
     config.validate()?;
     let seed = seed.into();
     let channel = Channel::Given(channel);
+    if trace {
+        finish(dispatch(
+            config,
+            precoder,
+            trigger,
+            channel,
+            seed,
+            trace_buffer(config),
+        )?)
+    } else {
+        finish(dispatch(config, precoder, trigger, channel, seed, ())?)
+    }
+}
+
+/// Runs one realization with a precoder and a trigger of the caller's choosing on the link of
+/// `config` — its channel model, CSI and erasures (SPEC 10) — as [`simulate`] runs a
+/// [`Scheme`]: the same loop, streams, metrics and trace. A scheme's own trigger or precoder
+/// is [`Scheme::instantiate`] and [`Scheme::precoder`]. This is how a precoder prototyped
+/// in Python runs (SPEC 14).
+pub fn simulate_custom<P, T>(
+    config: &SimConfig,
+    precoder: &mut P,
+    trigger: &mut T,
+    seed: impl Into<RealizationSeed>,
+    trace: bool,
+) -> Result<RunResult, SimError>
+where
+    P: Precoder<U8, U8> + Precoder<Dyn, Dyn>,
+    T: Trigger,
+{
+    config.validate()?;
+    let seed = seed.into();
+    let channel = Channel::<RayleighFading>::FromConfig;
     if trace {
         finish(dispatch(
             config,

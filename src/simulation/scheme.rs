@@ -135,8 +135,9 @@ impl Scheme {
         self.instantiate().map(|_| ())
     }
 
-    /// The run-time trigger of the policy, checked.
-    pub(crate) fn instantiate(&self) -> Result<AnyTrigger, ConfigError> {
+    /// The run-time trigger of the policy, checked: what the slot loop runs for this scheme,
+    /// and what [`super::simulate_custom`] takes to pair it with a precoder of one's own.
+    pub fn instantiate(&self) -> Result<AnyTrigger, ConfigError> {
         // An infinite threshold never sends: the calibrated match of a scheme that never did.
         if let Some(l_max) = self.trigger.l_max()
             && (l_max.is_nan() || l_max < 0.0)
@@ -165,10 +166,15 @@ impl Scheme {
 }
 
 /// The run-time trigger of a [`TriggerPolicy`] (enum dispatch: no allocation, no `dyn`).
-pub(crate) enum AnyTrigger {
+#[derive(Debug, Clone)]
+pub enum AnyTrigger {
+    /// The paper's event trigger (Sec. III-B).
     Event(EventTrigger),
+    /// The event trigger without its drift test (SPEC 11).
     Threshold(ThresholdTrigger),
+    /// A threshold on the filter's uncertainty alone (SPEC 11).
     EstimationError(EstimationErrorTrigger),
+    /// A fixed schedule (Sec. IV).
     Periodic(PeriodicSchedule),
 }
 

@@ -204,15 +204,17 @@ where
             (0.0, 0.0)
         };
         let (mut transmit_power, mut lost) = (0.0, false);
-        let transmitted = trigger.decide(
-            model,
-            &SlotState {
-                slot,
-                deviation_estimate: &prior_deviation,
-                leader_estimate: filter.estimate(),
-                prior_covariance: filter.covariance(),
-            },
-        );
+        let transmitted = trigger
+            .try_decide(
+                model,
+                &SlotState {
+                    slot,
+                    deviation_estimate: &prior_deviation,
+                    leader_estimate: filter.estimate(),
+                    prior_covariance: filter.covariance(),
+                },
+            )
+            .map_err(|source| SimError::Trigger { slot, source })?;
         if transmitted {
             let mut receiver_rng = streams.at(Purpose::ReceiverNoise, slot);
             channel.draw(csi.true_slot(slot), &streams, &mut h);

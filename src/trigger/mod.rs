@@ -56,6 +56,22 @@ pub struct SlotState<'a> {
 pub trait Trigger {
     /// Whether to transmit in this slot.
     fn decide(&mut self, model: &Model, state: &SlotState<'_>) -> bool;
+
+    /// [`Self::decide`] for a policy that can fail — one that calls into another language or
+    /// a service — so that a failure stops the realization at once instead of after its last
+    /// slot. The slot loop calls this; the built-in triggers never fail and keep the default.
+    fn try_decide(&mut self, model: &Model, state: &SlotState<'_>) -> Result<bool, TriggerError> {
+        Ok(self.decide(model, state))
+    }
+}
+
+/// Why a trigger could not decide: the rule it broke, for the error of the run. A trigger
+/// that keeps richer detail (a Python exception) stores it itself and returns this.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("the trigger failed: {reason}")]
+pub struct TriggerError {
+    /// What went wrong, in words.
+    pub reason: &'static str,
 }
 
 /// Which expression of the expected drift the event trigger uses (SPEC 7).

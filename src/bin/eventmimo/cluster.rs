@@ -61,7 +61,14 @@ pub(crate) fn shard(
     let mut text = String::new();
     for stage in stage.map_or(vec![1, 2], |s| vec![s]) {
         let report = pool.install(|| {
-            shards::run_shard(&experiment, &identity, &options.out, shard, stage, &|_| {})
+            shards::run_shard(
+                &experiment,
+                &identity,
+                &options.out,
+                shard,
+                stage,
+                &|_: u64| {},
+            )
         })?;
         let _ = writeln!(
             text,

@@ -10,8 +10,8 @@ use eventmimo::cluster::Shard;
 use eventmimo::cluster::identity;
 use eventmimo::cluster::slurm::SlurmOptions;
 use eventmimo::experiments::{
-    Experiment, ExperimentFile, ExperimentResults, FailedRealization, Matching, PAPER_EXPERIMENT,
-    Replay, RunFailure, claims, describe, run_experiment, run_traced,
+    Experiment, ExperimentFile, ExperimentResults, Matching, PAPER_EXPERIMENT, Replay, RunFailure,
+    claims, describe, run_experiment, run_traced,
 };
 use eventmimo::output::record::{OpenMode, RecordError, RunRecord};
 use eventmimo::output::{self, RunSummary, csv, report, write_atomic};
@@ -321,7 +321,7 @@ fn run(
         .map_err(|e| match e {
             RunFailure::Realization(e) => Failure::Run(format!(
                 "{e}\n  replay it with: {}",
-                replay_command(&e.0, source)
+                e.0.replay_command(source)
             )),
             RunFailure::Record(e) => Failure::Run(e),
         })?;
@@ -346,29 +346,6 @@ fn run(
         .map_err(|e| Failure::Run(e.to_string()))?;
     print_summary(&experiment, &results, &summary, &options.out, written.len());
     Ok(())
-}
-
-/// The `eventmimo simulate` command that reruns a failed realization.
-pub(crate) fn replay_command(f: &FailedRealization, source: Option<&Path>) -> String {
-    let mut command = String::from("eventmimo simulate");
-    if let Some(path) = source {
-        let _ = write!(command, " --experiment {}", path.display());
-    }
-    let _ = write!(
-        command,
-        " --scheme {} --snr-db {} --l-max {} --seed {} --point-key {} --realization {}",
-        f.scheme, f.snr_db, f.l_max, f.seed, f.point_key, f.realization
-    );
-    if f.sweep != "trajectory" {
-        let _ = write!(command, " --sweep {}", f.sweep);
-    }
-    if let Some(interval) = f.interval {
-        let _ = write!(command, " --interval {interval}");
-    }
-    if let Some(threshold) = f.threshold {
-        let _ = write!(command, " --threshold {threshold}");
-    }
-    command
 }
 
 pub(crate) fn print_summary(
@@ -531,7 +508,8 @@ fn simulate(o: &SimulateOptions) -> Result<(), Failure> {
     let mut rows: Vec<(&str, RunMetrics)> = Vec::new();
     let mut traces = Vec::new();
     for &i in &chosen {
-        let (metrics, trace) = runs[i].clone().expect("a chosen scheme runs");
+        let eventmimo::experiments::TracedRun { metrics, trace, .. } =
+            runs[i].clone().expect("a chosen scheme runs");
         rows.push((experiment.schemes[i].name.as_str(), metrics));
         traces.push(trace);
     }
