@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# The whole test suite, one command (the README's): the Rust tests; every pgfplots figure
-# that `reproduce` and the ablation experiment write, compiled with pdflatex; and the paper's
-# experiment as a 4-shard, 2-stage array job on a real local Slurm cluster, merged
-# byte-identical to `reproduce` (scripts/test-slurm.sh).
+# The whole test suite, one command (the README's): the Rust tests; the Python package in a
+# fresh virtual environment with pytest and the quickstart (scripts/test-python.sh); every
+# pgfplots figure that `reproduce` and the ablation experiment write, compiled with
+# pdflatex; and the paper's experiment as a 4-shard, 2-stage array job on a real local Slurm
+# cluster, merged byte-identical to `reproduce` (scripts/test-slurm.sh).
 # Installs what it needs and lacks from Debian's packages when it runs as root (as CI does);
 # otherwise it says which packages to install and fails. A part that cannot run fails the
 # script: nothing is skipped silently.
@@ -28,6 +29,9 @@ need() {
 
 log "cargo test --release"
 cargo test --release
+
+log "Python: pip install . in a fresh virtual environment, pytest, the quickstart"
+scripts/test-python.sh
 
 log "LaTeX: every pgfplots figure of the paper and of the ablations"
 need pdflatex texlive-latex-base texlive-pictures

@@ -1,0 +1,37 @@
+"""eventmimo: the simulator of "An Energy-Efficient Event-Based MIMO Communication Scheme
+for UAV Formation Control" (Karacora & Sezgin) and its extensions, from Python (SPEC 14).
+
+The Rust core is the single implementation; this package calls it. ::
+
+    import eventmimo
+    exp = eventmimo.paper()                      # Sec. IV: Figs. 2-4
+    results = exp.run(runs=8)                    # the GIL is released; Ctrl-C stops it
+    table = results.sweep("snr_sweep")           # NumPy columns of snr_sweep.csv
+    run = eventmimo.simulate(scheme="baseline", precoder=my_precoder)
+
+Experiment files and every field: docs/experiment-format.md.
+"""
+
+from ._eventmimo import (
+    Experiment,
+    Realization,
+    Results,
+    SimulationError,
+    __version__,
+    channel_modes,
+    paper,
+    prior_modes,
+    simulate,
+)
+
+__all__ = [
+    "Experiment",
+    "Realization",
+    "Results",
+    "SimulationError",
+    "__version__",
+    "channel_modes",
+    "paper",
+    "prior_modes",
+    "simulate",
+]

@@ -1,0 +1,130 @@
+"""Type stubs of the Rust core of eventmimo (SPEC 14); see the docstrings for semantics."""
+
+from os import PathLike
+from typing import Any, Callable, Optional, Union, final
+
+import numpy as np
+import numpy.typing as npt
+
+__all__ = [
+    "__version__",
+    "Experiment",
+    "Realization",
+    "Results",
+    "SimulationError",
+    "channel_modes",
+    "paper",
+    "prior_modes",
+    "simulate",
+]
+
+__version__: str
+
+_Precoder = Callable[
+    [npt.NDArray[np.complex128], npt.NDArray[np.float64], float, float],
+    npt.ArrayLike,
+]
+"""f(H, Sigma, noise_variance, power) -> F, F complex (N_L, 8) with tr(FᴴF) ≤ power."""
+
+_Trigger = Callable[[float, float, int], bool]
+"""g(expected_lyapunov, expected_drift, slot) -> bool."""
+
+class SimulationError(Exception):
+    """A realization failed during a run; its attributes locate and replay it."""
+
+    sweep: str
+    point: int
+    scheme: str
+    snr_db: float
+    l_max: float
+    seed: int
+    point_key: int
+    realization: int
+    interval: Optional[float]
+    threshold: Optional[float]
+    replay: str
+
+@final
+class Experiment:
+    """An experiment, resolved and validated as `eventmimo run` resolves a file."""
+
+    @staticmethod
+    def from_toml(text: str) -> Experiment: ...
+    @staticmethod
+    def from_file(path: Union[str, PathLike[str]]) -> Experiment: ...
+    def with_values(self, values: dict[str, Any]) -> Experiment: ...
+    def run(
+        self,
+        runs: Optional[int] = None,
+        threads: Optional[int] = None,
+        progress: Union[None, bool, Callable[[int, int], Any]] = None,
+    ) -> Results: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def seed(self) -> int: ...
+    @property
+    def runs(self) -> int: ...
+    @property
+    def schemes(self) -> list[str]: ...
+    @property
+    def sweeps(self) -> list[str]: ...
+    def to_toml(self) -> str: ...
+    def describe(self) -> str: ...
+
+@final
+class Results:
+    """The results of Experiment.run()."""
+
+    @property
+    def sweeps(self) -> list[str]: ...
+    def sweep(self, name: str) -> dict[str, npt.NDArray[Any]]: ...
+    def to_pandas(self, name: str) -> Any: ...
+    def trajectory(self) -> Optional[dict[str, npt.NDArray[Any]]]: ...
+    def claims(self) -> Optional[list[dict[str, Any]]]: ...
+    def report(self) -> str: ...
+    @property
+    def summary(self) -> dict[str, Any]: ...
+    def write(
+        self, dir: Union[str, PathLike[str]], force: bool = False
+    ) -> list[str]: ...
+
+@final
+class Realization:
+    """One realization of one scheme: its metrics and per-slot trace."""
+
+    @property
+    def scheme(self) -> str: ...
+    @property
+    def key(self) -> tuple[int, int, int]: ...
+    @property
+    def interval(self) -> Optional[float]: ...
+    @property
+    def threshold(self) -> Optional[float]: ...
+    @property
+    def metrics(self) -> dict[str, Any]: ...
+    @property
+    def trace(self) -> Optional[dict[str, npt.NDArray[Any]]]: ...
+
+def paper() -> Experiment: ...
+def simulate(
+    exp: Optional[Experiment] = None,
+    scheme: str = "proposed",
+    snr_db: float = 10.0,
+    l_max: float = 1.0,
+    seed: Optional[int] = None,
+    realization: int = 0,
+    trace: bool = True,
+    precoder: Optional[_Precoder] = None,
+    trigger: Optional[_Trigger] = None,
+    point_key: int = 0,
+    interval: Optional[float] = None,
+    threshold: Optional[float] = None,
+    sweep: Optional[str] = None,
+) -> Realization: ...
+def channel_modes(
+    h: npt.NDArray[np.complex128],
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.complex128]]: ...
+def prior_modes(
+    sigma: npt.NDArray[np.float64],
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...

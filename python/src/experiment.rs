@@ -1,0 +1,298 @@
+//! `Experiment`: an experiment file resolved and validated by the core, from the paper, TOML
+//! text or a file, with any field set from Python; and its run, which releases the GIL while
+//! Rust computes and stops cleanly on Ctrl-C (SPEC 14).
+
+use crate::errors::{run_error, value_error};
+use crate::results::{Results, Summary};
+use crate::values::to_toml;
+use eventmimo::experiments::{self as core, NoStore, Progress, RunFailure};
+use eventmimo::simulation::SimError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+/// How often a waiting run looks for Ctrl-C and reports progress.
+const POLL: Duration = Duration::from_millis(20);
+/// How often `progress=True` prints.
+const PRINT_EVERY: Duration = Duration::from_millis(500);
+
+/// An experiment: model, link, link models, scenario, schemes, sweeps and figures, resolved
+/// and validated exactly as `eventmimo run` resolves a file (docs/experiment-format.md).
+/// Immutable: `with_values` returns a new one.
+#[pyclass(frozen, module = "eventmimo")]
+#[derive(Clone)]
+pub struct Experiment {
+    pub inner: Arc<core::Experiment>,
+}
+
+fn message(e: impl std::fmt::Display) -> PyErr {
+    value_error(e.to_string())
+}
+
+/// The paper's experiment (`experiments/paper.toml`): Sec. IV, Figs. 2–4.
+#[pyfunction]
+pub fn paper() -> Experiment {
+    Experiment {
+        inner: Arc::new(core::Experiment::paper()),
+    }
+}
+
+struct Control {
+    cancel: Arc<AtomicBool>,
+    done: Arc<AtomicU64>,
+}
+
+impl Progress for Control {
+    fn advance(&self, realizations: u64) {
+        self.done.fetch_add(realizations, Ordering::Relaxed);
+    }
+    fn cancelled(&self) -> bool {
+        self.cancel.load(Ordering::Relaxed)
+    }
+}
+
+impl Experiment {
+    /// The experiment with `runs` realizations per point, validated.
+    fn with_runs(&self, runs: Option<u64>) -> PyResult<Arc<core::Experiment>> {
+        let Some(runs) = runs else {
+            return Ok(self.inner.clone());
+        };
+        let mut file = self.inner.file().clone();
+        file.runs = runs;
+        file.resolve().map(Arc::new).map_err(message)
+    }
+}
+
+#[pymethods]
+impl Experiment {
+    /// An experiment from the text of a TOML experiment file. Raises ValueError naming the
+    /// field when the text is invalid.
+    #[staticmethod]
+    fn from_toml(text: &str) -> PyResult<Self> {
+        core::Experiment::from_toml(text)
+            .map(|e| Self { inner: Arc::new(e) })
+            .map_err(message)
+    }
+
+    /// An experiment from a TOML experiment file. Raises OSError when it cannot be read and
+    /// ValueError, with the CLI's message, when it is invalid: a TOML error names the file,
+    /// a value out of range its field.
+    #[staticmethod]
+    fn from_file(path: PathBuf) -> PyResult<Self> {
+        let text = std::fs::read_to_string(&path)?;
+        // As `eventmimo run` words it: a parse error names the file, a value its field.
+        let file = core::ExperimentFile::parse(&text)
+            .map_err(|e| value_error(format!("{}: {e}", path.display())))?;
+        file.resolve()
+            .map(|e| Self { inner: Arc::new(e) })
+            .map_err(message)
+    }
+
+    /// The experiment with fields set by their dotted paths, e.g.
+    /// `{"link.leader_antennas": 4, "scenario.horizon": 30.0}`: any field of the model, link,
+    /// channel and scenario sections, validated exactly as in a file. Raises ValueError
+    /// naming the field for an unknown field or a value out of range.
+    fn with_values(&self, values: &Bound<'_, PyDict>) -> PyResult<Self> {
+        let mut pairs = Vec::with_capacity(values.len());
+        for (key, value) in values.iter() {
+            let path: String = key
+                .extract()
+                .map_err(|_| value_error("with_values: every key must be a field path (str)"))?;
+            let value = to_toml(&path, &value)?;
+            pairs.push((path, value));
+        }
+        let borrowed: Vec<(&str, toml::Value)> =
+            pairs.iter().map(|(p, v)| (p.as_str(), v.clone())).collect();
+        self.inner
+            .with_values(&borrowed)
+            .map(|e| Self { inner: Arc::new(e) })
+            .map_err(message)
+    }
+
+    /// Runs every sweep and the traced realization, `runs` realizations per point (default:
+    /// the experiment's) on `threads` threads (default: all cores); the numbers do not depend
+    /// on the thread count. The GIL is released while Rust computes; Ctrl-C stops the run
+    /// within a fraction of a second with KeyboardInterrupt. `progress=True` prints the
+    /// realizations done to stderr; a callable is called as `progress(done, total)`.
+    /// Raises SimulationError when a realization fails.
+    #[pyo3(signature = (runs=None, threads=None, progress=None))]
+    fn run(
+        &self,
+        py: Python<'_>,
+        runs: Option<u64>,
+        threads: Option<usize>,
+        progress: Option<Bound<'_, PyAny>>,
+    ) -> PyResult<Results> {
+        let experiment = self.with_runs(runs)?;
+        let threads = match threads {
+            Some(0) => return Err(value_error("threads: must be at least 1")),
+            Some(n) => n,
+            None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| value_error(format!("threads: cannot start {threads}: {e}")))?;
+        let points: u64 = experiment
+            .sweeps
+            .iter()
+            .map(|s| s.points.len() as u64)
+            .sum();
+        let total = points * experiment.runs * experiment.schemes.len() as u64;
+        // progress=True prints to stderr; a callable is called; False or None: nothing.
+        let report: Option<(bool, Bound<'_, PyAny>)> = match progress {
+            None => None,
+            Some(p) if p.is_callable() => Some((false, p)),
+            Some(p) => match p.extract::<bool>() {
+                Ok(true) => Some((true, py.import("sys")?.getattr("stderr")?)),
+                Ok(false) => None,
+                Err(_) => {
+                    return Err(value_error(
+                        "progress: must be True, False, None or a callable progress(done, total)",
+                    ));
+                }
+            },
+        };
+        let tell = |done: u64| -> PyResult<()> {
+            match &report {
+                Some((true, stderr)) => {
+                    stderr.call_method1("write", (format!("\r{done}/{total} realizations"),))?;
+                    Ok(())
+                }
+                Some((false, f)) => f.call1((done, total)).map(|_| ()),
+                None => Ok(()),
+            }
+        };
+        let printing = matches!(report, Some((true, _)));
+
+        let cancel = Arc::new(AtomicBool::new(false));
+        let done = Arc::new(AtomicU64::new(0));
+        let control = Control {
+            cancel: cancel.clone(),
+            done: done.clone(),
+        };
+        let (sender, receiver) = std::sync::mpsc::channel();
+        // A Receiver is not Sync; the detached waits below borrow it across threads.
+        let receiver = std::sync::Mutex::new(receiver);
+        let worker = {
+            let experiment = experiment.clone();
+            std::thread::spawn(move || {
+                let start = Instant::now();
+                let out = pool.install(|| core::run_experiment(&experiment, &control, &NoStore));
+                let _ = sender.send((out, start.elapsed().as_secs_f64()));
+            })
+        };
+        // Stop the worker and wait for it before any exception leaves: nothing runs on.
+        let stop = |py: Python<'_>| {
+            cancel.store(true, Ordering::Relaxed);
+            py.detach(|| {
+                let _ = receiver.lock().map(|r| r.recv());
+            });
+        };
+        let mut last_print = Instant::now();
+        let (outcome, wall) = loop {
+            let waited = py.detach(|| match receiver.lock() {
+                Ok(r) => r.recv_timeout(POLL),
+                Err(_) => Err(std::sync::mpsc::RecvTimeoutError::Disconnected),
+            });
+            match waited {
+                Ok(finished) => break finished,
+                Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
+                    return Err(pyo3::exceptions::PyRuntimeError::new_err(
+                        "the run's thread ended without a result",
+                    ));
+                }
+                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
+            }
+            if let Err(interrupt) = py.check_signals() {
+                stop(py);
+                return Err(interrupt);
+            }
+            if report.is_some() && (!printing || last_print.elapsed() >= PRINT_EVERY) {
+                last_print = Instant::now();
+                if let Err(e) = tell(done.load(Ordering::Relaxed)) {
+                    stop(py);
+                    return Err(e);
+                }
+            }
+        };
+        let _ = worker.join();
+        let results = match outcome {
+            Ok(results) => results,
+            Err(RunFailure::Realization(e)) if e.0.source == SimError::Cancelled => {
+                return Err(pyo3::exceptions::PyKeyboardInterrupt::new_err(()));
+            }
+            Err(RunFailure::Realization(e)) => return Err(run_error(py, &e)),
+            Err(RunFailure::Record(e)) => return Err(pyo3::exceptions::PyRuntimeError::new_err(e)),
+        };
+        tell(total)?;
+        if let Some((true, stderr)) = &report {
+            stderr.call_method1("write", ("\n",))?;
+        }
+        let total_slots = results.total_slots();
+        Ok(Results::new(
+            experiment,
+            results,
+            Summary {
+                threads,
+                total_slots,
+                wall_time_s: wall,
+            },
+        ))
+    }
+
+    /// The experiment's name.
+    #[getter]
+    fn name(&self) -> String {
+        self.inner.name.clone()
+    }
+
+    /// The seed of every random stream.
+    #[getter]
+    fn seed(&self) -> u64 {
+        self.inner.seed
+    }
+
+    /// Realizations per point.
+    #[getter]
+    fn runs(&self) -> u64 {
+        self.inner.runs
+    }
+
+    /// The schemes' names, in order.
+    #[getter]
+    fn schemes(&self) -> Vec<String> {
+        self.inner.schemes.iter().map(|s| s.name.clone()).collect()
+    }
+
+    /// The sweeps' names, in order.
+    #[getter]
+    fn sweeps(&self) -> Vec<String> {
+        self.inner.sweeps.iter().map(|s| s.name.clone()).collect()
+    }
+
+    /// The experiment as a TOML experiment file (with any values set since it was loaded).
+    fn to_toml(&self) -> PyResult<String> {
+        toml::to_string(self.inner.file()).map_err(message)
+    }
+
+    /// The resolved experiment in words, every default, point and match spelt out: what
+    /// `eventmimo check` prints.
+    fn describe(&self) -> String {
+        core::describe(&self.inner)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Experiment(name={:?}, runs={}, seed={}, schemes={:?}, sweeps={:?})",
+            self.inner.name,
+            self.inner.runs,
+            self.inner.seed,
+            self.schemes(),
+            self.sweeps()
+        )
+    }
+}

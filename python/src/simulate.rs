@@ -1,0 +1,349 @@
+//! `simulate()`: one realization of one scheme, as `eventmimo simulate` runs it, with its
+//! metrics and per-slot NumPy arrays — and with a precoder or trigger written in Python in
+//! place of the scheme's own (SPEC 14).
+
+use crate::callables::{PyPrecoder, PyTrigger};
+use crate::errors::{run_error, simulation_error, value_error};
+use crate::experiment::{Experiment, paper};
+use eventmimo::experiments::{FailedRealization, Matching, Point, Replay, TracedRun, run_traced};
+use eventmimo::precoding::Precoder;
+use eventmimo::simulation::{
+    RealizationSeed, RunMetrics, RunResult, Scheme, SimError, SlotRecord, simulate_custom,
+};
+use eventmimo::trigger::Trigger;
+use nalgebra::{Dyn, U8};
+use numpy::PyArray1;
+use numpy::PyArray2;
+use numpy::ndarray::Array2;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+/// One realization: what ran, its metrics, and (with `trace=True`) its per-slot arrays.
+#[pyclass(frozen, module = "eventmimo")]
+pub struct Realization {
+    scheme: String,
+    seed: u64,
+    point_key: u64,
+    realization: u64,
+    metrics: RunMetrics,
+    interval: Option<f64>,
+    threshold: Option<f64>,
+    trace: Option<Py<PyDict>>,
+}
+
+#[pymethods]
+impl Realization {
+    /// The scheme's name.
+    #[getter]
+    fn scheme(&self) -> String {
+        self.scheme.clone()
+    }
+
+    /// The stream key `(seed, point_key, realization)` (SPEC 9).
+    #[getter]
+    fn key(&self) -> (u64, u64, u64) {
+        (self.seed, self.point_key, self.realization)
+    }
+
+    /// The periodic interval the scheme ran with (matched to its reference in this
+    /// realization, unless given), or None.
+    #[getter]
+    fn interval(&self) -> Option<f64> {
+        self.interval
+    }
+
+    /// The threshold the scheme ran with, when calibrated or given, or None.
+    #[getter]
+    fn threshold(&self) -> Option<f64> {
+        self.threshold
+    }
+
+    /// The metrics (SPEC 9): `slots`, `transmissions`, `lost`, `mean_deviation` (mean eᵀPe),
+    /// `mean_input_power` (mean ‖u_F‖²), `energy` (Σ‖F x_L‖²) and `interval_slots` (ΔT/Ts,
+    /// None without a transmission).
+    #[getter]
+    fn metrics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let m = &self.metrics;
+        let d = PyDict::new(py);
+        d.set_item("slots", m.slots)?;
+        d.set_item("transmissions", m.transmissions)?;
+        d.set_item("lost", m.lost)?;
+        d.set_item("mean_deviation", m.mean_deviation)?;
+        d.set_item("mean_input_power", m.mean_input_power)?;
+        d.set_item("energy", m.energy)?;
+        d.set_item("interval_slots", m.interval_slots())?;
+        Ok(d)
+    }
+
+    /// The per-slot trace, or None when run with `trace=False`: `slot` (int64), `time` (s),
+    /// `leader`, `follower` and `estimate` (slots × 8, the paper's state order; the estimate
+    /// is x̂_{k|k}), `expected_lyapunov` (E[L_k] the trigger saw), `expected_drift` (exact
+    /// E[ΔL_k]), `transmitted` and `lost` (bool), `transmit_power` (‖F x_L‖², 0 without a
+    /// transmission), `input_power` (‖u_F‖²) and `lyapunov` (eᵀPe).
+    #[getter]
+    fn trace<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyDict>> {
+        self.trace.as_ref().map(|t| t.bind(py).clone())
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Realization(scheme={:?}, key=({}, {}, {}), slots={}, transmissions={}, \
+             mean_deviation={}, mean_input_power={})",
+            self.scheme,
+            self.seed,
+            self.point_key,
+            self.realization,
+            self.metrics.slots,
+            self.metrics.transmissions,
+            self.metrics.mean_deviation,
+            self.metrics.mean_input_power
+        )
+    }
+}
+
+fn trace_dict<'py>(py: Python<'py>, records: &[SlotRecord]) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let num = |f: fn(&SlotRecord) -> f64| PyArray1::from_vec(py, records.iter().map(f).collect());
+    let flag = |f: fn(&SlotRecord) -> bool| PyArray1::from_vec(py, records.iter().map(f).collect());
+    let states = |f: fn(&SlotRecord) -> &eventmimo::plant::StateVector| {
+        PyArray2::from_owned_array(
+            py,
+            Array2::from_shape_fn((records.len(), 8), |(k, i)| f(&records[k])[i]),
+        )
+    };
+    d.set_item(
+        "slot",
+        PyArray1::from_vec(py, records.iter().map(|r| r.slot as i64).collect()),
+    )?;
+    d.set_item("time", num(|r| r.time))?;
+    d.set_item("leader", states(|r| &r.leader))?;
+    d.set_item("follower", states(|r| &r.follower))?;
+    d.set_item("estimate", states(|r| &r.estimate))?;
+    d.set_item("expected_lyapunov", num(|r| r.expected_lyapunov))?;
+    d.set_item("expected_drift", num(|r| r.expected_drift))?;
+    d.set_item("transmitted", flag(|r| r.transmitted))?;
+    d.set_item("lost", flag(|r| r.lost))?;
+    d.set_item("transmit_power", num(|r| r.transmit_power))?;
+    d.set_item("input_power", num(|r| r.input_power))?;
+    d.set_item("lyapunov", num(|r| r.lyapunov))?;
+    Ok(d)
+}
+
+fn periodic_interval(scheme: &Scheme) -> Option<f64> {
+    match scheme.trigger {
+        eventmimo::simulation::TriggerPolicy::Periodic { interval } => Some(interval),
+        _ => None,
+    }
+}
+
+/// Runs one realization of scheme `scheme` of `exp` (default: the paper's) at `snr_db` and
+/// `l_max`, on the stream key `(seed, point_key, realization)` (`seed` defaults to the
+/// experiment's), as `eventmimo simulate` does: a matched scheme takes its reference's
+/// interval in this realization, or calibrates its threshold to it, unless `interval` or
+/// `threshold` is given (`sweep` applies a sweep's `match_interval`). Returns a Realization
+/// with its metrics and, with `trace=True`, per-slot arrays.
+///
+/// `precoder=f` replaces the scheme's precoder by a Python callable
+/// `f(H, Sigma, noise_variance, power) -> F`, called on each transmission: H complex
+/// (N_F, N_L), Sigma (8, 8) the prior covariance, noise_variance σ² per real dimension,
+/// power = P_max/q, and F complex (N_L, 8) with tr(FᴴF) ≤ power. `trigger=g` replaces the
+/// scheme's trigger by `g(expected_lyapunov, expected_drift, slot) -> bool`. The scheme's
+/// other half, its interval or threshold, and every random stream stay as they are. An F of
+/// the wrong shape, not finite or over the budget, or a trigger that does not return a bool,
+/// raises ValueError naming the rule and the slot; an exception of the callable propagates
+/// with a note of the slot.
+#[pyfunction]
+#[pyo3(signature = (
+    exp=None, scheme="proposed", snr_db=10.0, l_max=1.0, seed=None, realization=0, trace=true,
+    precoder=None, trigger=None, point_key=0, interval=None, threshold=None, sweep=None
+))]
+#[allow(clippy::too_many_arguments)]
+pub fn simulate<'py>(
+    py: Python<'py>,
+    exp: Option<&Experiment>,
+    scheme: &str,
+    snr_db: f64,
+    l_max: f64,
+    seed: Option<u64>,
+    realization: u64,
+    trace: bool,
+    precoder: Option<Bound<'py, PyAny>>,
+    trigger: Option<Bound<'py, PyAny>>,
+    point_key: u64,
+    interval: Option<f64>,
+    threshold: Option<f64>,
+    sweep: Option<&str>,
+) -> PyResult<Realization> {
+    let experiment = exp.cloned().unwrap_or_else(paper).inner;
+    let index = experiment
+        .schemes
+        .iter()
+        .position(|s| s.name == scheme)
+        .ok_or_else(|| {
+            let names: Vec<&str> = experiment.schemes.iter().map(|s| s.name.as_str()).collect();
+            value_error(format!(
+                "scheme: no scheme is named \"{scheme}\" (known: {})",
+                names.join(", ")
+            ))
+        })?;
+    let point = Point::new(snr_db, l_max);
+    let config = experiment.config(&point);
+    config
+        .validate()
+        .map_err(|e| value_error(format!("snr_db: {e}")))?;
+    for (name, value, low) in [
+        ("l_max", Some(l_max), 0.0),
+        ("interval", interval, 1.0),
+        ("threshold", threshold, 0.0),
+    ] {
+        if let Some(v) = value
+            && !(v.is_finite() && v >= low)
+        {
+            return Err(value_error(format!(
+                "{name}: must be a finite number ≥ {low}, got {v}"
+            )));
+        }
+    }
+    let sweep_index = match sweep {
+        None => None,
+        Some(name) => Some(
+            experiment
+                .sweeps
+                .iter()
+                .position(|s| s.name == name)
+                .ok_or_else(|| value_error(format!("sweep: no sweep is named \"{name}\"")))?,
+        ),
+    };
+    let matching = experiment.matching(sweep_index, index);
+    if interval.is_some() && !matches!(matching, Matching::Interval(_)) {
+        return Err(value_error(format!(
+            "interval: scheme \"{scheme}\" does not have its interval matched to another's"
+        )));
+    }
+    if threshold.is_some() && !matches!(matching, Matching::Threshold(_)) {
+        return Err(value_error(format!(
+            "threshold: scheme \"{scheme}\" does not have its threshold matched to another's"
+        )));
+    }
+    for (name, f) in [("precoder", &precoder), ("trigger", &trigger)] {
+        if let Some(f) = f
+            && !f.is_callable()
+        {
+            return Err(value_error(format!("{name}: must be a callable")));
+        }
+    }
+    let key = RealizationSeed {
+        seed: seed.unwrap_or(experiment.seed),
+        point: point_key,
+        realization,
+    };
+    let replay = Replay {
+        only: Some(index),
+        interval,
+        threshold,
+    };
+    // The scheme as it runs here: its match resolved in this realization.
+    let runs = py
+        .detach(|| run_traced(&experiment, &point, key, sweep_index, &replay))
+        .map_err(|e| run_error(py, &e))?;
+    let TracedRun {
+        metrics,
+        trace: built_in,
+        scheme: resolved,
+    } = runs[index].clone().expect("the chosen scheme runs");
+    let failure = |source: SimError| FailedRealization {
+        sweep: sweep.unwrap_or("trajectory").to_string(),
+        point: 0,
+        snr_db,
+        l_max,
+        scheme: scheme.to_string(),
+        realization,
+        seed: key.seed,
+        point_key,
+        interval: periodic_interval(&resolved),
+        threshold: resolved.trigger.l_max().filter(|&l| l != l_max),
+        source,
+    };
+    let (metrics, records) = if precoder.is_none() && trigger.is_none() {
+        (metrics, trace.then_some(built_in.records))
+    } else {
+        let mut own_precoder = precoder.map(|func| PyPrecoder { func, error: None });
+        let mut own_trigger = trigger.map(|func| PyTrigger { func, error: None });
+        let mut scheme_trigger = resolved
+            .instantiate()
+            .map_err(|e| value_error(e.to_string()))?;
+        let mut scheme_precoder = resolved.precoder;
+        let outcome = match (&mut own_precoder, &mut own_trigger) {
+            (Some(p), Some(t)) => run(&config, p, t, key, trace),
+            (Some(p), None) => run(&config, p, &mut scheme_trigger, key, trace),
+            (None, Some(t)) => run(&config, &mut scheme_precoder, t, key, trace),
+            (None, None) => unreachable!("handled above"),
+        };
+        match outcome {
+            Ok(run) => (run.metrics, run.trace),
+            Err(e) => {
+                let slot = match &e {
+                    SimError::Precoding { slot, .. } | SimError::Trigger { slot, .. } => {
+                        Some(*slot)
+                    }
+                    _ => None,
+                };
+                let kept = match &e {
+                    SimError::Precoding { .. } => own_precoder
+                        .and_then(|p| p.error)
+                        .map(|err| ("precoder", err)),
+                    SimError::Trigger { .. } => own_trigger
+                        .and_then(|t| t.error)
+                        .map(|err| ("trigger", err)),
+                    _ => None,
+                };
+                return Err(match (kept, slot) {
+                    (Some((who, err)), Some(slot)) => {
+                        if err.is_instance_of::<pyo3::exceptions::PyValueError>(py)
+                            && err.traceback(py).is_none()
+                        {
+                            value_error(format!("{who}, slot {slot}: {}", err.value(py)))
+                        } else {
+                            let _ = err.value(py).call_method1(
+                                "add_note",
+                                (format!(
+                                    "raised by the {who} passed to simulate, in slot {slot}"
+                                ),),
+                            );
+                            err
+                        }
+                    }
+                    _ => simulation_error(py, &failure(e)),
+                });
+            }
+        }
+    };
+    let trace = records
+        .as_deref()
+        .map(|r| trace_dict(py, r).map(Bound::unbind))
+        .transpose()?;
+    Ok(Realization {
+        scheme: scheme.to_string(),
+        seed: key.seed,
+        point_key,
+        realization,
+        metrics,
+        interval: periodic_interval(&resolved),
+        threshold: resolved.trigger.l_max().filter(|&l| l != l_max),
+        trace,
+    })
+}
+
+fn run<P, T>(
+    config: &eventmimo::simulation::SimConfig,
+    precoder: &mut P,
+    trigger: &mut T,
+    key: RealizationSeed,
+    trace: bool,
+) -> Result<RunResult, SimError>
+where
+    P: Precoder<U8, U8> + Precoder<Dyn, Dyn>,
+    T: Trigger,
+{
+    simulate_custom(config, precoder, trigger, key, trace)
+}

@@ -1,0 +1,57 @@
+//! Python values as TOML values, for `Experiment.with_values` (SPEC 14): each field is then
+//! set and checked by the core exactly as the file's would be, so `{"link.leader_antennas":
+//! 4.5}` is the same error as `leader_antennas = 4.5` in the file.
+
+use crate::errors::value_error;
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+
+/// `value` as TOML: bool, int, float, str, a list or tuple (or NumPy array) of them, or a
+/// dict; anything else is a `ValueError` naming `field`.
+pub fn to_toml(field: &str, value: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
+    if value.is_instance_of::<PyBool>() {
+        return Ok(toml::Value::Boolean(value.extract()?));
+    }
+    if value.is_instance_of::<PyInt>() {
+        return value
+            .extract::<i64>()
+            .map(toml::Value::Integer)
+            .map_err(|_| value_error(format!("{field}: the integer {value} is too large")));
+    }
+    if value.is_instance_of::<PyFloat>() {
+        return Ok(toml::Value::Float(value.extract()?));
+    }
+    if value.is_instance_of::<PyString>() {
+        return Ok(toml::Value::String(value.extract()?));
+    }
+    if value.is_instance_of::<PyList>() || value.is_instance_of::<PyTuple>() {
+        let mut items = Vec::new();
+        for item in value.try_iter()? {
+            items.push(to_toml(field, &item?)?);
+        }
+        return Ok(toml::Value::Array(items));
+    }
+    if let Ok(dict) = value.cast::<PyDict>() {
+        let mut table = toml::Table::new();
+        for (k, v) in dict.iter() {
+            let key: String = k
+                .extract()
+                .map_err(|_| value_error(format!("{field}: a key that is not a string")))?;
+            let inner = to_toml(&format!("{field}.{key}"), &v)?;
+            table.insert(key, inner);
+        }
+        return Ok(toml::Value::Table(table));
+    }
+    // NumPy scalars and arrays: as the Python value they stand for.
+    if value.hasattr("tolist")? {
+        let plain = value.call_method0("tolist")?;
+        if !plain.is(value) {
+            return to_toml(field, &plain);
+        }
+    }
+    Err(value_error(format!(
+        "{field}: a value of type {} cannot be a field's value (bool, int, float, str, or a \
+         list of them)",
+        value.get_type().name()?
+    )))
+}

@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# The Python package (SPEC 14) as a user gets it: a fresh virtual environment, the README's
+# install line (`pip install .`), then pytest (python/tests: bit-identity with the CLI,
+# NumPy precoders inside the Rust loop, Ctrl-C, errors, the type stubs against the module
+# with mypy's stubtest) and the quickstart example.
+#
+#   scripts/test-python.sh      (EVENTMIMO_VENV=DIR keeps the environment elsewhere)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+ROOT=$(pwd)
+start=$(date +%s)
+log() { printf '[python %4ss] %s\n' "$(( $(date +%s) - start ))" "$*" >&2; }
+
+VENV=${EVENTMIMO_VENV:-$ROOT/target/python-venv}
+rm -rf "$VENV"
+log "a fresh virtual environment in $VENV"
+python3 -m venv "$VENV" || { echo "test-python.sh: python3 -m venv failed (Debian: apt-get install python3-venv)" >&2; exit 1; }
+PY=$VENV/bin/python
+"$PY" -m pip install -q --upgrade pip
+"$PY" -m pip install -q pytest mypy pandas matplotlib
+
+log "pip install . (the README's line)"
+"$PY" -m pip install -q .
+
+cargo build --release -q
+export EVENTMIMO_BIN=$ROOT/target/release/eventmimo
+log "pytest"
+# From outside the source tree, so that `import eventmimo` is the installed package.
+(cd "$VENV" && "$PY" -m pytest -q -p no:cacheprovider "$ROOT/python/tests")
+
+log "examples/python/quickstart.py"
+out=$(mktemp -d)
+trap 'rm -rf "$out"' EXIT
+(cd "$VENV" && "$PY" "$ROOT/examples/python/quickstart.py" --runs 8 --out "$out" >/dev/null)
+[ -s "$out/fig3a.png" ] || { echo "test-python.sh: the quickstart wrote no figure" >&2; exit 1; }
+log "passed"
