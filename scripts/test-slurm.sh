@@ -4,7 +4,9 @@
 # submits `eventmimo slurm experiments/paper.toml --shards 4 --submit` — stage 1 and stage 2
 # as array jobs, the second afterok on the first, then the merge — waits for the merge, and
 # compares its snr_sweep.csv, lmax_sweep.csv and trajectory.csv with `eventmimo reproduce`'s
-# byte for byte. Stops every daemon it started, by PID, however it ends.
+# byte for byte. Then a failed task: a shard that refuses a foreign unit fails, its stage 2
+# and merge are cancelled rather than left pending, and `resubmit.sh` reruns that task alone
+# to the same bytes. Stops every daemon it started, by PID, however it ends.
 #
 #   scripts/test-slurm.sh             the test (about 20 s once Slurm is installed)
 #   scripts/test-slurm.sh --scaling   also the wall time of 1, 2 and 4 shards of a larger run
@@ -197,6 +199,43 @@ for f in "$WORK"/out/reproduce/*; do
     cmp -s "$f" "$WORK/out/four/$name" || die "$name of the merge differs from reproduce's"
 done
 log "4 shards: merged outputs byte-identical to reproduce's (${wall} s from submission to merge)"
+
+log "a failed task: its dependants are cancelled, and resubmit.sh redoes only its work"
+# Shard 3 of stage 1 finds a unit of another experiment among its own and refuses (exit 2).
+fail=$WORK/out/fail
+"$EVENTMIMO" slurm experiments/paper.toml --shards 4 --out "$fail" >/dev/null
+mkdir -p "$fail/.eventmimo/units"
+echo '{"not": "a unit"}' >"$fail/.eventmimo/units/s1-0-2-r0.json"   # the 3rd stage-1 unit: shard 3's
+submitted=$("$fail/slurm/submit.sh") || die "submit.sh failed"
+read -r one two three < <(sed -n 's/stage 1: \([0-9]*\)  stage 2: \([0-9]*\)  merge: \([0-9]*\)/\1 \2 \3/p' <<<"$submitted")
+[ -n "$three" ] || die "no job ids in: $submitted"
+deadline=$(( $(date +%s) + 300 ))
+while [ -n "$(squeue -h -o %i 2>/dev/null)" ]; do
+    [ "$(date +%s)" -lt "$deadline" ] || { squeue >&2; die "jobs still queued after a failed task (pending forever?)"; }
+    sleep 0.2
+done
+scontrol -o show job "${one}_3" | grep -q 'JobState=FAILED' || { scontrol -o show job "$one" >&2; die "task 3 did not fail"; }
+for job in "$two" "$three"; do
+    scontrol -o show job "$job" | grep -q 'JobState=CANCELLED' || { scontrol -o show job "$job" >&2; die "job $job was not cancelled after the failure"; }
+done
+grep -q "s1-0-2-r0.json" "$fail"/slurm/logs/stage1-*_3.out || die "task 3's log does not name the foreign unit"
+rm "$fail/.eventmimo/units/s1-0-2-r0.json"
+submitted=$("$fail/slurm/resubmit.sh" 3) || die "resubmit.sh failed"
+merge_job=$(sed -n 's/.*merge: \([0-9]*\).*/\1/p' <<<"$submitted")
+again=$(sed -n 's/stage 1: \([0-9]*\) .*/\1/p' <<<"$submitted")
+deadline=$(( $(date +%s) + 300 ))
+while [ -n "$(squeue -h -j "$merge_job" -o %i 2>/dev/null)" ]; do
+    [ "$(date +%s)" -lt "$deadline" ] || { squeue >&2; die "the resubmitted merge did not finish"; }
+    sleep 0.2
+done
+scontrol -o show job "$merge_job" | grep -q 'JobState=COMPLETED' || die "the resubmitted merge did not complete"
+for csv in snr_sweep.csv lmax_sweep.csv trajectory.csv; do
+    cmp "$WORK/out/reproduce/$csv" "$fail/$csv" || die "$csv after the resubmission differs from reproduce's"
+done
+# Shard 3 of 4 holds 3 of the 13 stage-1 units; the others' were done before.
+grep -q "shard 3/4 stage 1: 3 units computed, 0 already there" "$fail/slurm/logs/stage1-${again}_3.out" ||
+    die "the resubmitted task did not compute exactly its own 3 units"
+log "resubmitted task 3: merged outputs byte-identical to reproduce's"
 
 if [ "${1:-}" = --scaling ]; then
     runs=${SCALING_RUNS:-2000}

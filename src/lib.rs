@@ -20,6 +20,15 @@
 //! ```
 #![warn(missing_docs)]
 
+/// This build: eventmimo's version and a hash of every source that decides a number
+/// (`build.rs`). Run records and the unit files of sharded runs carry it, so results of two
+/// builds are never mixed (SPEC 13).
+pub const BUILD: &str = concat!(
+    env!("CARGO_PKG_VERSION"),
+    "+",
+    env!("EVENTMIMO_SOURCE_HASH")
+);
+
 pub mod cluster;
 pub mod control;
 pub mod estimation;

@@ -369,3 +369,53 @@ fn a_resume_reuses_recorded_points_and_simulates_only_the_missing_ones() {
     assert_eq!(summary["simulated_slots"], 20 * 2 * 500);
     assert_eq!(summary["total_slots"], 6 * 20 * 2 * 500);
 }
+
+/// The record names the build that computed it: a fresh run of the same experiment by
+/// another build replaces its results (the README's `reproduce` after `git pull`), but a
+/// resume never reuses them, and shards refuse to mix them.
+#[test]
+fn results_of_another_build_are_replaced_never_resumed_from() {
+    let tmp = tempfile::tempdir().unwrap();
+    let a = tmp.path().join("a.toml");
+    std::fs::write(&a, many_points("first", 3)).unwrap();
+    let out = tmp.path().join("out");
+    let o = out.to_str().unwrap();
+    assert!(
+        eventmimo(&["run", a.to_str().unwrap(), "--out", o])
+            .status
+            .success()
+    );
+    let identity = out.join(".eventmimo/experiment.toml");
+    let older = |path: &Path| {
+        let text = std::fs::read_to_string(path).unwrap();
+        let (first, rest) = text.split_once('\n').unwrap();
+        assert!(
+            first.contains(&format!("eventmimo {}", eventmimo::BUILD)),
+            "{first}"
+        );
+        std::fs::write(
+            path,
+            format!("# eventmimo 0.0.0+000000000000: older\n{rest}"),
+        )
+        .unwrap();
+    };
+    older(&identity);
+    let resumed = eventmimo(&["run", a.to_str().unwrap(), "--out", o, "--resume"]);
+    assert!(resumed.status.success());
+    let said = String::from_utf8_lossy(&resumed.stderr);
+    assert!(
+        said.contains("resuming: 0 of 6 points already finished"),
+        "{said}"
+    );
+    older(&identity);
+    assert!(
+        eventmimo(&["run", a.to_str().unwrap(), "--out", o])
+            .status
+            .success()
+    );
+    older(&identity);
+    let shard = eventmimo(&["run", a.to_str().unwrap(), "--out", o, "--shard", "1/2"]);
+    assert_eq!(shard.status.code(), Some(2));
+    let said = String::from_utf8_lossy(&shard.stderr);
+    assert!(said.contains("differs in the build"), "{said}");
+}

@@ -2,6 +2,7 @@
 //! merged, writes the outputs of a plain run byte for byte; a merge with a unit missing or
 //! from another experiment or seed is refused, naming the unit; `status` counts per stage.
 
+use sha2::Digest as _;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -84,10 +85,26 @@ fn assert_same_outputs(plain: &Path, merged: &Path, what: &str) {
     }
 }
 
+/// The units computed and reused that a shard reports, over all its stages.
+fn counts(report: &str) -> (usize, usize) {
+    let mut total = (0, 0);
+    for line in report.lines().filter(|l| l.contains("units computed")) {
+        let number = |after: &str| -> usize {
+            let before = line.split(after).next().unwrap();
+            before.split_whitespace().last().unwrap().parse().unwrap()
+        };
+        total.0 += number(" units computed");
+        total.1 += number(" already there");
+    }
+    total
+}
+
 /// Runs every shard of `count` (each its own process, in reverse order, as a cluster might)
-/// and merges; returns the folder.
+/// and merges; returns the folder. Each unit is computed by exactly one shard: the shards'
+/// computed counts add up to the experiment's units and none finds another's.
 fn sharded(file: &str, extra: &[&str], count: usize, dir: &Path) -> PathBuf {
     let out = dir.to_str().unwrap();
+    let (mut computed, mut reused) = (0, 0);
     for stage in ["1", "2"] {
         for index in (1..=count).rev() {
             let shard = format!("{index}/{count}");
@@ -95,9 +112,24 @@ fn sharded(file: &str, extra: &[&str], count: usize, dir: &Path) -> PathBuf {
                 "run", file, "--out", out, "--shard", &shard, "--stage", stage,
             ];
             args.extend_from_slice(extra);
-            ok(&args);
+            let (c, r) = counts(&ok(&args));
+            computed += c;
+            reused += r;
         }
     }
+    let status = ok(&["status", out]);
+    let total: usize = status
+        .lines()
+        .filter_map(|l| l.split(" of ").nth(1))
+        .map(|rest| {
+            rest.split_whitespace()
+                .next()
+                .unwrap()
+                .parse::<usize>()
+                .unwrap()
+        })
+        .sum();
+    assert_eq!((computed, reused), (total, 0), "{count} shards: {status}");
     ok(&["merge", out, "--threads", "1"]);
     dir.to_path_buf()
 }
@@ -185,6 +217,105 @@ fn blocks_calibrations_and_varied_fields_merge_to_the_plain_run_bytes() {
     }
 }
 
+/// The plain run's CSVs of [`every_kind_of_unit`] at 2005 realizations, pinned: computed by
+/// the code before the work was split into units, so that a bug shared by the plain and the
+/// sharded path (both run the units now) cannot pass as agreement.
+#[test]
+fn the_units_experiment_keeps_its_pinned_numbers() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("units.toml");
+    std::fs::write(&file, every_kind_of_unit(2005)).unwrap();
+    let out = tmp.path().join("plain");
+    ok(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let pinned = std::fs::read_to_string(format!(
+        "{}/tests/fixtures/units-csv.sha256",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
+    for line in pinned.lines() {
+        let (hash, name) = line.split_once("  ").unwrap();
+        let bytes = std::fs::read(out.join(name)).unwrap();
+        let got: String = sha2::Sha256::digest(&bytes)
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect();
+        assert_eq!(got, hash, "{name} changed");
+    }
+}
+
+/// A calibrated scheme whose reference never transmits runs with `L_max = ∞`: its unit and
+/// the plain run's record must hold that, and the merge must read it back.
+#[test]
+fn an_infinite_calibrated_threshold_survives_the_record() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("never.toml");
+    let text =
+        every_kind_of_unit(6).replace("l_max = 1.0\n[[sweep]]", "l_max = [1.0, 1e12]\n[[sweep]]");
+    assert!(text.contains("1e12"));
+    std::fs::write(&file, text).unwrap();
+    let file = file.to_str().unwrap().to_string();
+    let plain = tmp.path().join("plain");
+    ok(&["run", &file, "--out", plain.to_str().unwrap()]);
+    let csv = std::fs::read_to_string(plain.join("snr.csv")).unwrap();
+    assert!(
+        csv.contains(",inf\n"),
+        "the calibrated L_max is infinite:\n{csv}"
+    );
+    let dir = sharded(&file, &[], 3, &tmp.path().join("n3"));
+    assert_same_outputs(&plain, &dir, "3 shards");
+    // And a resumed plain run reads its own record back rather than recomputing.
+    let again = eventmimo(&["run", &file, "--out", plain.to_str().unwrap(), "--resume"]);
+    let said = String::from_utf8_lossy(&again.stderr);
+    assert!(said.contains("6 of 6 points already finished"), "{said}");
+}
+
+#[test]
+fn one_of_several_shards_without_stage_leaves_stage_two_for_later() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("units.toml");
+    std::fs::write(&file, every_kind_of_unit(2005)).unwrap();
+    let file = file.to_str().unwrap().to_string();
+    let dir = tmp.path().join("run");
+    let out = dir.to_str().unwrap();
+    // Shard 1 of 3 holds one block of every point's stage 1: no point is complete.
+    let report = ok(&["run", &file, "--out", out, "--shard", "1/3"]);
+    assert!(report.contains("stage 1: 4 units computed"), "{report}");
+    assert!(
+        report.contains("units wait for other shards' stage 1"),
+        "{report}"
+    );
+    // Asked for explicitly, stage 2 refuses instead, naming what it needs.
+    let message = refused(&["run", &file, "--out", out, "--shard", "1/3", "--stage", "2"]);
+    assert!(message.contains("is missing"), "{message}");
+}
+
+#[test]
+fn shards_refuse_results_of_unknown_origin_and_force_clears_units() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = paper();
+    let dir = tmp.path().join("run");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("summary.json"), "{}").unwrap();
+    let out = dir.to_str().unwrap();
+    let message = refused(&["run", &file, "--runs", "2", "--out", out, "--shard", "1/2"]);
+    assert!(message.contains("unknown origin"), "{message}");
+    std::fs::remove_file(dir.join("summary.json")).unwrap();
+    ok(&["run", &file, "--runs", "2", "--out", out, "--shard", "1/2"]);
+    assert!(units_dir(&dir).read_dir().unwrap().count() > 0);
+    ok(&["run", &file, "--runs", "3", "--out", out, "--force"]);
+    assert!(
+        !units_dir(&dir).exists(),
+        "a forced run drops the other run's units"
+    );
+    // The folder is now the plain run's: a shard of its experiment builds on it.
+    ok(&["run", &file, "--runs", "3", "--out", out, "--shard", "1/1"]);
+}
+
 fn units_dir(dir: &Path) -> PathBuf {
     dir.join(".eventmimo/units")
 }
@@ -270,7 +401,38 @@ fn a_merge_names_missing_and_foreign_units_and_refuses() {
     )
     .unwrap();
     let message = refused(&["merge", out]);
-    assert!(message.contains("from eventmimo 0.0.1"), "{message}");
+    assert!(
+        message.contains("from another build of eventmimo (0.0.1"),
+        "{message}"
+    );
+
+    // Valid JSON of the right experiment, but not what the unit computes: no schemes, a
+    // scheme twice, a calibration where none belongs.
+    for (what, edit) in [
+        ("no schemes", serde_json::json!([])),
+        ("a scheme twice", {
+            let mut twice = serde_json::from_slice::<serde_json::Value>(&original).unwrap()
+                ["result"]["schemes"]
+                .clone();
+            let first = twice[0].clone();
+            twice.as_array_mut().unwrap().push(first);
+            twice
+        }),
+    ] {
+        let mut unit: serde_json::Value = serde_json::from_slice(&original).unwrap();
+        unit["result"]["schemes"] = edit;
+        std::fs::write(
+            units_dir(&dir).join(name),
+            serde_json::to_vec(&unit).unwrap(),
+        )
+        .unwrap();
+        let message = refused(&["merge", out]);
+        assert!(
+            message.contains(&format!("{name} (with the schemes")),
+            "{what}: {message}"
+        );
+        assert!(!ok(&["status", out]).contains("\ncomplete"), "{what}");
+    }
 
     // A file that is no unit of this experiment.
     std::fs::write(units_dir(&dir).join(name), &original).unwrap();

@@ -1,34 +1,44 @@
 //! Sweeps past one machine (SPEC 13): an experiment's deterministic units
 //! ([`crate::experiments::units`]) computed by shards, each writing its own unit files into
-//! the output folder's run record, then merged into the outputs of a single run, byte for
-//! byte; and the Slurm scripts that do it on a cluster ([`slurm`]).
+//! the output folder's record, then merged into the outputs of a single run, byte for byte;
+//! and the Slurm scripts that do it on a cluster ([`slurm`]).
 //!
 //! ```text
-//! DIR/.eventmimo/experiment.toml      the experiment as run: written once, by whoever comes first
+//! DIR/.eventmimo/experiment.toml       the experiment as run and the build: written once, by whoever comes first
 //! DIR/.eventmimo/units/s1-S-P-rR.json  stage 1, sweep S, point P, realizations from R
 //! DIR/.eventmimo/units/s2-…            stage 2: matched periodic blocks, calibrations (-cK)
+//! DIR/.eventmimo/totals/s1-….json      a stage-1 unit's slots and transmissions per scheme:
+//!                                      all that stage 2 reads of stage 1
 //! shard I of N, stage s:  every N-th unit of stage s, from the I-th
 //! ```
 //!
-//! Every file is written atomically (a temporary name, then a rename) and no two shards write
-//! the same one; a shard run again skips the units already there, so a failed task is simply
-//! resubmitted. A unit file carries the experiment's identity hash, eventmimo's version and
-//! the seed; the merge refuses a folder with a unit missing or from another experiment.
+//! Every file is written atomically (a uniquely named temporary, then a rename) and no two
+//! shards write the same one; a shard run again skips the units already there, so a failed
+//! task is simply resubmitted. A unit file carries the experiment's identity hash, the build
+//! ([`crate::BUILD`]: version and source hash) and the seed, and must hold exactly the
+//! schemes and realizations its unit names; the merge refuses a folder with a unit missing
+//! or not of this experiment, naming it.
 
 pub mod slurm;
 
-use crate::experiments::units::{UnitResult, all_units, shard_units};
+use crate::experiments::units::{
+    PointTotals, Unit, UnitResult, Work, all_units, expected_schemes, point_units, shard_units,
+};
 use crate::experiments::{Experiment, ExperimentFile, ExperimentResults, RunError, SweepResult};
 use crate::experiments::{Progress, run_trajectory, units};
-use crate::output::{OutputError, ensure_dir, write_atomic};
+use crate::output::{OutputError, ensure_dir, temporary_path, write_atomic};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
 const RECORD_DIR: &str = ".eventmimo";
 const IDENTITY: &str = "experiment.toml";
 const UNITS: &str = "units";
+const TOTALS: &str = "totals";
+/// A completed plain run's summary: without a record it marks results of unknown origin.
+const COMPLETED_MARKER: &str = "summary.json";
 
 /// Why a shard, a merge or a status could not be done.
 #[derive(Debug, Error)]
@@ -42,6 +52,9 @@ pub enum ClusterError {
     /// Reading or writing failed.
     #[error(transparent)]
     Io(#[from] OutputError),
+    /// Slurm refused or failed (after the jobs listed, if any, were submitted).
+    #[error("{0}")]
+    Slurm(String),
 }
 
 /// Shard `index` of `count`, 1-based (`--shard 2/4`).
@@ -72,7 +85,7 @@ impl std::str::FromStr for Shard {
 pub struct UnitFile {
     /// SHA-256 of the experiment's identity text ([`identity`]).
     pub experiment: String,
-    /// eventmimo's version.
+    /// The build that computed it ([`crate::BUILD`]).
     pub version: String,
     /// The experiment's seed.
     pub seed: u64,
@@ -80,14 +93,25 @@ pub struct UnitFile {
     pub result: UnitResult,
 }
 
-/// The identity text of an experiment as run: eventmimo's version and the file as resolved
-/// options left it (with `--runs`). Equal texts mean the same experiment.
+/// A stage-1 unit's totals file: what stage 2 needs of it ([`PointTotals`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct TotalsFile {
+    experiment: String,
+    version: String,
+    seed: u64,
+    unit: Unit,
+    totals: PointTotals,
+}
+
+/// The identity text of an experiment as run: the build ([`crate::BUILD`]) and the file as
+/// resolved options left it (with `--runs`). Equal texts mean the same experiment, computed
+/// by the same code.
 pub fn identity(file: &ExperimentFile) -> Result<String, ClusterError> {
     let text = toml::to_string(file)
         .map_err(|e| ClusterError::Input(format!("cannot serialise the experiment: {e}")))?;
     Ok(format!(
         "# eventmimo {}: the experiment whose results this folder holds\n{text}",
-        env!("CARGO_PKG_VERSION")
+        crate::BUILD
     ))
 }
 
@@ -107,77 +131,190 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> ClusterError + '_ {
     }
 }
 
-/// Makes `dir` the record of the experiment `identity`: writes its identity if there is none
-/// — with a link that fails if another shard was first, so it is written once — and refuses
-/// a folder of another experiment.
-pub fn claim(dir: &Path, identity: &str) -> Result<(), ClusterError> {
-    let record = dir.join(RECORD_DIR);
-    ensure_dir(&record.join(UNITS))?;
-    let path = record.join(IDENTITY);
-    if !path.exists() {
-        let tmp = record.join(format!(".{IDENTITY}.tmp-{}", std::process::id()));
-        std::fs::write(&tmp, identity).map_err(io(&tmp))?;
-        let linked = std::fs::hard_link(&tmp, &path);
-        let _ = std::fs::remove_file(&tmp);
-        if let Err(e) = linked
-            && e.kind() != std::io::ErrorKind::AlreadyExists
-        {
-            return Err(io(&path)(e));
+/// What differs between two identity texts, in words: the build, the name, the seed, the
+/// realizations, or the rest of the file.
+fn differences(found: &str, ours: &str) -> String {
+    let line = |text: &str, key: &str| {
+        text.lines()
+            .find(|l| l.starts_with(key))
+            .map(str::to_string)
+    };
+    let mut what = Vec::new();
+    if found.lines().next() != ours.lines().next() {
+        what.push("the build");
+    }
+    for (key, name) in [
+        ("name = ", "the name"),
+        ("seed = ", "the seed"),
+        ("runs = ", "the realizations per point"),
+    ] {
+        if line(found, key) != line(ours, key) {
+            what.push(name);
         }
     }
-    let found = std::fs::read_to_string(&path).map_err(io(&path))?;
-    if found != identity {
+    if what.is_empty() {
+        what.push("its settings");
+    }
+    what.join(", ")
+}
+
+/// Writes `text` to `path` only if no file is there, atomically where the file system has
+/// hard links (a complete temporary, linked into place, which fails if another was first),
+/// exclusively otherwise.
+fn write_once(path: &Path, text: &str) -> Result<(), ClusterError> {
+    if path.exists() {
+        return Ok(());
+    }
+    let tmp = temporary_path(path);
+    std::fs::write(&tmp, text).map_err(io(&tmp))?;
+    let linked = std::fs::hard_link(&tmp, path);
+    let _ = std::fs::remove_file(&tmp);
+    match linked {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => Ok(()),
+        Err(_) => {
+            // No hard links here: create it exclusively; the loser of a race reads the
+            // winner's, which `claim` waits to see complete.
+            use std::io::Write as _;
+            match std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(path)
+            {
+                Ok(mut file) => file.write_all(text.as_bytes()).map_err(io(path)),
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => Ok(()),
+                Err(e) => Err(io(path)(e)),
+            }
+        }
+    }
+}
+
+/// Makes `dir` the record of the experiment `identity`: writes its identity if there is
+/// none — once, whichever shard is first — and refuses a folder of another experiment or
+/// build, or one holding results of unknown origin (a `summary.json` without a record).
+pub fn claim(dir: &Path, identity: &str) -> Result<(), ClusterError> {
+    let record = dir.join(RECORD_DIR);
+    let path = record.join(IDENTITY);
+    if !path.exists() && dir.join(COMPLETED_MARKER).exists() {
         return Err(ClusterError::Input(format!(
-            "{} holds the record of another experiment (or of another version or number of \
-             realizations); choose another --out",
+            "{} holds results of unknown origin (a summary.json without a run record); \
+             choose another --out",
             dir.display()
         )));
     }
-    Ok(())
+    ensure_dir(&record.join(UNITS))?;
+    ensure_dir(&record.join(TOTALS))?;
+    write_once(&path, identity)?;
+    // Without hard links another shard's identity may still be being written: wait for it.
+    for _ in 0..100 {
+        let found = std::fs::read_to_string(&path).map_err(io(&path))?;
+        if found == identity {
+            return Ok(());
+        }
+        if !(identity.starts_with(&found) && found.len() < identity.len()) {
+            return Err(ClusterError::Input(format!(
+                "{} holds the record of another experiment (it differs in {}); choose \
+                 another --out",
+                dir.display(),
+                differences(&found, identity)
+            )));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    Err(ClusterError::Input(format!(
+        "{} is incomplete after 2 s",
+        path.display()
+    )))
 }
 
-fn unit_path(dir: &Path, unit: &units::Unit) -> PathBuf {
+fn unit_path(dir: &Path, unit: &Unit) -> PathBuf {
     dir.join(RECORD_DIR).join(UNITS).join(unit.file_name())
 }
 
-/// A unit's file if it exists and belongs to this experiment (identity, version, seed) and
-/// is this unit; `Err` with the reason if it exists but does not.
-fn read_unit(
-    dir: &Path,
-    unit: &units::Unit,
-    identity_hash: &str,
-    experiment: &Experiment,
-) -> Result<Option<UnitResult>, String> {
+fn totals_path(dir: &Path, unit: &Unit) -> PathBuf {
+    dir.join(RECORD_DIR).join(TOTALS).join(unit.file_name())
+}
+
+/// What identifies this experiment's files: its identity hash and seed.
+struct Owner<'a> {
+    hash: String,
+    experiment: &'a Experiment,
+}
+
+impl Owner<'_> {
+    fn check(&self, experiment: &str, version: &str, seed: u64) -> Result<(), String> {
+        if experiment != self.hash {
+            return Err("from another experiment".into());
+        }
+        if version != crate::BUILD {
+            return Err(format!(
+                "from another build of eventmimo ({version}, this is {})",
+                crate::BUILD
+            ));
+        }
+        if seed != self.experiment.seed {
+            return Err(format!("from seed {seed}"));
+        }
+        Ok(())
+    }
+}
+
+/// A unit's file if it exists and belongs to this experiment (identity, build, seed) and
+/// holds exactly what the unit computes — its schemes, each with the unit's realizations,
+/// a calibration's record; `Err` with the reason if it exists but does not.
+fn read_unit(dir: &Path, unit: &Unit, owner: &Owner<'_>) -> Result<Option<UnitResult>, String> {
     let path = unit_path(dir, unit);
-    let Ok(text) = std::fs::read_to_string(&path) else {
-        return Ok(None);
+    let text = match std::fs::read_to_string(&path) {
+        Ok(text) => text,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(format!("unreadable: {e}")),
     };
     let file: UnitFile = serde_json::from_str(&text).map_err(|e| format!("unreadable: {e}"))?;
-    if file.experiment != identity_hash {
-        return Err("from another experiment".into());
-    }
-    if file.version != env!("CARGO_PKG_VERSION") {
-        return Err(format!("from eventmimo {}", file.version));
-    }
-    if file.seed != experiment.seed {
-        return Err(format!("from seed {}", file.seed));
-    }
+    owner.check(&file.experiment, &file.version, file.seed)?;
     if file.result.unit != *unit {
         return Err("not the unit its name says".into());
     }
-    let expected = match unit.work {
-        units::Work::Block { count, .. } => count,
-        units::Work::Calibration { .. } => experiment.runs,
+    let experiment = owner.experiment;
+    let wanted = expected_schemes(experiment, unit);
+    let held: Vec<usize> = file.result.schemes.iter().map(|s| s.scheme).collect();
+    if held != wanted {
+        return Err(format!("with the schemes {held:?}, not {wanted:?}"));
+    }
+    let (count, calibrated) = match unit.work {
+        Work::Block { count, .. } => (count, false),
+        Work::Calibration { .. } => (experiment.runs, true),
     };
-    if file
-        .result
-        .schemes
-        .iter()
-        .any(|s| s.metrics.len() as u64 != expected)
-    {
-        return Err("with the wrong number of realizations".into());
+    for s in &file.result.schemes {
+        if s.metrics.len() as u64 != count {
+            return Err("with the wrong number of realizations".into());
+        }
+        if s.calibration.is_some() != calibrated {
+            return Err(if calibrated {
+                "without its calibration".into()
+            } else {
+                "with a calibration it should not have".into()
+            });
+        }
     }
     Ok(Some(file.result))
+}
+
+/// The totals of a stage-1 unit: its totals file if valid, otherwise from the unit's file;
+/// `Ok(None)` if the unit is missing.
+fn read_totals(dir: &Path, unit: &Unit, owner: &Owner<'_>) -> Result<Option<PointTotals>, String> {
+    if let Ok(text) = std::fs::read_to_string(totals_path(dir, unit))
+        && let Ok(file) = serde_json::from_str::<TotalsFile>(&text)
+        && owner
+            .check(&file.experiment, &file.version, file.seed)
+            .is_ok()
+        && file.unit == *unit
+    {
+        let held: Vec<usize> = file.totals.schemes.iter().map(|s| s.0).collect();
+        if held == expected_schemes(owner.experiment, unit) {
+            return Ok(Some(file.totals));
+        }
+    }
+    Ok(read_unit(dir, unit, owner)?.map(|r| PointTotals::of_unit(&r)))
 }
 
 /// What a shard did.
@@ -187,68 +324,93 @@ pub struct ShardReport {
     pub computed: usize,
     /// Units found already done (a resubmitted shard).
     pub reused: usize,
+    /// Stage-2 units left for later because another shard's stage 1 of their point is not
+    /// done yet (only when stage 2 was not asked for explicitly).
+    pub waiting: usize,
     /// Slots simulated now.
     pub slots: u64,
 }
 
 /// Computes shard `shard` of stage `stage` of `experiment` (identified by `identity`) into
 /// `dir`'s record, skipping the units already there. A stage-2 unit needs every stage-1 unit
-/// of its point: if one is missing it is an error naming it.
+/// of its point: if one is missing it is an error naming it, or, with `wait`, the unit is
+/// left for a later run (counted in [`ShardReport::waiting`]).
 pub fn run_shard(
     experiment: &Experiment,
     identity: &str,
     dir: &Path,
     shard: Shard,
     stage: u8,
+    wait: bool,
     progress: &dyn Progress,
 ) -> Result<ShardReport, ClusterError> {
     claim(dir, identity)?;
-    let identity_hash = hash(identity);
+    let owner = Owner {
+        hash: hash(identity),
+        experiment,
+    };
     let mine = shard_units(experiment, stage, shard.index, shard.count);
     let mut report = ShardReport {
         computed: 0,
         reused: 0,
+        waiting: 0,
         slots: 0,
     };
-    let foreign = |unit: &units::Unit, why: String| {
+    let foreign = |path: PathBuf, why: String| {
         ClusterError::Input(format!(
             "{}: {why}; remove it or choose another --out",
-            unit_path(dir, unit).display()
+            path.display()
         ))
     };
+    // Stage 1's totals per point, read once per shard.
+    let mut earlier: HashMap<(usize, usize), PointTotals> = HashMap::new();
     for unit in &mine {
-        if read_unit(dir, unit, &identity_hash, experiment)
-            .map_err(|why| foreign(unit, why))?
+        if read_unit(dir, unit, &owner)
+            .map_err(|why| foreign(unit_path(dir, unit), why))?
             .is_some()
         {
             report.reused += 1;
             continue;
         }
-        let earlier = if unit.stage == 2 {
-            let mut earlier = Vec::new();
-            for first in units::point_units(experiment, unit.sweep, unit.point)
+        let key = (unit.sweep, unit.point);
+        if unit.stage == 2 && !earlier.contains_key(&key) {
+            let mut totals = PointTotals::default();
+            let mut missing = None;
+            for first in point_units(experiment, unit.sweep, unit.point)
                 .into_iter()
                 .filter(|u| u.stage == 1)
             {
-                match read_unit(dir, &first, &identity_hash, experiment)
-                    .map_err(|why| foreign(&first, why))?
+                match read_totals(dir, &first, &owner)
+                    .map_err(|why| foreign(unit_path(dir, &first), why))?
                 {
-                    Some(r) => earlier.push(r),
+                    Some(t) => totals.add(&t),
                     None => {
-                        return Err(ClusterError::Input(format!(
-                            "stage 2 needs stage 1 of sweep {} point {} first: {} is missing",
-                            unit.sweep,
-                            unit.point,
-                            first.file_name()
-                        )));
+                        missing = Some(first);
+                        break;
                     }
                 }
             }
-            earlier
-        } else {
-            Vec::new()
-        };
-        let result = units::run_unit(experiment, unit, &earlier, progress)?;
+            match missing {
+                None => {
+                    earlier.insert(key, totals);
+                }
+                Some(_) if wait => {
+                    report.waiting += 1;
+                    continue;
+                }
+                Some(first) => {
+                    return Err(ClusterError::Input(format!(
+                        "stage 2 needs stage 1 of sweep {} point {} first: {} is missing",
+                        unit.sweep,
+                        unit.point,
+                        first.file_name()
+                    )));
+                }
+            }
+        }
+        let none = PointTotals::default();
+        let totals = earlier.get(&key).unwrap_or(&none);
+        let result = units::run_unit(experiment, unit, totals, progress)?;
         report.slots += result
             .schemes
             .iter()
@@ -261,20 +423,33 @@ pub fn run_shard(
                 .filter_map(|s| s.calibration.as_ref())
                 .map(|c| c.search_slots)
                 .sum::<u64>();
+        let stamp = |totals| TotalsFile {
+            experiment: owner.hash.clone(),
+            version: crate::BUILD.into(),
+            seed: experiment.seed,
+            unit: *unit,
+            totals,
+        };
+        let totals = (unit.stage == 1).then(|| stamp(PointTotals::of_unit(&result)));
         let file = UnitFile {
-            experiment: identity_hash.clone(),
-            version: env!("CARGO_PKG_VERSION").into(),
+            experiment: owner.hash.clone(),
+            version: crate::BUILD.into(),
             seed: experiment.seed,
             result,
         };
         let json = serde_json::to_string(&file).expect("a unit serialises");
         write_atomic(&unit_path(dir, unit), json.as_bytes())?;
+        // After the unit: a totals file never stands for a unit that is not there.
+        if let Some(totals) = totals {
+            let json = serde_json::to_string(&totals).expect("totals serialise");
+            write_atomic(&totals_path(dir, unit), json.as_bytes())?;
+        }
         report.computed += 1;
     }
     Ok(report)
 }
 
-/// The experiment a record holds, from its identity file.
+/// The experiment a record holds, from its identity file, with that identity.
 pub fn recorded_experiment(dir: &Path) -> Result<(Experiment, String), ClusterError> {
     let path = dir.join(RECORD_DIR).join(IDENTITY);
     let identity = std::fs::read_to_string(&path).map_err(|_| {
@@ -295,21 +470,37 @@ pub fn recorded_experiment(dir: &Path) -> Result<(Experiment, String), ClusterEr
 pub struct Status {
     /// `(stage, done, missing unit file names)` for stages 1 and 2.
     pub stages: Vec<(u8, usize, Vec<String>)>,
-    /// Unit files that belong to another experiment, version or seed, with the reason.
+    /// Unit files that are not this experiment's, with the reason.
     pub foreign: Vec<(String, String)>,
 }
 
-/// The status of `dir`'s record.
-pub fn status(dir: &Path) -> Result<(Experiment, Status), ClusterError> {
+/// The status of a record and the units read to find it.
+fn survey(dir: &Path) -> Result<(Experiment, Status, Vec<UnitResult>), ClusterError> {
     let (experiment, identity) = recorded_experiment(dir)?;
-    let identity_hash = hash(&identity);
+    let built_by = identity.lines().next().unwrap_or("");
+    if !built_by.contains(crate::BUILD) {
+        return Err(ClusterError::Input(format!(
+            "{} was computed by another build of eventmimo ({}); this is {}",
+            dir.display(),
+            built_by.trim_start_matches("# "),
+            crate::BUILD
+        )));
+    }
+    let owner = Owner {
+        hash: hash(&identity),
+        experiment: &experiment,
+    };
     let mut stages: Vec<(u8, usize, Vec<String>)> = vec![(1, 0, Vec::new()), (2, 0, Vec::new())];
     let mut foreign = Vec::new();
+    let mut found = Vec::new();
     let expected = all_units(&experiment);
     for unit in &expected {
         let entry = &mut stages[usize::from(unit.stage) - 1];
-        match read_unit(dir, unit, &identity_hash, &experiment) {
-            Ok(Some(_)) => entry.1 += 1,
+        match read_unit(dir, unit, &owner) {
+            Ok(Some(result)) => {
+                entry.1 += 1;
+                found.push(result);
+            }
             Ok(None) => entry.2.push(unit.file_name()),
             Err(why) => {
                 entry.2.push(unit.file_name());
@@ -318,9 +509,8 @@ pub fn status(dir: &Path) -> Result<(Experiment, Status), ClusterError> {
         }
     }
     // A file that is no unit of this experiment at all.
-    let names: Vec<String> = expected.iter().map(|u| u.file_name()).collect();
-    let folder = dir.join(RECORD_DIR).join(UNITS);
-    if let Ok(entries) = std::fs::read_dir(&folder) {
+    let names: std::collections::HashSet<String> = expected.iter().map(|u| u.file_name()).collect();
+    if let Ok(entries) = std::fs::read_dir(dir.join(RECORD_DIR).join(UNITS)) {
         for entry in entries.flatten() {
             let name = entry.file_name().to_string_lossy().into_owned();
             if !name.starts_with('.') && !names.contains(&name) {
@@ -329,13 +519,19 @@ pub fn status(dir: &Path) -> Result<(Experiment, Status), ClusterError> {
         }
     }
     foreign.sort();
-    Ok((experiment, Status { stages, foreign }))
+    drop(owner);
+    Ok((experiment, Status { stages, foreign }, found))
+}
+
+/// The status of `dir`'s record.
+pub fn status(dir: &Path) -> Result<(Experiment, Status), ClusterError> {
+    survey(dir).map(|(e, s, _)| (e, s))
 }
 
 /// The results of a complete record, assembled as a single run computes them (the traced
 /// realization is run here); refuses, naming them, missing and foreign units.
 pub fn merge(dir: &Path) -> Result<(Experiment, ExperimentResults), ClusterError> {
-    let (experiment, status) = status(dir)?;
+    let (experiment, status, found) = survey(dir)?;
     if !status.foreign.is_empty() {
         let list: Vec<String> = status
             .foreign
@@ -363,22 +559,19 @@ pub fn merge(dir: &Path) -> Result<(Experiment, ExperimentResults), ClusterError
             }
         )));
     }
-    let identity = std::fs::read_to_string(dir.join(RECORD_DIR).join(IDENTITY))
-        .map_err(io(&dir.join(RECORD_DIR).join(IDENTITY)))?;
-    let identity_hash = hash(&identity);
+    // Every unit was read, checked and kept by the survey: assemble from those.
+    let mut by_point: HashMap<(usize, usize), Vec<UnitResult>> = HashMap::new();
+    for result in found {
+        by_point
+            .entry((result.unit.sweep, result.unit.point))
+            .or_default()
+            .push(result);
+    }
     let mut sweeps = Vec::with_capacity(experiment.sweeps.len());
     for (s, sweep) in experiment.sweeps.iter().enumerate() {
         let mut points = Vec::with_capacity(sweep.points.len());
         for p in 0..sweep.points.len() {
-            let results: Vec<UnitResult> = units::point_units(&experiment, s, p)
-                .iter()
-                .map(|u| {
-                    read_unit(dir, u, &identity_hash, &experiment)
-                        .ok()
-                        .flatten()
-                        .expect("checked complete above")
-                })
-                .collect();
+            let results = by_point.remove(&(s, p)).unwrap_or_default();
             points.push(units::assemble(&experiment, s, p, &results));
         }
         sweeps.push(SweepResult {

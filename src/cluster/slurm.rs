@@ -10,8 +10,11 @@
 //! ```
 //!
 //! Every path is absolute, so a script runs from any directory on any node that sees the
-//! same file system. A task that failed is resubmitted alone (`sbatch --array=K
-//! stage1.sbatch`): its shard skips the units already written.
+//! same file system. Stage 2 and the merge are cancelled when a task they wait for fails
+//! (`--kill-on-invalid-dep`), so nothing is left pending forever. Running `submit.sh` again
+//! resubmits everything, and every shard skips the units already written: only the failed
+//! work runs again (`resubmit.sh K…` does it for stage-1 tasks K… alone). Logs are named by
+//! job and task (`%A_%a`), so a resubmission keeps the failed task's log.
 
 use super::ClusterError;
 use crate::output::{ensure_dir, write_atomic};
@@ -74,7 +77,29 @@ pub fn scripts(
     }
     check_option("partition", &options.partition)?;
     check_option("time", &options.time)?;
+    // `#SBATCH --output=` takes the path unquoted, and Slurm expands `%` in it.
+    let shown = dir.display().to_string();
+    if shown
+        .chars()
+        .any(|c| c.is_whitespace() || c.is_control() || "%#'\"\\$`".contains(c))
+    {
+        return Err(ClusterError::Input(format!(
+            "--out: \"{shown}\" holds a space, a quote or one of % # $ `, which an #SBATCH \
+             line cannot hold; choose another folder"
+        )));
+    }
     let logs = dir.join("slurm").join("logs");
+    // The experiment's name, as a job name and in a comment: one line of safe characters.
+    let name: String = name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || "_-.".contains(c) {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
     let (binary, file, out) = (
         quote(&binary.display().to_string()),
         quote(&file.display().to_string()),
@@ -92,18 +117,22 @@ pub fn scripts(
         );
         if array {
             h += &format!(
-                "#SBATCH --array=1-{}\n#SBATCH --output={}/{job}-%a.out\n",
+                "#SBATCH --array=1-{}\n#SBATCH --output={}/{job}-%A_%a.out\n",
                 options.shards,
                 logs.display()
             );
         } else {
-            h += &format!("#SBATCH --output={}/{job}.out\n", logs.display());
+            h += &format!("#SBATCH --output={}/{job}-%j.out\n", logs.display());
         }
         if let Some(p) = &options.partition {
             h += &format!("#SBATCH --partition={p}\n");
         }
         if let Some(t) = &options.time {
             h += &format!("#SBATCH --time={t}\n");
+        }
+        if job != "stage1" {
+            // Cancelled, not pending forever, when a task it waits for failed.
+            h += "#SBATCH --kill-on-invalid-dep=yes\n";
         }
         h + "set -euo pipefail\n"
     };
@@ -118,11 +147,22 @@ pub fn scripts(
     let merge = format!("{}exec {binary} merge {out}\n", header("merge", false));
     let submit = "#!/usr/bin/env bash\n\
         # Submits stage 1, stage 2 after it (afterok) and the merge after that; prints the ids.\n\
-        # A failed task: `sbatch --array=K stage1.sbatch`, then stage2.sbatch and merge.sbatch\n\
-        # with --dependency=afterok on it.\n\
+        # Run again after a failure: every shard skips the units already written.\n\
         set -euo pipefail\n\
         cd \"$(dirname \"$0\")\"\n\
         one=$(sbatch --parsable stage1.sbatch); one=${one%%;*}\n\
+        two=$(sbatch --parsable --dependency=afterok:$one stage2.sbatch); two=${two%%;*}\n\
+        three=$(sbatch --parsable --dependency=afterok:$two merge.sbatch); three=${three%%;*}\n\
+        echo \"stage 1: $one  stage 2: $two  merge: $three\"\n"
+        .to_string();
+    let resubmit = "#!/usr/bin/env bash\n\
+        # Resubmits stage-1 tasks K… (e.g. `resubmit.sh 3 7`), then all of stage 2 and the\n\
+        # merge after them: shards skip the units already written.\n\
+        set -euo pipefail\n\
+        [ $# -ge 1 ] || { echo \"usage: $0 TASK…\" >&2; exit 2; }\n\
+        cd \"$(dirname \"$0\")\"\n\
+        tasks=$(IFS=,; echo \"$*\")\n\
+        one=$(sbatch --parsable --array=\"$tasks\" stage1.sbatch); one=${one%%;*}\n\
         two=$(sbatch --parsable --dependency=afterok:$one stage2.sbatch); two=${two%%;*}\n\
         three=$(sbatch --parsable --dependency=afterok:$two merge.sbatch); three=${three%%;*}\n\
         echo \"stage 1: $one  stage 2: $two  merge: $three\"\n"
@@ -132,6 +172,7 @@ pub fn scripts(
         ("stage2.sbatch", stage(2)),
         ("merge.sbatch", merge),
         ("submit.sh", submit),
+        ("resubmit.sh", resubmit),
     ])
 }
 
@@ -158,9 +199,21 @@ pub fn write_scripts(
 }
 
 /// Submits the three jobs with `sbatch`, each after the last (`afterok`); returns the ids.
+/// If one fails, the error lists the jobs already submitted.
 pub fn submit(dir: &Path) -> Result<[String; 3], ClusterError> {
     let folder = dir.join("slurm");
-    let sbatch = |script: &str, after: Option<&str>| -> Result<String, ClusterError> {
+    let mut submitted: Vec<String> = Vec::new();
+    let mut sbatch = |script: &str, after: Option<&str>| -> Result<String, ClusterError> {
+        let fail = |why: String, submitted: &[String]| {
+            ClusterError::Slurm(if submitted.is_empty() {
+                why
+            } else {
+                format!(
+                    "{why} (already submitted: job {}; cancel with scancel)",
+                    submitted.join(", job ")
+                )
+            })
+        };
         let mut command = Command::new("sbatch");
         command.arg("--parsable");
         if let Some(id) = after {
@@ -169,20 +222,25 @@ pub fn submit(dir: &Path) -> Result<[String; 3], ClusterError> {
         let out = command
             .arg(folder.join(script))
             .output()
-            .map_err(|e| ClusterError::Input(format!("cannot run sbatch: {e}")))?;
+            .map_err(|e| fail(format!("cannot run sbatch: {e}"), &submitted))?;
         if !out.status.success() {
-            return Err(ClusterError::Input(format!(
-                "sbatch {script} failed: {}",
-                String::from_utf8_lossy(&out.stderr).trim()
-            )));
+            return Err(fail(
+                format!(
+                    "sbatch {script} failed: {}",
+                    String::from_utf8_lossy(&out.stderr).trim()
+                ),
+                &submitted,
+            ));
         }
         let text = String::from_utf8_lossy(&out.stdout);
         let id = text.trim().split(';').next().unwrap_or("").to_string();
         if id.is_empty() {
-            return Err(ClusterError::Input(format!(
-                "sbatch {script} printed no job id"
-            )));
+            return Err(fail(
+                format!("sbatch {script} printed no job id"),
+                &submitted,
+            ));
         }
+        submitted.push(id.clone());
         Ok(id)
     };
     let one = sbatch("stage1.sbatch", None)?;
@@ -226,7 +284,49 @@ mod tests {
         ] {
             assert!(one.contains(needle), "missing {needle} in\n{one}");
         }
+        assert!(one.contains("#SBATCH --output=/scratch/out/slurm/logs/stage1-%A_%a.out"));
+        assert!(
+            !one.contains("kill-on-invalid-dep"),
+            "stage 1 waits for nothing"
+        );
+        for later in ["stage2.sbatch", "merge.sbatch"] {
+            assert!(
+                text(later).contains("#SBATCH --kill-on-invalid-dep=yes"),
+                "{later}"
+            );
+        }
         assert!(text("stage2.sbatch").contains("--stage 2"));
+        let resubmit = text("resubmit.sh");
+        assert!(resubmit.contains("--array=\"$tasks\" stage1.sbatch"));
+        assert!(resubmit.contains("--dependency=afterok:$one stage2.sbatch"));
+        // A folder an #SBATCH line cannot hold is refused, and the name made safe.
+        for bad in ["/scratch/my out", "/scratch/100%", "/scratch/a#b"] {
+            let refused = scripts(
+                Path::new("/b"),
+                Path::new("/f"),
+                Path::new(bad),
+                "x",
+                &options,
+            );
+            assert!(refused.unwrap_err().to_string().contains("--out"), "{bad}");
+        }
+        let odd = scripts(
+            Path::new("/b"),
+            Path::new("/f"),
+            Path::new("/d"),
+            "a b\n#SBATCH x",
+            &options,
+        )
+        .unwrap();
+        assert!(
+            odd[0]
+                .1
+                .contains("--job-name=eventmimo-a_b__SBATCH_x-stage1\n")
+        );
+        assert_eq!(
+            odd[0].1.matches("#SBATCH").count(),
+            one.matches("#SBATCH").count()
+        );
         assert!(text("merge.sbatch").contains("merge '/scratch/out'"));
         let submit = text("submit.sh");
         assert!(submit.contains("--dependency=afterok:$one stage2.sbatch"));

@@ -37,7 +37,8 @@ pub const MAX_EVALUATIONS: u32 = 100;
 /// How a threshold was calibrated, kept with the scheme's results.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Calibration {
-    /// The threshold `L_max` the scheme ran with.
+    /// The threshold `L_max` the scheme ran with (∞ when its reference never sent).
+    #[serde(with = "super::json_float::plain")]
     pub l_max: f64,
     /// The reference's interval `ΔT/T_s`; `None` if it never transmitted (then `L_max = ∞`).
     pub target_interval: Option<f64>,

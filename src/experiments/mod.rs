@@ -18,6 +18,7 @@ pub mod claims;
 pub mod comparisons;
 mod describe;
 mod file;
+pub mod json_float;
 mod monte_carlo;
 pub mod overrides;
 pub mod reference;

@@ -10,7 +10,7 @@
 
 use super::calibration::{Calibration, calibrate};
 use super::stats::{Accumulator, Summary};
-use super::units::{UnitResult, assemble, point_units, run_unit};
+use super::units::{PointTotals, UnitResult, assemble, point_units, run_unit};
 use super::{Environment, Experiment, Matching, Point, SchemeSpec};
 use crate::simulation::{
     LinkParams, RealizationSeed, RunMetrics, Scheme, SimConfig, SimError, SlotRecord,
@@ -129,6 +129,7 @@ pub struct SchemeResult {
     /// Per-realization radiated energy.
     pub energy: Summary,
     /// The periodic interval the scheme ran with, if periodic.
+    #[serde(with = "super::json_float::optional")]
     pub configured_interval: Option<f64>,
     /// How its threshold was calibrated to another scheme's interval, if it was.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -272,8 +273,9 @@ pub fn run_point(
     let units = point_units(experiment, sweep, point);
     let mut done: Vec<UnitResult> = Vec::with_capacity(units.len());
     for stage in [1, 2] {
+        let earlier = PointTotals::of(&done);
         for unit in units.iter().filter(|u| u.stage == stage) {
-            let result = run_unit(experiment, unit, &done, progress)?;
+            let result = run_unit(experiment, unit, &earlier, progress)?;
             done.push(result);
         }
     }

@@ -161,29 +161,80 @@ pub fn shard_units(experiment: &Experiment, stage: u8, shard: usize, shards: usi
         .collect()
 }
 
-/// The pooled interval `Σ slots / Σ transmissions` of scheme `scheme` over the given units'
-/// results at one point (its reference for stage 2), `None` if it never transmitted or has
-/// no results among them.
-pub fn pooled_interval(results: &[UnitResult], scheme: usize) -> Option<f64> {
-    let (mut slots, mut sent) = (0u64, 0u64);
-    for m in results
-        .iter()
-        .flat_map(|r| &r.schemes)
-        .filter(|s| s.scheme == scheme)
-        .flat_map(|s| &s.metrics)
-    {
-        slots += m.slots;
-        sent += m.transmissions;
-    }
-    (sent > 0).then(|| slots as f64 / sent as f64)
+/// What stage 2 needs of a point's stage 1: per scheme, the slots and transmissions over
+/// all its realizations, from which a reference's pooled interval `Σ slots / Σ transmissions`
+/// follows. Small, so that a shard of stage 2 reads it instead of every realization's
+/// metrics (a unit file of 1000 realizations is about 130 kB per scheme).
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PointTotals {
+    /// `(scheme, slots, transmissions)`, summed over the units given.
+    pub schemes: Vec<(usize, u64, u64)>,
 }
 
-/// Runs `unit`; a stage-2 unit needs the stage-1 results of its point (`earlier`), from
-/// which its references' intervals come. `progress` is told of each finished realization.
+impl PointTotals {
+    /// The totals of the schemes in `results`.
+    pub fn of(results: &[UnitResult]) -> Self {
+        let mut totals = Self::default();
+        for r in results {
+            totals.add(&Self::of_unit(r));
+        }
+        totals
+    }
+
+    /// The totals of one unit's schemes.
+    pub fn of_unit(result: &UnitResult) -> Self {
+        Self {
+            schemes: result
+                .schemes
+                .iter()
+                .map(|s| {
+                    let slots = s.metrics.iter().map(|m| m.slots).sum();
+                    let sent = s.metrics.iter().map(|m| m.transmissions).sum();
+                    (s.scheme, slots, sent)
+                })
+                .collect(),
+        }
+    }
+
+    /// Adds `other`'s counts.
+    pub fn add(&mut self, other: &Self) {
+        for &(scheme, slots, sent) in &other.schemes {
+            match self.schemes.iter_mut().find(|(s, _, _)| *s == scheme) {
+                Some(entry) => {
+                    entry.1 += slots;
+                    entry.2 += sent;
+                }
+                None => self.schemes.push((scheme, slots, sent)),
+            }
+        }
+    }
+
+    /// The pooled interval of scheme `scheme`; `None` if it never transmitted or is not
+    /// among the totals.
+    pub fn interval(&self, scheme: usize) -> Option<f64> {
+        self.schemes
+            .iter()
+            .find(|(s, _, _)| *s == scheme)
+            .and_then(|&(_, slots, sent)| (sent > 0).then(|| slots as f64 / sent as f64))
+    }
+}
+
+/// The schemes a unit's file must hold, in order: a block's stage schemes, or the one
+/// scheme a calibration calibrates.
+pub fn expected_schemes(experiment: &Experiment, unit: &Unit) -> Vec<usize> {
+    match unit.work {
+        Work::Block { .. } => block_schemes(experiment, unit.sweep, unit.stage),
+        Work::Calibration { scheme } => vec![scheme],
+    }
+}
+
+/// Runs `unit`; a stage-2 unit needs the totals of its point's stage 1 (`earlier`), from
+/// which its references' intervals come. `progress` is told of each finished realization
+/// and asked before each whether to stop.
 pub fn run_unit(
     experiment: &Experiment,
     unit: &Unit,
-    earlier: &[UnitResult],
+    earlier: &PointTotals,
     progress: &dyn Progress,
 ) -> Result<UnitResult, RunError> {
     let (sweep, point) = (unit.sweep, unit.point);
@@ -195,7 +246,7 @@ pub fn run_unit(
     );
     let key = point_key(sweep, point);
     let sweep_name = &experiment.sweeps[sweep].name;
-    let interval = |r: usize| pooled_interval(earlier, r);
+    let interval = |r: usize| earlier.interval(r);
     let seed = |realization: u64| RealizationSeed {
         seed: experiment.seed,
         point: key,
@@ -282,12 +333,11 @@ pub fn assemble(
         Work::Block { first, .. } => first,
         Work::Calibration { .. } => 0,
     });
-    let stage_one: Vec<UnitResult> = ordered
-        .iter()
-        .filter(|r| r.unit.stage == 1)
-        .map(|r| (*r).clone())
-        .collect();
-    let interval = |r: usize| pooled_interval(&stage_one, r);
+    let mut stage_one = PointTotals::default();
+    for r in ordered.iter().filter(|r| r.unit.stage == 1) {
+        stage_one.add(&PointTotals::of_unit(r));
+    }
+    let interval = |r: usize| stage_one.interval(r);
     let schemes = experiment
         .schemes
         .iter()

@@ -37,16 +37,18 @@ impl OutputError {
     }
 }
 
-/// The temporary name `.NAME.tmp-PID.EXT` beside `path` (keeping the extension, which
-/// encoders use to pick the format).
+/// The temporary name `.NAME.tmp-PID-RANDOM.EXT` beside `path` (keeping the extension,
+/// which encoders use to pick the format). The random part keeps two processes apart that
+/// share a PID on different nodes of a cluster writing to one shared file system.
 pub fn temporary_path(path: &Path) -> PathBuf {
     let name = path
         .file_stem()
         .and_then(|s| s.to_str())
         .unwrap_or("output");
+    let tag = format!("{}-{:016x}", std::process::id(), rand::random::<u64>());
     let tmp = match path.extension().and_then(|s| s.to_str()) {
-        Some(ext) => format!(".{name}.tmp-{}.{ext}", std::process::id()),
-        None => format!(".{name}.tmp-{}", std::process::id()),
+        Some(ext) => format!(".{name}.tmp-{tag}.{ext}"),
+        None => format!(".{name}.tmp-{tag}"),
     };
     path.with_file_name(tmp)
 }
@@ -55,7 +57,10 @@ pub fn temporary_path(path: &Path) -> PathBuf {
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
     let tmp = temporary_path(path);
     let result = (|| {
-        let mut file = fs::File::create(&tmp)?;
+        let mut file = fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&tmp)?;
         file.write_all(bytes)?;
         file.sync_all()?;
         fs::rename(&tmp, path)

@@ -3,7 +3,7 @@
 //! results is not overwritten by accident.
 //!
 //! ```text
-//! DIR/.eventmimo/experiment.toml    the experiment as run, with eventmimo's version: its identity
+//! DIR/.eventmimo/experiment.toml    the experiment as run, with eventmimo's build: its identity
 //! DIR/.eventmimo/points/S-P.json    sweep S, point P: every realization's metrics, written atomically
 //! ```
 //!
@@ -78,9 +78,18 @@ impl RunRecord {
         let points = record_dir.join(POINTS);
         let existing = fs::read_to_string(&identity_path).ok();
         let same = existing.as_deref() == Some(identity);
+        // The first line names the build: results of the same experiment by another build
+        // are replaced by a fresh run (after `git pull`, `reproduce` just runs), but never
+        // resumed from.
+        let body = |text: &str| {
+            text.split_once('\n')
+                .map_or("", |(_, rest)| rest)
+                .to_string()
+        };
+        let same_experiment = existing.as_deref().map(body) == Some(body(identity));
         if mode == OpenMode::Fresh {
             if let Some(found) = &existing
-                && !same
+                && !same_experiment
             {
                 let name = found
                     .lines()
@@ -100,11 +109,16 @@ impl RunRecord {
             }
         }
         let keep = mode == OpenMode::Resume && same;
-        if !keep && points.exists() {
-            fs::remove_dir_all(&points).map_err(|source| OutputError {
-                path: points.clone(),
-                source,
-            })?;
+        // A run afresh also drops a sharded run's units (SPEC 13): they would be another
+        // computation's, and a later shard would refuse them.
+        for folder in [POINTS, "units", "totals"] {
+            let path = record_dir.join(folder);
+            if !keep && path.exists() {
+                fs::remove_dir_all(&path).map_err(|source| OutputError {
+                    path: path.clone(),
+                    source,
+                })?;
+            }
         }
         ensure_dir(&points)?;
         write_atomic(&identity_path, identity.as_bytes())?;

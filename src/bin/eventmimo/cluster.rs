@@ -16,6 +16,7 @@ impl From<ClusterError> for Failure {
             ClusterError::Input(m) => Failure::Input(m),
             ClusterError::Realization(e) => Failure::Run(e.to_string()),
             ClusterError::Io(e) => Failure::Run(e.to_string()),
+            ClusterError::Slurm(m) => Failure::Run(m),
         }
     }
 }
@@ -47,9 +48,11 @@ fn with_runs(
     Ok((file, experiment))
 }
 
-/// `eventmimo run FILE --shard I/N [--stage S]`.
+/// `eventmimo run FILE --shard I/N [--stage S]`. Without `--stage` it runs stage 1, then
+/// the stage-2 units whose points' stage 1 is complete, leaving the others for a later run.
 pub(crate) fn shard(
     file: ExperimentFile,
+    path: &Path,
     options: &RunOptions,
     shard: Shard,
     stage: Option<u8>,
@@ -58,20 +61,29 @@ pub(crate) fn shard(
     let identity = identity(&file)?;
     let (pool, threads) = pool(options.threads)?;
     let start = Instant::now();
-    let mut text = String::new();
-    for stage in stage.map_or(vec![1, 2], |s| vec![s]) {
-        let report = pool.install(|| {
-            shards::run_shard(
-                &experiment,
-                &identity,
-                &options.out,
-                shard,
-                stage,
-                &|_: u64| {},
-            )
-        })?;
-        let _ = writeln!(
-            text,
+    for current in stage.map_or(vec![1, 2], |s| vec![s]) {
+        // Stage 2 waits for other shards only when it was not asked for by itself.
+        let (stage, wait) = (current, stage.is_none());
+        let report = pool
+            .install(|| {
+                shards::run_shard(
+                    &experiment,
+                    &identity,
+                    &options.out,
+                    shard,
+                    stage,
+                    wait,
+                    &|_: u64| {},
+                )
+            })
+            .map_err(|e| match e {
+                ClusterError::Realization(e) => Failure::Run(format!(
+                    "{e}\n  replay it with: {}",
+                    e.0.replay_command(Some(path))
+                )),
+                other => other.into(),
+            })?;
+        let mut text = format!(
             "{}: shard {}/{} stage {stage}: {} units computed, {} already there, {} slots, {threads} threads, {:.3} s",
             experiment.name,
             shard.index,
@@ -81,8 +93,17 @@ pub(crate) fn shard(
             report.slots,
             start.elapsed().as_secs_f64()
         );
+        if report.waiting > 0 {
+            let _ = write!(
+                text,
+                "\n  {} units wait for other shards' stage 1: run again with --stage 2 once it is done",
+                report.waiting
+            );
+        }
+        text.push('\n');
+        // Each stage's report as soon as it is done.
+        emit(&text);
     }
-    emit(&text);
     Ok(())
 }
 

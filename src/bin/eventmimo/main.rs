@@ -185,7 +185,7 @@ fn main() -> ExitCode {
             options,
             shard: Some(shard),
             stage,
-        } => read(&file).and_then(|f| cluster::shard(f, &options, shard, stage)),
+        } => read(&file).and_then(|f| cluster::shard(f, &file, &options, shard, stage)),
         Command::Run { file, options, .. } => {
             read(&file).and_then(|f| run(f, &options, Some(&file)))
         }
