@@ -187,8 +187,9 @@ mod tests {
     use crate::experiments::run_point;
 
     /// A stored point reloads bit for bit (serde_json needs its `float_roundtrip` feature for
-    /// that: by default about a third of random doubles come back one ulp off), and a record
-    /// of another experiment is refused.
+    /// that: by default about a third of random doubles come back one ulp off); a record of
+    /// another experiment is refused, and one of the same experiment by another build is
+    /// replaced by a fresh run but never resumed from.
     #[test]
     fn points_round_trip_exactly() {
         let mut experiment = Experiment::paper();
@@ -196,22 +197,28 @@ mod tests {
         experiment.scenario.horizon = 5.0;
         let dir = std::env::temp_dir().join(format!("eventmimo-record-{}", std::process::id()));
         let _ = fs::remove_dir_all(&dir);
-        let (record, finished) =
-            RunRecord::open(&dir, "identity A", &experiment, OpenMode::Fresh).unwrap();
+        let (a, a_later, b) = (
+            "build 1\nexperiment A",
+            "build 2\nexperiment A",
+            "build 1\nB",
+        );
+        let (record, finished) = RunRecord::open(&dir, a, &experiment, OpenMode::Fresh).unwrap();
         assert_eq!(finished, 0);
         let point = run_point(&experiment, 0, 2, &|_: u64| {}).unwrap();
         record.store(0, 2, &point).unwrap();
         assert_eq!(record.load(0, 2), Some(point.clone()));
         assert_eq!(record.load(0, 3), None);
-        let (again, finished) =
-            RunRecord::open(&dir, "identity A", &experiment, OpenMode::Resume).unwrap();
+        let (again, finished) = RunRecord::open(&dir, a, &experiment, OpenMode::Resume).unwrap();
         assert_eq!((finished, again.load(0, 2)), (1, Some(point)));
         assert!(matches!(
-            RunRecord::open(&dir, "identity B", &experiment, OpenMode::Fresh),
+            RunRecord::open(&dir, b, &experiment, OpenMode::Fresh),
             Err(RecordError::OtherExperiment { .. })
         ));
-        let (_, finished) =
-            RunRecord::open(&dir, "identity B", &experiment, OpenMode::Force).unwrap();
+        let (_, finished) = RunRecord::open(&dir, a_later, &experiment, OpenMode::Resume).unwrap();
+        assert_eq!(finished, 0, "another build's points are never resumed from");
+        let (_, finished) = RunRecord::open(&dir, a, &experiment, OpenMode::Fresh).unwrap();
+        assert_eq!(finished, 0);
+        let (_, finished) = RunRecord::open(&dir, b, &experiment, OpenMode::Force).unwrap();
         assert_eq!(finished, 0);
         fs::remove_dir_all(&dir).unwrap();
     }
