@@ -12,9 +12,15 @@ start=$(date +%s)
 log() { printf '[python %4ss] %s\n' "$(( $(date +%s) - start ))" "$*" >&2; }
 
 VENV=${EVENTMIMO_VENV:-$ROOT/target/python-venv}
-rm -rf "$VENV"
+MARK=.eventmimo-test-venv
+# Only ever a folder this script made (it leaves a mark) is removed.
+if [ -e "$VENV" ]; then
+    [ -f "$VENV/$MARK" ] || { echo "test-python.sh: $VENV exists and is not this script's; choose another EVENTMIMO_VENV" >&2; exit 1; }
+    rm -rf "$VENV"
+fi
 log "a fresh virtual environment in $VENV"
 python3 -m venv "$VENV" || { echo "test-python.sh: python3 -m venv failed (Debian: apt-get install python3-venv)" >&2; exit 1; }
+touch "$VENV/$MARK"
 PY=$VENV/bin/python
 "$PY" -m pip install -q --upgrade pip
 "$PY" -m pip install -q pytest mypy pandas matplotlib

@@ -1,6 +1,7 @@
 """Type stubs of the Rust core of eventmimo (SPEC 14); see the docstrings for semantics."""
 
 from os import PathLike
+from pathlib import Path
 from typing import Any, Callable, Optional, Union, final
 
 import numpy as np
@@ -42,6 +43,7 @@ class SimulationError(Exception):
     realization: int
     interval: Optional[float]
     threshold: Optional[float]
+    experiment_toml: str
     replay: str
 
 @final
@@ -87,7 +89,7 @@ class Results:
     def summary(self) -> dict[str, Any]: ...
     def write(
         self, dir: Union[str, PathLike[str]], force: bool = False
-    ) -> list[str]: ...
+    ) -> list[Path]: ...
 
 @final
 class Realization:

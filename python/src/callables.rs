@@ -30,17 +30,28 @@ use numpy::ndarray::Array2;
 use numpy::{Complex64, PyArray1, PyArray2, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
-/// A Python callable `f(H, Sigma, noise_variance, power) -> F` as a [`Precoder`]. The first
-/// failure is kept in `error` for `simulate` to raise.
-pub struct PyPrecoder<'py> {
-    pub func: Bound<'py, PyAny>,
-    pub error: Option<PyErr>,
+/// Why a callable's call failed: a rule its output broke (our `ValueError`), or its own
+/// exception, raised as it is.
+pub enum Failure {
+    /// The output broke a rule.
+    Rule(PyErr),
+    /// The callable raised.
+    Raised(PyErr),
 }
 
-/// A Python callable `g(expected_lyapunov, expected_drift, slot) -> bool` as a [`Trigger`].
-pub struct PyTrigger<'py> {
-    pub func: Bound<'py, PyAny>,
-    pub error: Option<PyErr>,
+/// A Python callable `f(H, Sigma, noise_variance, power) -> F` as a [`Precoder`]. The loop
+/// runs without the GIL; each call takes it. The first failure is kept in `error` for
+/// `simulate` to raise.
+pub struct PyPrecoder {
+    pub func: Py<PyAny>,
+    pub error: Option<Failure>,
+}
+
+/// A Python callable `g(expected_lyapunov, expected_drift, slot) -> bool` as a [`Trigger`],
+/// called with the GIL taken per slot.
+pub struct PyTrigger {
+    pub func: Py<PyAny>,
+    pub error: Option<Failure>,
 }
 
 fn covariance_array<'py>(py: Python<'py>, sigma: &StateMatrix) -> Bound<'py, PyArray2<f64>> {
@@ -60,49 +71,73 @@ where
     PyArray2::from_owned_array(py, Array2::from_shape_fn(m.shape(), |(i, j)| m[(i, j)]))
 }
 
-impl PyPrecoder<'_> {
-    /// Calls the function and copies its checked `F` into `f`; the error is the `ValueError`
-    /// or the callable's own exception.
+impl PyPrecoder {
+    /// Calls the function and copies its checked `F` into `f`.
     fn call<NF: Dim, NL: DimSub<U1>>(
         &self,
+        py: Python<'_>,
         h: &ChannelMatrix<NF, NL>,
         prior: &Prior,
         noise_variance: f64,
         power: f64,
         f: &mut PrecoderMatrix<NL>,
-    ) -> PyResult<()>
+    ) -> Result<(), Failure>
     where
         DefaultAllocator: LinkAllocator<NF, NL>,
     {
-        let py = self.func.py();
-        let out = self.func.call1((
-            matrix_array(py, h),
-            covariance_array(py, prior.covariance()),
-            noise_variance,
-            power,
-        ))?;
+        let out = self
+            .func
+            .bind(py)
+            .call1((
+                matrix_array(py, h),
+                covariance_array(py, prior.covariance()),
+                noise_variance,
+                power,
+            ))
+            .map_err(Failure::Raised)?;
+        let rule = |message: String| Failure::Rule(value_error(message));
         let wanted = format!("F must be N_L × 8 = {} × {STATE_DIM}", h.ncols());
+        let type_name = || out.get_type().name().map_or("?".into(), |n| n.to_string());
         let array = py
-            .import("numpy")?
-            .call_method1("asarray", (&out,))
-            .and_then(|a| a.call_method1("astype", ("complex128",)))
+            .import("numpy")
+            .and_then(|np| np.call_method1("asarray", (&out,)))
             .map_err(|e| {
-                value_error(format!(
-                    "type: the precoder returned {}, not a complex array ({wanted}): {e}",
-                    out.get_type().name().map_or("?".into(), |n| n.to_string())
+                rule(format!(
+                    "type: the precoder returned {}, not an array ({wanted}): {e}",
+                    type_name()
                 ))
             })?;
+        // Double precision only: a complex64 F carries rounding of 1e-8, which the power
+        // budget's 1e-9 tolerance would blame on the budget.
+        let dtype = array
+            .getattr("dtype")
+            .and_then(|d| d.getattr("name"))
+            .and_then(|n| n.extract::<String>())
+            .unwrap_or_else(|_| "?".into());
+        if !["complex128", "float64"].contains(&dtype.as_str()) {
+            return Err(rule(format!(
+                "type: the precoder returned {} of dtype {dtype}; F must be complex128 (or \
+                 float64), {wanted}",
+                type_name()
+            )));
+        }
+        let shape = || {
+            array
+                .getattr("shape")
+                .and_then(|s| s.str())
+                .map_or("?".into(), |s| s.to_string())
+        };
+        let array = array
+            .call_method1("astype", ("complex128",))
+            .map_err(|e| rule(format!("type: {e}")))?;
         let array: PyReadonlyArray2<'_, Complex64> = array.extract().map_err(|_| {
-            value_error(format!(
+            rule(format!(
                 "shape: the precoder returned an array of shape {}; {wanted}",
-                array
-                    .getattr("shape")
-                    .and_then(|s| s.str())
-                    .map_or("?".into(), |s| s.to_string())
+                shape()
             ))
         })?;
         if array.shape() != [h.ncols(), STATE_DIM] {
-            return Err(value_error(format!(
+            return Err(rule(format!(
                 "shape: the precoder returned an array of shape ({}, {}); {wanted}",
                 array.shape()[0],
                 array.shape()[1]
@@ -113,18 +148,18 @@ impl PyPrecoder<'_> {
             f[(i, j)] = *v;
         }
         external::check_output(f, power).map_err(|e| match e {
-            PrecodingError::Rejected(rule) if rule.starts_with("power") => value_error(format!(
+            PrecodingError::Rejected(r) if r.starts_with("power") => rule(format!(
                 "power budget: tr(FᴴF) = {} exceeds P_max/q = {power}",
                 f.norm_squared()
             )),
-            PrecodingError::Rejected(rule) => value_error(rule),
-            other => value_error(other.to_string()),
+            PrecodingError::Rejected(r) => rule(r.to_string()),
+            other => rule(other.to_string()),
         })?;
         Ok(())
     }
 }
 
-impl<NF: Dim, NL: DimSub<U1>> Precoder<NF, NL> for PyPrecoder<'_>
+impl<NF: Dim, NL: DimSub<U1>> Precoder<NF, NL> for PyPrecoder
 where
     DefaultAllocator: LinkAllocator<NF, NL>,
 {
@@ -136,7 +171,7 @@ where
         power: f64,
         f: &mut PrecoderMatrix<NL>,
     ) -> Result<Allocation, PrecodingError> {
-        match self.call(h, prior, noise_variance, power, f) {
+        match Python::attach(|py| self.call(py, h, prior, noise_variance, power, f)) {
             Ok(()) => Ok(external::unstructured(h, f, noise_variance)),
             Err(e) => {
                 self.error = Some(e);
@@ -146,7 +181,7 @@ where
     }
 }
 
-impl Trigger for PyTrigger<'_> {
+impl Trigger for PyTrigger {
     fn decide(&mut self, model: &Model, state: &SlotState<'_>) -> bool {
         self.try_decide(model, state).unwrap_or(false)
     }
@@ -159,18 +194,19 @@ impl Trigger for PyTrigger<'_> {
             state.leader_estimate,
             state.prior_covariance,
         );
-        let decided = self.func.call1((l, drift, state.slot)).and_then(|out| {
-            let numpy_bool = out
-                .get_type()
-                .name()
-                .is_ok_and(|n| n == "bool" || n == "bool_");
-            if numpy_bool {
-                out.is_truthy()
+        let decided = Python::attach(|py| {
+            let out = self
+                .func
+                .bind(py)
+                .call1((l, drift, state.slot))
+                .map_err(Failure::Raised)?;
+            let name = out.get_type().name().map_or("?".into(), |n| n.to_string());
+            if name == "bool" || name == "bool_" {
+                out.is_truthy().map_err(Failure::Raised)
             } else {
-                Err(value_error(format!(
-                    "type: the trigger must return a bool, got {}",
-                    out.get_type().name().map_or("?".into(), |n| n.to_string())
-                )))
+                Err(Failure::Rule(value_error(format!(
+                    "type: the trigger must return a bool, got {name}"
+                ))))
             }
         });
         decided.map_err(|e| {

@@ -2,11 +2,11 @@
 //! text or a file, with any field set from Python; and its run, which releases the GIL while
 //! Rust computes and stops cleanly on Ctrl-C (SPEC 14).
 
-use crate::errors::{run_error, value_error};
+use crate::errors::{Origin, run_error, value_error};
 use crate::results::{Results, Summary};
-use crate::values::to_toml;
+use crate::values::field_value;
 use eventmimo::experiments::{self as core, NoStore, Progress, RunFailure};
-use eventmimo::simulation::SimError;
+use eventmimo::simulation::{Cancel, SimError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::path::PathBuf;
@@ -26,6 +26,22 @@ const PRINT_EVERY: Duration = Duration::from_millis(500);
 #[derive(Clone)]
 pub struct Experiment {
     pub inner: Arc<core::Experiment>,
+    /// Where it came from: the replay command of a failure names it.
+    pub origin: Origin,
+}
+
+impl Experiment {
+    fn new(inner: core::Experiment, origin: Origin) -> Self {
+        Self {
+            inner: Arc::new(inner),
+            origin,
+        }
+    }
+
+    /// The experiment as a TOML file (for a failure's `experiment_toml`).
+    pub fn toml(&self) -> String {
+        toml::to_string(self.inner.file()).unwrap_or_default()
+    }
 }
 
 fn message(e: impl std::fmt::Display) -> PyErr {
@@ -35,9 +51,7 @@ fn message(e: impl std::fmt::Display) -> PyErr {
 /// The paper's experiment (`experiments/paper.toml`): Sec. IV, Figs. 2–4.
 #[pyfunction]
 pub fn paper() -> Experiment {
-    Experiment {
-        inner: Arc::new(core::Experiment::paper()),
-    }
+    Experiment::new(core::Experiment::paper(), Origin::Paper)
 }
 
 struct Control {
@@ -49,8 +63,8 @@ impl Progress for Control {
     fn advance(&self, realizations: u64) {
         self.done.fetch_add(realizations, Ordering::Relaxed);
     }
-    fn cancelled(&self) -> bool {
-        self.cancel.load(Ordering::Relaxed)
+    fn cancel(&self) -> Cancel {
+        Cancel::new(self.cancel.clone())
     }
 }
 
@@ -73,7 +87,7 @@ impl Experiment {
     #[staticmethod]
     fn from_toml(text: &str) -> PyResult<Self> {
         core::Experiment::from_toml(text)
-            .map(|e| Self { inner: Arc::new(e) })
+            .map(|e| Self::new(e, Origin::Text))
             .map_err(message)
     }
 
@@ -87,28 +101,31 @@ impl Experiment {
         let file = core::ExperimentFile::parse(&text)
             .map_err(|e| value_error(format!("{}: {e}", path.display())))?;
         file.resolve()
-            .map(|e| Self { inner: Arc::new(e) })
+            .map(|e| Self::new(e, Origin::File(path.clone())))
             .map_err(message)
     }
 
     /// The experiment with fields set by their dotted paths, e.g.
-    /// `{"link.leader_antennas": 4, "scenario.horizon": 30.0}`: any field of the model, link,
-    /// channel and scenario sections, validated exactly as in a file. Raises ValueError
-    /// naming the field for an unknown field or a value out of range.
+    /// `{"link.leader_antennas": 4, "scenario.horizon": 30.0}`: a top-level field (`seed`,
+    /// `runs`), any field of a section (`model`, `link`, `channel`, `scenario`,
+    /// `trajectory`), or one of a scheme, sweep, figure or comparison selected by index or
+    /// name (`"sweep.snr_sweep.snr_db": [0.0, 10.0]`, `"scheme.1.precoder"`); `None` resets a
+    /// field to its default. Validated exactly as in a file: raises ValueError naming the
+    /// field for an unknown field or a value out of range.
     fn with_values(&self, values: &Bound<'_, PyDict>) -> PyResult<Self> {
         let mut pairs = Vec::with_capacity(values.len());
         for (key, value) in values.iter() {
             let path: String = key
                 .extract()
                 .map_err(|_| value_error("with_values: every key must be a field path (str)"))?;
-            let value = to_toml(&path, &value)?;
+            let value = field_value(&path, &value)?;
             pairs.push((path, value));
         }
-        let borrowed: Vec<(&str, toml::Value)> =
+        let borrowed: Vec<(&str, Option<toml::Value>)> =
             pairs.iter().map(|(p, v)| (p.as_str(), v.clone())).collect();
         self.inner
             .with_values(&borrowed)
-            .map(|e| Self { inner: Arc::new(e) })
+            .map(|e| Self::new(e, Origin::Text))
             .map_err(message)
     }
 
@@ -225,7 +242,9 @@ impl Experiment {
             Err(RunFailure::Realization(e)) if e.0.source == SimError::Cancelled => {
                 return Err(pyo3::exceptions::PyKeyboardInterrupt::new_err(()));
             }
-            Err(RunFailure::Realization(e)) => return Err(run_error(py, &e)),
+            Err(RunFailure::Realization(e)) => {
+                return Err(run_error(py, &e, &self.origin, &self.toml()));
+            }
             Err(RunFailure::Record(e)) => return Err(pyo3::exceptions::PyRuntimeError::new_err(e)),
         };
         tell(total)?;

@@ -2,10 +2,10 @@
 //! metrics and per-slot NumPy arrays — and with a precoder or trigger written in Python in
 //! place of the scheme's own (SPEC 14).
 
-use crate::callables::{PyPrecoder, PyTrigger};
-use crate::errors::{run_error, simulation_error, value_error};
+use crate::callables::{Failure, PyPrecoder, PyTrigger};
+use crate::errors::{Origin, add_note, run_error, simulation_error, value_error};
 use crate::experiment::{Experiment, paper};
-use eventmimo::experiments::{FailedRealization, Matching, Point, Replay, TracedRun, run_traced};
+use eventmimo::experiments::{FailedRealization, Matching, Point, Replay, resolve_scheme};
 use eventmimo::precoding::Precoder;
 use eventmimo::simulation::{
     RealizationSeed, RunMetrics, RunResult, Scheme, SimError, SlotRecord, simulate_custom,
@@ -175,6 +175,8 @@ pub fn simulate<'py>(
     sweep: Option<&str>,
 ) -> PyResult<Realization> {
     let experiment = exp.cloned().unwrap_or_else(paper).inner;
+    let exp = exp.cloned();
+    let exp = exp.as_ref();
     let index = experiment
         .schemes
         .iter()
@@ -242,15 +244,13 @@ pub fn simulate<'py>(
         interval,
         threshold,
     };
-    // The scheme as it runs here: its match resolved in this realization.
-    let runs = py
-        .detach(|| run_traced(&experiment, &point, key, sweep_index, &replay))
-        .map_err(|e| run_error(py, &e))?;
-    let TracedRun {
-        metrics,
-        trace: built_in,
-        scheme: resolved,
-    } = runs[index].clone().expect("the chosen scheme runs");
+    let toml = exp.map_or_else(|| paper().toml(), Experiment::toml);
+    let origin = exp.map_or(Origin::Paper, |e| e.origin.clone());
+    // The scheme as it runs here: its match resolved in this realization (the references
+    // run untraced; nothing else does).
+    let resolved = py
+        .detach(|| resolve_scheme(&experiment, &point, key, sweep_index, &replay, index))
+        .map_err(|e| run_error(py, &e, &origin, &toml))?;
     let failure = |source: SimError| FailedRealization {
         sweep: sweep.unwrap_or("trajectory").to_string(),
         point: 0,
@@ -260,65 +260,72 @@ pub fn simulate<'py>(
         realization,
         seed: key.seed,
         point_key,
-        interval: periodic_interval(&resolved),
+        interval: matches!(matching, Matching::Interval(_))
+            .then(|| periodic_interval(&resolved))
+            .flatten(),
         threshold: resolved.trigger.l_max().filter(|&l| l != l_max),
         source,
     };
-    let (metrics, records) = if precoder.is_none() && trigger.is_none() {
-        (metrics, trace.then_some(built_in.records))
-    } else {
-        let mut own_precoder = precoder.map(|func| PyPrecoder { func, error: None });
-        let mut own_trigger = trigger.map(|func| PyTrigger { func, error: None });
-        let mut scheme_trigger = resolved
-            .instantiate()
-            .map_err(|e| value_error(e.to_string()))?;
-        let mut scheme_precoder = resolved.precoder;
-        let outcome = match (&mut own_precoder, &mut own_trigger) {
-            (Some(p), Some(t)) => run(&config, p, t, key, trace),
-            (Some(p), None) => run(&config, p, &mut scheme_trigger, key, trace),
-            (None, Some(t)) => run(&config, &mut scheme_precoder, t, key, trace),
-            (None, None) => unreachable!("handled above"),
-        };
-        match outcome {
-            Ok(run) => (run.metrics, run.trace),
-            Err(e) => {
-                let slot = match &e {
-                    SimError::Precoding { slot, .. } | SimError::Trigger { slot, .. } => {
-                        Some(*slot)
-                    }
-                    _ => None,
-                };
-                let kept = match &e {
-                    SimError::Precoding { .. } => own_precoder
-                        .and_then(|p| p.error)
-                        .map(|err| ("precoder", err)),
-                    SimError::Trigger { .. } => own_trigger
-                        .and_then(|t| t.error)
-                        .map(|err| ("trigger", err)),
-                    _ => None,
-                };
-                return Err(match (kept, slot) {
-                    (Some((who, err)), Some(slot)) => {
-                        if err.is_instance_of::<pyo3::exceptions::PyValueError>(py)
-                            && err.traceback(py).is_none()
-                        {
-                            value_error(format!("{who}, slot {slot}: {}", err.value(py)))
-                        } else {
-                            let _ = err.value(py).call_method1(
-                                "add_note",
-                                (format!(
-                                    "raised by the {who} passed to simulate, in slot {slot}"
-                                ),),
-                            );
-                            err
-                        }
-                    }
-                    _ => simulation_error(py, &failure(e)),
-                });
-            }
+    let mut own_precoder = precoder.map(|f| PyPrecoder {
+        func: f.unbind(),
+        error: None,
+    });
+    let mut own_trigger = trigger.map(|f| PyTrigger {
+        func: f.unbind(),
+        error: None,
+    });
+    let mut scheme_trigger = resolved
+        .instantiate()
+        .map_err(|e| value_error(e.to_string()))?;
+    let mut scheme_precoder = resolved.precoder;
+    // Without the GIL: the callables take it for each call, and other threads run between.
+    let outcome = py.detach(|| match (&mut own_precoder, &mut own_trigger) {
+        (Some(p), Some(t)) => run(&config, p, t, key, trace),
+        (Some(p), None) => run(&config, p, &mut scheme_trigger, key, trace),
+        (None, Some(t)) => run(&config, &mut scheme_precoder, t, key, trace),
+        (None, None) => run(
+            &config,
+            &mut scheme_precoder,
+            &mut scheme_trigger,
+            key,
+            trace,
+        ),
+    });
+    let result = match outcome {
+        Ok(run) => run,
+        Err(e) => {
+            let slot = match &e {
+                SimError::Precoding { slot, .. } | SimError::Trigger { slot, .. } => Some(*slot),
+                _ => None,
+            };
+            let kept = match &e {
+                SimError::Precoding { .. } => own_precoder
+                    .and_then(|p| p.error)
+                    .map(|err| ("precoder", err)),
+                SimError::Trigger { .. } => own_trigger
+                    .and_then(|t| t.error)
+                    .map(|err| ("trigger", err)),
+                _ => None,
+            };
+            return Err(match (kept, slot) {
+                (Some((who, Failure::Rule(err))), Some(slot)) => {
+                    value_error(format!("{who}, slot {slot}: {}", err.value(py)))
+                }
+                (Some((who, Failure::Raised(err))), Some(slot)) => {
+                    add_note(
+                        py,
+                        &err,
+                        format!("raised by the {who} passed to simulate, in slot {slot}"),
+                    );
+                    err
+                }
+                _ if e == SimError::Cancelled => pyo3::exceptions::PyKeyboardInterrupt::new_err(()),
+                _ => simulation_error(py, &failure(e), &origin, &toml),
+            });
         }
     };
-    let trace = records
+    let trace = result
+        .trace
         .as_deref()
         .map(|r| trace_dict(py, r).map(Bound::unbind))
         .transpose()?;
@@ -327,7 +334,7 @@ pub fn simulate<'py>(
         seed: key.seed,
         point_key,
         realization,
-        metrics,
+        metrics: result.metrics,
         interval: periodic_interval(&resolved),
         threshold: resolved.trigger.l_max().filter(|&l| l != l_max),
         trace,

@@ -6,9 +6,26 @@ use crate::errors::value_error;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
-/// `value` as TOML: bool, int, float, str, a list or tuple (or NumPy array) of them, or a
-/// dict; anything else is a `ValueError` naming `field`.
-pub fn to_toml(field: &str, value: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
+/// The deepest nesting a field's value may have: a matrix of rows is 2 levels; a table of
+/// them a few more. Deeper (or a list that contains itself) is an error, not a stack overflow.
+const MAX_DEPTH: usize = 8;
+
+/// `value` as TOML, or `None` for Python's `None` (the field takes its default): bool, int,
+/// float, str, a list or tuple (or NumPy array) of them, or a dict; anything else is a
+/// `ValueError` naming `field`.
+pub fn field_value(field: &str, value: &Bound<'_, PyAny>) -> PyResult<Option<toml::Value>> {
+    if value.is_none() {
+        return Ok(None);
+    }
+    to_toml(field, value, 0).map(Some)
+}
+
+fn to_toml(field: &str, value: &Bound<'_, PyAny>, depth: usize) -> PyResult<toml::Value> {
+    if depth > MAX_DEPTH {
+        return Err(value_error(format!(
+            "{field}: the value is nested more than {MAX_DEPTH} levels deep (or contains itself)"
+        )));
+    }
     if value.is_instance_of::<PyBool>() {
         return Ok(toml::Value::Boolean(value.extract()?));
     }
@@ -27,7 +44,7 @@ pub fn to_toml(field: &str, value: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
     if value.is_instance_of::<PyList>() || value.is_instance_of::<PyTuple>() {
         let mut items = Vec::new();
         for item in value.try_iter()? {
-            items.push(to_toml(field, &item?)?);
+            items.push(to_toml(field, &item?, depth + 1)?);
         }
         return Ok(toml::Value::Array(items));
     }
@@ -37,7 +54,7 @@ pub fn to_toml(field: &str, value: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
             let key: String = k
                 .extract()
                 .map_err(|_| value_error(format!("{field}: a key that is not a string")))?;
-            let inner = to_toml(&format!("{field}.{key}"), &v)?;
+            let inner = to_toml(&format!("{field}.{key}"), &v, depth + 1)?;
             table.insert(key, inner);
         }
         return Ok(toml::Value::Table(table));
@@ -46,12 +63,12 @@ pub fn to_toml(field: &str, value: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
     if value.hasattr("tolist")? {
         let plain = value.call_method0("tolist")?;
         if !plain.is(value) {
-            return to_toml(field, &plain);
+            return to_toml(field, &plain, depth + 1);
         }
     }
     Err(value_error(format!(
-        "{field}: a value of type {} cannot be a field's value (bool, int, float, str, or a \
-         list of them)",
+        "{field}: a value of type {} cannot be a field's value (bool, int, float, str, a \
+         list of them, or None for the default)",
         value.get_type().name()?
     )))
 }

@@ -97,6 +97,16 @@ def test_a_numpy_precoder_reproduces_the_built_in_one(scheme, precoder, snr_db):
         assert (mine.trace["transmitted"] == built_in.trace["transmitted"]).all()
 
 
+@pytest.mark.parametrize("link", [{"channel.csi_error": 0.2}, {"channel.doppler_hz": 1.0, "channel.csi_delay": 1}, {"channel.rician_k": 3.0}])
+def test_a_numpy_water_filling_follows_the_built_in_one_on_other_links(link):
+    exp = eventmimo.paper().with_values(link)
+    built_in = eventmimo.simulate(exp, scheme="baseline", snr_db=10.0)
+    mine = eventmimo.simulate(exp, scheme="baseline", snr_db=10.0, precoder=numpy_water_filling)
+    for m in ["mean_deviation", "mean_input_power", "energy"]:
+        close(mine.metrics[m], built_in.metrics[m], m)
+    close(mine.trace["estimate"], built_in.trace["estimate"], "estimate")
+
+
 def test_other_eigenvector_phases_are_another_valid_precoder():
     # Phase-invariant quantities agree: the power radiated in each slot, Σ p_i x_i²; the
     # noise projections, and so the estimate, differ sample by sample.
@@ -168,6 +178,10 @@ def not_an_array(H, Sigma, s2, power):
     return "F"
 
 
+def single_precision(H, Sigma, s2, power):
+    return numpy_water_filling(H, Sigma, s2, power).astype(np.complex64)
+
+
 def raises(H, Sigma, s2, power):
     raise Mistake("my bug")
 
@@ -179,6 +193,7 @@ def raises(H, Sigma, s2, power):
         (wrong_shape, ValueError, r"precoder, slot \d+: shape: .*\(8, 7\).*N_L × 8 = 8 × 8"),
         (not_finite, ValueError, r"precoder, slot \d+: finite"),
         (not_an_array, ValueError, r"precoder, slot \d+: type: the precoder returned str"),
+        (single_precision, ValueError, r"precoder, slot \d+: type: .* of dtype complex64; F must be complex128"),
         (raises, Mistake, "my bug"),
     ],
 )

@@ -52,6 +52,25 @@ def test_ctrl_c_interrupts_a_run_and_nothing_keeps_running():
     assert eventmimo.paper().with_values({"scenario.horizon": 2.0}).run(runs=2).sweeps
 
 
+def test_ctrl_c_stops_even_one_long_realization():
+    # 10^7 slots, the most a realization may have: seconds of simulation on one thread.
+    exp = eventmimo.paper().with_values({"scenario.horizon": 1e6})
+    at_interrupt = []
+
+    def interrupt():
+        at_interrupt.append(time.process_time())
+        _thread.interrupt_main()
+
+    timer = threading.Timer(0.5, interrupt)
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        exp.run(runs=2, threads=1)
+    spent = time.process_time() - at_interrupt[0]
+    print(f"CPU time from Ctrl-C to KeyboardInterrupt: {spent * 1000:.0f} ms")
+    # The realization stops within a few thousand slots, not at its end (seconds of CPU).
+    assert spent < 0.5, spent
+
+
 def test_progress_true_prints_the_realizations(capsys):
     eventmimo.paper().with_values({"scenario.horizon": 2.0}).run(runs=2, progress=True)
     err = capsys.readouterr().err
@@ -79,9 +98,20 @@ def test_bad_values_name_the_field():
     with pytest.raises(ValueError, match="link.leader_antennas"):
         exp.with_values({"link.leader_antennas": 4.5})
     with pytest.raises(ValueError, match="runs"):
-        exp.with_values({"runs": 3})
+        exp.with_values({"runs": 0})
     with pytest.raises(ValueError, match="runs"):
         exp.run(runs=0)
+    with pytest.raises(ValueError, match='sweep.nope.snr_db: no sweep is numbered or named "nope"'):
+        exp.with_values({"sweep.nope.snr_db": [0.0]})
+    # A list that contains itself, or one nested too deep, is an error, not a crash.
+    cyclic: list = []
+    cyclic.append(cyclic)
+    deep: object = 1.0
+    for _ in range(20000):
+        deep = [deep]
+    for bad in [cyclic, deep]:
+        with pytest.raises(ValueError, match="model.state_weight: the value is nested"):
+            exp.with_values({"model.state_weight": bad})
     with pytest.raises(ValueError, match="threads"):
         exp.run(runs=1, threads=0)
     with pytest.raises(ValueError, match="model.sample_time"):
@@ -89,6 +119,15 @@ def test_bad_values_name_the_field():
     changed = exp.with_values({"link.leader_antennas": 4, "scenario.horizon": 30.0, "channel.rician_k": 2})
     assert "leader_antennas = 4" in changed.to_toml() and "rician_k = 2" in changed.to_toml()
     assert exp.to_toml() != changed.to_toml(), "with_values returns a new experiment"
+    # Any field: the seed, a sweep's points by the sweep's name, a scheme's by index; None
+    # resets a field to its default.
+    other = exp.with_values({"seed": 3, "sweep.snr_sweep.snr_db": [0.0, 10.0], "scheme.1.precoder": "equal_power"})
+    assert other.seed == 3
+    table = other.with_values({"sweep.lmax_sweep.l_max": 1.0, "scenario.horizon": 5.0}).run(runs=2).sweep("snr_sweep")
+    assert sorted(set(table["snr_db"].tolist())) == [0.0, 10.0]
+    assert "precoder = \"equal_power\"" in other.to_toml()
+    reset = changed.with_values({"scenario.horizon": None})
+    assert eventmimo.simulate(reset).metrics["slots"] == 500, "the default horizon, 50 s"
 
 
 def test_the_cli_and_python_give_the_same_message(cli, tmp_path):
@@ -107,19 +146,42 @@ def test_the_cli_and_python_give_the_same_message(cli, tmp_path):
     assert eventmimo.Experiment.from_file(ROOT / "experiments" / "ablations.toml").name == "ablations"
 
 
-def test_a_failed_realization_raises_a_simulation_error_that_replays():
-    exp = eventmimo.paper().with_values({"model.leader_noise": 1e200})
-    with pytest.raises(eventmimo.SimulationError) as caught:
-        exp.run(runs=2)
-    e = caught.value
-    assert (e.sweep, e.point, e.realization, e.seed) == ("snr_sweep", 0, 0, 20200315)
-    assert e.replay.startswith("eventmimo simulate --scheme ")
-    assert "slot" in str(e)
-    with pytest.raises(eventmimo.SimulationError, match="slot"):
-        eventmimo.simulate(
-            exp, scheme=e.scheme, snr_db=e.snr_db, l_max=e.l_max, seed=e.seed,
-            point_key=e.point_key, realization=e.realization, sweep=e.sweep,
-        )
+def test_a_failed_realization_raises_a_simulation_error_that_replays(cli, tmp_path):
+    paper_text = (ROOT / "experiments" / "paper.toml").read_text()
+    broken = paper_text.replace("leader_noise = 1e-5", "leader_noise = 1e200")
+    path = tmp_path / "broken.toml"
+    path.write_text(broken)
+    for exp, where in [
+        (eventmimo.Experiment.from_file(path), "file"),
+        (eventmimo.paper().with_values({"model.leader_noise": 1e200}), "changed"),
+    ]:
+        with pytest.raises(eventmimo.SimulationError) as caught:
+            exp.run(runs=2)
+        e = caught.value
+        assert (e.sweep, e.point, e.realization, e.seed) == ("snr_sweep", 0, 0, 20200315)
+        assert "slot" in str(e) and e.replay in str(e)
+        # The replay command, run, fails the same way: the file it names is the experiment.
+        if where == "file":
+            assert f"--experiment {path}" in e.replay
+        else:
+            assert "--experiment EXPERIMENT.toml" in e.replay
+            (tmp_path / "EXPERIMENT.toml").write_text(e.experiment_toml)
+        args = e.replay.split()[1:]
+        replayed = subprocess.run([cli, *args], cwd=tmp_path, capture_output=True, text=True)
+        assert replayed.returncode == 1, (where, replayed.stdout, replayed.stderr)
+        cause = str(e).split("): ", 1)[1].split("\n")[0]
+        assert cause in replayed.stderr, (cause, replayed.stderr)
+        # And from Python, with the same key.
+        with pytest.raises(eventmimo.SimulationError, match="slot"):
+            eventmimo.simulate(
+                exp, scheme=e.scheme, snr_db=e.snr_db, l_max=e.l_max, seed=e.seed,
+                point_key=e.point_key, realization=e.realization, sweep=e.sweep,
+                interval=e.interval, threshold=e.threshold,
+            )
+    # It pickles, for process pools.
+    import pickle
+    again = pickle.loads(pickle.dumps(e))
+    assert type(again) is eventmimo.SimulationError and again.replay == e.replay
 
 
 def test_simulate_checks_its_arguments():

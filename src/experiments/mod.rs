@@ -30,8 +30,8 @@ pub use describe::describe;
 pub use file::{ExperimentError, ExperimentFile};
 pub use monte_carlo::{
     FailedRealization, NoStore, PointResult, PointStore, Progress, Replay, RunError, RunFailure,
-    SchemeResult, SweepResult, Trace, TracedRun, point_key, run_point, run_sweep, run_traced,
-    run_trajectory,
+    SchemeResult, SweepResult, Trace, TracedRun, point_key, resolve_scheme, run_point, run_sweep,
+    run_traced, run_trajectory,
 };
 pub use spec::{
     ComparisonSpec, Environment, FigureSpec, FigureX, FigureY, IntervalSpec, Matching, Point,
@@ -86,11 +86,17 @@ impl Experiment {
         ExperimentFile::parse(text)?.resolve()
     }
 
-    /// The experiment with fields set by their dotted paths (`link.leader_antennas`,
-    /// `channel.rician_k`, …), validated exactly as the file is.
-    pub fn with_values(&self, values: &[(&str, toml::Value)]) -> Result<Self, ExperimentError> {
-        let pairs: Vec<(&str, &toml::Value)> = values.iter().map(|(p, v)| (*p, v)).collect();
-        overrides::with_values(&self.file, &pairs)?.resolve()
+    /// The experiment with fields set (`Some`) or reset to their defaults (`None`) by their
+    /// dotted paths — `seed`, `link.leader_antennas`, `channel.rician_k`,
+    /// `sweep.snr_sweep.snr_db`, `scheme.1.interval` ([`overrides::with_any_values`]) —
+    /// validated exactly as the file is.
+    pub fn with_values(
+        &self,
+        values: &[(&str, Option<toml::Value>)],
+    ) -> Result<Self, ExperimentError> {
+        let pairs: Vec<(&str, Option<&toml::Value>)> =
+            values.iter().map(|(p, v)| (*p, v.as_ref())).collect();
+        overrides::with_any_values(&self.file, &pairs)?.resolve()
     }
 
     /// The file the experiment was resolved from (with any values set since).
@@ -181,6 +187,6 @@ pub fn run_experiment(
         .collect::<Result<_, _>>()?;
     Ok(ExperimentResults {
         sweeps,
-        trajectory: run_trajectory(experiment)?,
+        trajectory: monte_carlo::trajectory(experiment, &progress.cancel())?,
     })
 }

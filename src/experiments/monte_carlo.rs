@@ -11,9 +11,9 @@
 use super::calibration::{Calibration, calibrate};
 use super::stats::{Accumulator, Summary};
 use super::units::{PointTotals, UnitResult, assemble, point_units, run_unit};
-use super::{Environment, Experiment, Matching, Point, SchemeSpec};
+use super::{Environment, Experiment, IntervalSpec, Matching, Point, SchemeSpec, TriggerSpec};
 use crate::simulation::{
-    LinkParams, RealizationSeed, RunMetrics, Scheme, SimConfig, SimError, SlotRecord,
+    Cancel, LinkParams, RealizationSeed, RunMetrics, Scheme, SimConfig, SimError, SlotRecord,
     TriggerPolicy, simulate, simulate_with_trace,
 };
 use serde::{Deserialize, Serialize};
@@ -27,10 +27,16 @@ pub trait Progress: Sync {
     /// `realizations` more have finished.
     fn advance(&self, realizations: u64);
 
-    /// Whether the caller wants the run to stop. Asked before every realization: a run
-    /// stops within one realization per thread, with [`SimError::Cancelled`].
+    /// Whether the caller wants the run to stop. Asked before every realization, with
+    /// [`Self::cancel`] inside each: a run stops within a few thousand slots per thread, with
+    /// [`SimError::Cancelled`].
     fn cancelled(&self) -> bool {
-        false
+        self.cancel().is_set()
+    }
+
+    /// The token the realizations watch while they run; by default one never set.
+    fn cancel(&self) -> crate::simulation::Cancel {
+        crate::simulation::Cancel::default()
     }
 }
 
@@ -325,6 +331,14 @@ fn in_stages(
 /// Runs the traced realization of Fig. 2 for every scheme; matched intervals and
 /// calibrated thresholds come from the same realization of the scheme they match.
 pub fn run_trajectory(experiment: &Experiment) -> Result<Option<Vec<Trace>>, RunError> {
+    trajectory(experiment, &Cancel::default())
+}
+
+/// [`run_trajectory`], stopped early when `cancel` is set.
+pub(super) fn trajectory(
+    experiment: &Experiment,
+    cancel: &Cancel,
+) -> Result<Option<Vec<Trace>>, RunError> {
     let Some(spec) = &experiment.trajectory else {
         return Ok(None);
     };
@@ -333,7 +347,14 @@ pub fn run_trajectory(experiment: &Experiment) -> Result<Option<Vec<Trace>>, Run
         point: TRAJECTORY_KEY,
         realization: spec.realization,
     };
-    let runs = run_traced(experiment, &spec.point, seed, None, &Replay::default())?;
+    let runs = traced(
+        experiment,
+        &spec.point,
+        seed,
+        None,
+        &Replay::default(),
+        cancel,
+    )?;
     Ok(Some(
         runs.into_iter()
             .map(|run| run.expect("every scheme ran").trace)
@@ -378,7 +399,19 @@ pub fn run_traced(
     sweep: Option<usize>,
     replay: &Replay,
 ) -> Result<Vec<Option<TracedRun>>, RunError> {
-    let config = config_at(experiment, point, None);
+    traced(experiment, point, seed, sweep, replay, &Cancel::default())
+}
+
+fn traced(
+    experiment: &Experiment,
+    point: &Point,
+    seed: RealizationSeed,
+    sweep: Option<usize>,
+    replay: &Replay,
+    cancel: &Cancel,
+) -> Result<Vec<Option<TracedRun>>, RunError> {
+    let mut config = config_at(experiment, point, None);
+    config.cancel = cancel.clone();
     let sweep_name = sweep.map_or("trajectory", |s| experiment.sweeps[s].name.as_str());
     // The schemes to run: all, or the one asked for and the reference it needs.
     let needed: Vec<bool> = (0..experiment.schemes.len())
@@ -441,6 +474,60 @@ pub fn run_traced(
     Ok(runs)
 }
 
+/// Scheme `index` at `point` as it runs in realization `seed`, without a trace: its interval
+/// matched to its reference's in this realization, or its threshold calibrated to it,
+/// unless `replay` fixes them — what [`run_traced`] runs, at the cost of the references'
+/// untraced runs only. How a precoder or trigger of one's own runs on a scheme's terms.
+pub fn resolve_scheme(
+    experiment: &Experiment,
+    point: &Point,
+    seed: RealizationSeed,
+    sweep: Option<usize>,
+    replay: &Replay,
+    index: usize,
+) -> Result<Scheme, RunError> {
+    let config = config_at(experiment, point, None);
+    let sweep_name = sweep.map_or("trajectory", |s| experiment.sweeps[s].name.as_str());
+    let spec = &experiment.schemes[index];
+    let reference = |r: usize| -> Result<Option<f64>, RunError> {
+        let other = &experiment.schemes[r];
+        let scheme = other.at(point, |_| None);
+        simulate(&config, &scheme, seed)
+            .map(|run| run.metrics.interval_slots())
+            .map_err(|e| failed(sweep_name, 0, point, other, &scheme, seed, e))
+    };
+    Ok(match experiment.matching(sweep, index) {
+        Matching::None => spec.at(point, |_| None),
+        Matching::Interval(r) => {
+            let interval = match replay.interval {
+                Some(i) => Some(i),
+                None => reference(r)?,
+            };
+            spec.at(point, |_| interval)
+        }
+        Matching::Threshold(r) => {
+            let mut scheme = spec.at(point, |_| None);
+            let l_max = match replay.threshold {
+                Some(t) => t,
+                None => {
+                    let (_, found) = calibrate(reference(r)?, point.l_max, |l_max| {
+                        let trial = Scheme {
+                            trigger: scheme.trigger.with_l_max(l_max),
+                            ..scheme
+                        };
+                        simulate(&config, &trial, seed)
+                            .map(|run| vec![run.metrics])
+                            .map_err(|e| failed(sweep_name, 0, point, spec, &trial, seed, e))
+                    })?;
+                    found.l_max
+                }
+            };
+            scheme.trigger = scheme.trigger.with_l_max(l_max);
+            scheme
+        }
+    })
+}
+
 /// The error of a realization that failed: where it was (sweep, point, scheme, stream key)
 /// and what the scheme ran with, so that `eventmimo simulate` can replay it.
 pub(super) fn failed(
@@ -461,7 +548,14 @@ pub(super) fn failed(
         realization: seed.realization,
         seed: seed.seed,
         point_key: seed.point,
-        interval: periodic_interval(scheme),
+        // Only what the replay cannot derive by itself: a matched interval (a fixed one is
+        // in the file), a calibrated threshold.
+        interval: matches!(
+            spec.trigger,
+            TriggerSpec::Periodic(IntervalSpec::MatchedTo(_))
+        )
+        .then(|| periodic_interval(scheme))
+        .flatten(),
         threshold: scheme.trigger.l_max().filter(|&l| l != point.l_max),
         source,
     })
@@ -491,6 +585,7 @@ pub(super) fn config_at(
         },
         channel,
         scenario,
+        cancel: Default::default(),
     }
 }
 

@@ -76,6 +76,78 @@ pub fn with_values(
         .map_err(|e: toml::de::Error| error(&names.join(", "), e.message().to_string()))
 }
 
+/// The arrays of tables of an experiment file, whose elements a path selects by index or
+/// by `name`: `scheme.baseline.interval`, `sweep.0.snr_db`, `figure.fig3a_snr_deviation.y`.
+const LISTS: [&str; 4] = ["scheme", "sweep", "figure", "comparison"];
+
+/// Sets (`Some`) or removes (`None`: the field takes its default) any field of the file by
+/// its dotted path — a top-level field (`seed`, `runs`, `name`), a section's
+/// (`link.leader_antennas`, `trajectory.snr_db`), or one of an element of a list, selected
+/// by index or name (`sweep.snr_sweep.snr_db`, `scheme.1.precoder`) — then reads the file
+/// back strictly: an unknown field, a wrong type or a malformed path is an error naming
+/// the path. What a script or notebook uses to change an experiment (SPEC 14).
+pub fn with_any_values(
+    file: &ExperimentFile,
+    values: &[(&str, Option<&toml::Value>)],
+) -> Result<ExperimentFile, ExperimentError> {
+    let mut table = toml::Table::try_from(file)
+        .map_err(|e| ExperimentError::Parse(format!("cannot write the experiment: {e}")))?;
+    for &(path, value) in values {
+        let parts: Vec<&str> = path.split('.').collect();
+        if parts.iter().any(|p| p.is_empty()) {
+            return Err(error(path, "is not a field path (an empty part)"));
+        }
+        let mut current = &mut table;
+        let mut i = 0;
+        while i + 1 < parts.len() {
+            let key = parts[i];
+            let entry = current.entry(key.to_string());
+            let node = entry.or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            current = match node {
+                toml::Value::Table(t) => t,
+                toml::Value::Array(items) if LISTS.contains(&key) => {
+                    let selector = parts[i + 1];
+                    let position = match selector.parse::<usize>() {
+                        Ok(n) => (n < items.len()).then_some(n),
+                        Err(_) => items.iter().position(|item| {
+                            item.get("name").and_then(|n| n.as_str()) == Some(selector)
+                        }),
+                    };
+                    let Some(position) = position else {
+                        return Err(error(
+                            path,
+                            format!("no {key} is numbered or named \"{selector}\""),
+                        ));
+                    };
+                    i += 1;
+                    if i + 1 >= parts.len() {
+                        return Err(error(path, format!("names a whole {key}, not a field")));
+                    }
+                    match &mut items[position] {
+                        toml::Value::Table(t) => t,
+                        _ => return Err(error(path, format!("`{key}` is not a list of tables"))),
+                    }
+                }
+                _ => return Err(error(path, format!("`{key}` is a value, not a section"))),
+            };
+            i += 1;
+        }
+        let last = parts[parts.len() - 1].to_string();
+        match value {
+            Some(v) => {
+                current.insert(last, v.clone());
+            }
+            None => {
+                current.remove(&last);
+            }
+        }
+    }
+    let names: Vec<&str> = values.iter().map(|(p, _)| *p).collect();
+    table
+        .try_into()
+        .map_err(|e: toml::de::Error| error(&names.join(", "), e.message().to_string()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -115,5 +187,48 @@ mod tests {
         );
         let nested = with_values(&file, &[("link.leader_antennas.x", &four)]).unwrap_err();
         assert!(nested.to_string().contains("not a section"), "{nested}");
+    }
+
+    #[test]
+    fn any_field_is_set_by_path_index_or_name_and_unset_by_none() {
+        let file = ExperimentFile::parse(PAPER_EXPERIMENT).unwrap();
+        let seed = toml::Value::Integer(7);
+        let snrs = toml::Value::Array(vec![toml::Value::Float(0.0), toml::Value::Float(5.0)]);
+        let wf = toml::Value::String("water_filling".into());
+        let changed = with_any_values(
+            &file,
+            &[
+                ("seed", Some(&seed)),
+                ("sweep.snr_sweep.snr_db", Some(&snrs)),
+                ("scheme.0.precoder", Some(&wf)),
+                ("scheme.baseline.interval", None),
+            ],
+        )
+        .unwrap();
+        assert_eq!(changed.seed, 7);
+        let resolved = changed.resolve();
+        // The baseline without its interval is not a valid periodic scheme: named.
+        let message = resolved.unwrap_err().to_string();
+        assert!(message.contains("interval"), "{message}");
+        let changed = with_any_values(&file, &[("sweep.snr_sweep.snr_db", Some(&snrs))])
+            .unwrap()
+            .resolve()
+            .unwrap();
+        assert_eq!(changed.sweeps[0].points.len(), 2);
+        for (path, wanted) in [
+            (
+                "sweep.nope.snr_db",
+                "no sweep is numbered or named \"nope\"",
+            ),
+            ("sweep.9.snr_db", "no sweep is numbered or named \"9\""),
+            ("sweep.0", "names a whole sweep"),
+            ("scheme.0.colour", "colour"),
+            ("seed.x", "not a section"),
+        ] {
+            let e = with_any_values(&file, &[(path, Some(&seed))])
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(path) && e.contains(wanted), "{path}: {e}");
+        }
     }
 }

@@ -239,11 +239,12 @@ pub fn run_unit(
 ) -> Result<UnitResult, RunError> {
     let (sweep, point) = (unit.sweep, unit.point);
     let p = &experiment.sweeps[sweep].points[point];
-    let config = config_at(
+    let mut config = config_at(
         experiment,
         p,
         experiment.sweeps[sweep].environments.get(point),
     );
+    config.cancel = progress.cancel();
     let key = point_key(sweep, point);
     let sweep_name = &experiment.sweeps[sweep].name;
     let interval = |r: usize| earlier.interval(r);

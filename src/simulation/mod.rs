@@ -150,6 +150,29 @@ pub enum ConfigError {
     Channel(#[from] ChannelError),
 }
 
+/// A caller's request to stop, shared with the realizations it started (SPEC 14: a
+/// notebook's Ctrl-C). The slot loop looks at it every [`Cancel::EVERY`] slots, so even one
+/// realization of millions of slots stops at once; unset, it is never set and costs nothing.
+#[derive(Debug, Clone, Default)]
+pub struct Cancel(Option<std::sync::Arc<std::sync::atomic::AtomicBool>>);
+
+impl Cancel {
+    /// How many slots pass between two looks at the flag: a few milliseconds of simulation.
+    pub const EVERY: u64 = 4096;
+
+    /// A token that stops the realizations holding it once `flag` is set.
+    pub fn new(flag: std::sync::Arc<std::sync::atomic::AtomicBool>) -> Self {
+        Self(Some(flag))
+    }
+
+    /// Whether the caller asked to stop.
+    pub fn is_set(&self) -> bool {
+        self.0
+            .as_ref()
+            .is_some_and(|f| f.load(std::sync::atomic::Ordering::Relaxed))
+    }
+}
+
 /// Everything one realization needs except the scheme and the seed.
 #[derive(Debug, Clone)]
 pub struct SimConfig {
@@ -162,6 +185,8 @@ pub struct SimConfig {
     pub channel: ChannelParams,
     /// The leader's path and the initial states.
     pub scenario: Scenario,
+    /// Whether to stop early ([`SimError::Cancelled`]); never, by default.
+    pub cancel: Cancel,
 }
 
 impl SimConfig {
@@ -172,6 +197,7 @@ impl SimConfig {
             link,
             channel: ChannelParams::default(),
             scenario,
+            cancel: Cancel::default(),
         };
         config.validate()?;
         Ok(config)

@@ -1,7 +1,7 @@
 //! The slot loop of [`super`]'s module docs, generic over the precoder, the trigger, the
 //! channel model and what records the slots.
 
-use super::{RealizationSeed, RunMetrics, SimConfig, SimError, SlotRecord};
+use super::{Cancel, RealizationSeed, RunMetrics, SimConfig, SimError, SlotRecord};
 use crate::control::{formation_input, tracking_input};
 use crate::estimation::{Information, InformationMatrix, KalmanFilter};
 use crate::linalg::{SparseMatrix, all_finite};
@@ -189,6 +189,9 @@ where
     let (mut sum_deviation, mut sum_input, mut energy) = (0.0, 0.0, 0.0);
     let (mut transmissions, mut losses) = (0u64, 0u64);
     for slot in 0..slots {
+        if slot % Cancel::EVERY == Cancel::EVERY - 1 && config.cancel.is_set() {
+            return Err(SimError::Cancelled);
+        }
         let prior_deviation = model.deviation(&follower, filter.estimate());
         let (expected_lyapunov, expected_drift) = if R::ENABLED {
             (
