@@ -345,6 +345,139 @@ mod tests {
         ));
     }
 
+    /// The relative residual is the DARE's left side over `‖X‖`: for a scalar system, by hand,
+    /// `(a²x − x − (abx)²/(b²x + r) + q)/|x|`, at the solution and away from it.
+    #[test]
+    fn residual_is_the_dare_by_hand() {
+        let (a, b, q, r) = (1.2, 0.7, 2.0, 0.5);
+        let sol = solve_dare(
+            &m(1, 1, &[a]),
+            &m(1, 1, &[b]),
+            &m(1, 1, &[q]),
+            &m(1, 1, &[r]),
+        )
+        .unwrap();
+        let s = sol.solution[(0, 0)];
+        for x in [s, 1.1 * s, 0.5 * s, 3.0] {
+            let by_hand = (a * a * x - x - (a * b * x).powi(2) / (b * b * x + r) + q).abs() / x;
+            let ours = riccati_residual(
+                &m(1, 1, &[a]),
+                &m(1, 1, &[b]),
+                &m(1, 1, &[q]),
+                &m(1, 1, &[r]),
+                &m(1, 1, &[x]),
+            );
+            assert!(
+                (ours - by_hand).abs() <= 1e-14 * by_hand.max(1.0),
+                "{ours} vs {by_hand}"
+            );
+        }
+        assert!(
+            riccati_residual(
+                &m(1, 1, &[a]),
+                &m(1, 1, &[b]),
+                &m(1, 1, &[q]),
+                &m(1, 1, &[r]),
+                &m(1, 1, &[1.1 * s])
+            ) > 1e-2
+        );
+    }
+
+    /// The doubling converges quadratically (a handful of steps, counted from one) and its
+    /// iterates are kept exactly symmetric, so `S` is too.
+    #[test]
+    fn doubling_is_quick_and_exactly_symmetric() {
+        let a = m(2, 2, &[4.0, 3.0, -4.5, -3.5]);
+        let b = m(2, 1, &[1.0, -1.0]);
+        let q = m(2, 2, &[9.0, 6.0, 6.0, 4.0]);
+        let sol = solve_dare(&a, &b, &q, &m(1, 1, &[1.0])).unwrap();
+        assert!(
+            (1..=12).contains(&sol.iterations),
+            "{} iterations",
+            sol.iterations
+        );
+        assert_eq!(sol.solution, sol.solution.transpose());
+    }
+
+    /// The DARE is homogeneous in its weights: `(αQ, αR)` gives `αS` and the same `K`, for α
+    /// from 1e-10 to 1e10, on a slow mode that makes `S` large (so the divergence guard must
+    /// scale with the problem, not sit at a fixed size).
+    #[test]
+    fn scaling_the_weights_scales_the_solution() {
+        let a = m(2, 2, &[0.99999, 0.01, 0.0, 0.5]);
+        let b = m(2, 1, &[0.0, 0.001]);
+        let (q, r) = (DMatrix::identity(2, 2), m(1, 1, &[1.0]));
+        let base = solve_dare(&a, &b, &q, &r).unwrap();
+        assert!(base.solution.norm() > 1e4, "{}", base.solution.norm());
+        for alpha in [1e-10, 1e-3, 1e3, 1e10] {
+            let scaled = solve_dare(&a, &b, &(&q * alpha), &(&r * alpha)).unwrap();
+            assert_relative_eq!(scaled.solution, &base.solution * alpha, max_relative = 1e-9);
+            assert_relative_eq!(scaled.gain, base.gain, max_relative = 1e-9, epsilon = 1e-15);
+        }
+    }
+
+    /// A zero weight (nothing to regulate), a rank-deficient `Q` with rounding in its null space
+    /// at a large scale, and a symmetric `Q` of tiny scale are valid; an asymmetry of 1e-11 of
+    /// `‖Q‖` is not, at any scale; nor is an empty system.
+    #[test]
+    fn weights_are_judged_relative_to_their_scale() {
+        let a = m(2, 2, &[0.5, 0.1, 0.0, 0.9]);
+        let b = m(2, 1, &[0.0, 1.0]);
+        let r = m(1, 1, &[1.0]);
+        let zero = solve_dare(&a, &b, &DMatrix::zeros(2, 2), &r).unwrap();
+        assert_eq!(zero.solution.norm(), 0.0);
+        // Rank 3 of 8 at 1e6: the computed eigenvalues of its null space are rounding of
+        // either sign, far inside the bound −1e-12·‖Q‖.
+        let mut state = 7u64;
+        let mut next = move || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let eye = DMatrix::<f64>::identity(8, 8);
+        for i in 0..5 {
+            let plant = DMatrix::from_fn(8, 8, |_, _| 0.3 * next());
+            let l = DMatrix::from_fn(8, 3, |_, _| next());
+            let q = &l * l.transpose() * 1e6;
+            let sol = solve_dare(&plant, &eye, &q, &eye);
+            assert!(sol.is_ok(), "rank-deficient Q {i}: {sol:?}");
+        }
+        for scale in [1e-6, 1.0, 1e6] {
+            let q = DMatrix::identity(2, 2) * scale;
+            assert!(solve_dare(&a, &b, &q, &r).is_ok());
+            let mut skew = q.clone();
+            skew[(0, 1)] += 1e-11 * scale;
+            assert!(
+                matches!(
+                    solve_dare(&a, &b, &skew, &r),
+                    Err(DareError::InvalidInput(_))
+                ),
+                "asymmetry at scale {scale}"
+            );
+            let mut rounding = q.clone();
+            rounding[(0, 1)] += 1e-14 * scale;
+            assert!(
+                solve_dare(&a, &b, &rounding, &r).is_ok(),
+                "rounding at scale {scale}"
+            );
+        }
+        let empty = DMatrix::<f64>::zeros(0, 0);
+        assert!(matches!(
+            solve_dare(&empty, &DMatrix::zeros(0, 1), &empty, &r),
+            Err(DareError::InvalidInput(_))
+        ));
+        assert!(matches!(
+            solve_dare(
+                &a,
+                &DMatrix::zeros(2, 0),
+                &DMatrix::identity(2, 2),
+                &DMatrix::zeros(0, 0)
+            ),
+            Err(DareError::InvalidInput(_))
+        ));
+    }
+
     proptest! {
         /// The scalar DARE `b²x² + (r(1−a²) − qb²)x − qr = 0` has the closed-form positive root.
         #[test]
@@ -372,7 +505,8 @@ mod tests {
             let sol = solve_dare(&a, &b, &q, &r).unwrap();
             prop_assert!(sol.residual < 1e-10, "residual {}", sol.residual);
             prop_assert!(sol.spectral_radius < 1.0);
-            prop_assert!((&sol.solution - sol.solution.transpose()).norm() <= 1e-12 * sol.solution.norm());
+            // Exactly: every iterate is symmetrised, so rounding never tilts S.
+            prop_assert!(sol.solution == sol.solution.transpose());
             prop_assert!(sol.solution.clone().symmetric_eigenvalues().min() >= -1e-10 * sol.solution.norm());
         }
     }

@@ -724,6 +724,12 @@ mod tests {
         let info = Information::full(j, StateVector::zeros());
         assert_eq!(update(&mut filter, &info), Err(EstimationError::NonFinite));
         assert_eq!(*filter.covariance(), StateMatrix::identity());
+        // A bad vector with a good matrix is refused too, and the estimate is untouched.
+        let mut vector = StateVector::zeros();
+        vector[3] = f64::INFINITY;
+        let info = Information::full(StateMatrix::identity(), vector);
+        assert_eq!(update(&mut filter, &info), Err(EstimationError::NonFinite));
+        assert_eq!(*filter.estimate(), StateVector::zeros());
     }
 
     #[test]

@@ -304,13 +304,27 @@ pub fn tridiagonal_eigen<R: Dim, C: Dim>(
 where
     DefaultAllocator: Allocator<R, C>,
 {
+    ql_iteration(d, e, z).map(|_| ())
+}
+
+/// [`tridiagonal_eigen`], returning the number of QL sweeps it took (the closed-form 2×2
+/// steps included): the measure of the shift's convergence that its tests check.
+#[inline(always)]
+fn ql_iteration<R: Dim, C: Dim>(
+    d: &mut [f64],
+    e: &mut [f64],
+    z: &mut OMatrix<f64, R, C>,
+) -> Result<usize, NoConvergence>
+where
+    DefaultAllocator: Allocator<R, C>,
+{
     let n = d.len();
     assert!(
         e.len() == n && z.ncols() == n,
         "dimensions of d, e and z must agree"
     );
     if n == 0 {
-        return Ok(());
+        return Ok(0);
     }
     e[n - 1] = 0.0;
     // QL deflates from the top and converges fastest, and most accurately, when the large
@@ -324,6 +338,7 @@ where
             z.swap_columns(i, n - 1 - i);
         }
     }
+    let mut total = 0;
     for l in 0..n {
         let mut sweeps = 0;
         loop {
@@ -340,6 +355,7 @@ where
                 break;
             }
             sweeps += 1;
+            total += 1;
             if sweeps > MAX_SWEEPS || !d[l].is_finite() || !e[l].is_finite() {
                 return Err(NoConvergence);
             }
@@ -421,7 +437,7 @@ where
             e[m] = 0.0;
         }
     }
-    Ok(())
+    Ok(total)
 }
 
 /// The eigendecomposition of `[[a, b], [b, c]]` (LAPACK `dlaev2`): the eigenvalue of larger
@@ -880,6 +896,100 @@ mod tests {
         }
     }
 
+    /// The `k`-th smallest eigenvalue of a tridiagonal by Sturm bisection on `T − xI = LDLᵀ`,
+    /// which keeps relative accuracy on graded (scaled diagonally dominant) matrices
+    /// (Barlow & Demmel 1990): an independent reference for their small eigenvalues.
+    fn sturm_eigenvalue(d: &[f64], e: &[f64], k: usize) -> f64 {
+        let below = |x: f64| {
+            let mut q = 1.0;
+            let mut count = 0;
+            for i in 0..d.len() {
+                let coupling = if i == 0 { 0.0 } else { e[i - 1] * e[i - 1] / q };
+                q = d[i] - x - coupling;
+                if q == 0.0 {
+                    q = -f64::MIN_POSITIVE;
+                }
+                count += usize::from(q < 0.0);
+            }
+            count
+        };
+        let bound = d.iter().chain(e).map(|v| v.abs()).sum::<f64>() * 2.0;
+        let (mut lo, mut hi) = (-bound, bound);
+        for _ in 0..2000 {
+            let mid = 0.5 * (lo + hi);
+            if mid == lo || mid == hi {
+                break;
+            }
+            if below(mid) > k {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        0.5 * (lo + hi)
+    }
+
+    /// On matrices of sizes 4–8 graded over 40 orders of magnitude (at most 13 per step),
+    /// either way up, every eigenvalue, the smallest included, comes out to a relative 1e-12
+    /// of the Sturm reference, far beyond the normwise accuracy `ε‖T‖` the other tests ask.
+    /// (At 20 orders per step, a 3×3 over 40, the smallest one is only normwise accurate:
+    /// the deflation test is LAPACK's older `|e| ≤ ε(|dₘ| + |dₘ₊₁|)`.)
+    #[test]
+    fn graded_matrices_keep_relative_accuracy() {
+        let mut next = lcg(5);
+        for case in 0..40 {
+            let n = 4 + case % 5;
+            let grade = |i: usize| 10f64.powf(-40.0 * i as f64 / (n - 1) as f64);
+            let mut d: Vec<f64> = (0..n).map(|i| grade(i) * (2.0 + next())).collect();
+            let mut e: Vec<f64> = (0..n - 1)
+                .map(|i| (grade(i) * grade(i + 1)).sqrt() * 0.3 * next())
+                .collect();
+            if case % 2 == 1 {
+                d.reverse();
+                e.reverse();
+            }
+            let (mut dd, mut ee) = (d.clone(), e.clone());
+            ee.push(0.0);
+            let mut z = DMatrix::identity(n, n);
+            tridiagonal_eigen(&mut dd, &mut ee, &mut z).unwrap();
+            dd.sort_by(f64::total_cmp);
+            for (k, &ours) in dd.iter().enumerate() {
+                let reference = sturm_eigenvalue(&d, &e, k);
+                assert!(
+                    (ours - reference).abs() <= 1e-12 * reference.abs(),
+                    "case {case}, eigenvalue {k}: {ours:e} vs {reference:e}"
+                );
+            }
+        }
+    }
+
+    /// Wilkinson's shift makes QL converge cubically (Parlett, *The Symmetric Eigenvalue
+    /// Problem*, ch. 8): about two sweeps per eigenvalue, the closed-form 2×2 steps counted
+    /// as sweeps; the transmitting slot's cost rests on it. Counted, not timed, on 400
+    /// random matrices of sizes 2–16 at three scales (the extreme ones take the guarded
+    /// formulas): 2.17 at each. A shift that is off by one term still converges, but takes
+    /// 2.46–2.61; the bound 2.3 tells them apart.
+    #[test]
+    fn the_shift_converges_in_about_two_sweeps_per_eigenvalue() {
+        for scale in [1.0, 1e-160, 1e160] {
+            let mut next = lcg(11);
+            let (mut sweeps, mut eigenvalues) = (0, 0);
+            for case in 0..400 {
+                let n = 2 + case % 15;
+                let mut d: Vec<f64> = (0..n).map(|_| 10.0 * scale * next()).collect();
+                let mut e: Vec<f64> = (0..n).map(|_| 10.0 * scale * next()).collect();
+                let mut z = DMatrix::identity(n, n);
+                sweeps += ql_iteration(&mut d, &mut e, &mut z).unwrap();
+                eigenvalues += n;
+            }
+            let per_eigenvalue = sweeps as f64 / eigenvalues as f64;
+            assert!(
+                per_eigenvalue < 2.3,
+                "{per_eigenvalue} sweeps per eigenvalue at {scale}"
+            );
+        }
+    }
+
     #[test]
     fn known_spectrum() {
         // The path graph's Laplacian-like tridiag(1, 2, 1) of size n has eigenvalues
@@ -905,6 +1015,13 @@ mod tests {
         assert!(all_finite(&[]) && all_finite_complex(&[]));
         let good = [0.0, -0.0, f64::MAX, f64::MIN, f64::MIN_POSITIVE, 1e-310];
         assert!(all_finite(&good));
+        // Two bad entries must not cancel (an exclusive or would).
+        assert!(!all_finite(&[f64::NAN, 1.0, f64::INFINITY]));
+        assert!(!all_finite_complex(&[C64::new(f64::NAN, f64::NAN)]));
+        assert!(!all_finite_complex(&[
+            C64::new(f64::NAN, 0.0),
+            C64::new(0.0, f64::NAN)
+        ]));
         for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
             for at in 0..17 {
                 let mut v = vec![1.0; 17];
@@ -936,6 +1053,9 @@ mod tests {
             (1e10, 1e2, 1e-6),
             (1e-6, 1e2, 1e10),
             (0.0, 1.0, 0.0),
+            // |a − c| = |2b| exactly: the branch that takes √2.
+            (1.0, 0.5, 0.0),
+            (-2.0, -1.5, 1.0),
         ];
         for _ in 0..500 {
             let scale = 10f64.powi((next() * 20.0) as i32);
