@@ -458,21 +458,14 @@ where
     T: Trigger,
     C: ChannelModel<U8, U8> + ChannelModel<Dyn, Dyn>,
 {
-    config.validate()?;
-    let seed = seed.into();
-    let channel = Channel::Given(channel);
-    if trace {
-        finish(dispatch(
-            config,
-            precoder,
-            trigger,
-            channel,
-            seed,
-            trace_buffer(config),
-        )?)
-    } else {
-        finish(dispatch(config, precoder, trigger, channel, seed, ())?)
-    }
+    run_on(
+        config,
+        precoder,
+        trigger,
+        Channel::Given(channel),
+        seed.into(),
+        trace,
+    )
 }
 
 /// Runs one realization with a precoder and a trigger of the caller's choosing on the link of
@@ -491,18 +484,29 @@ where
     P: Precoder<U8, U8> + Precoder<Dyn, Dyn>,
     T: Trigger,
 {
-    config.validate()?;
-    let seed = seed.into();
     let channel = Channel::<RayleighFading>::FromConfig;
+    run_on(config, precoder, trigger, channel, seed.into(), trace)
+}
+
+/// The entry of [`simulate_with`] and [`simulate_custom`]: validates, then runs the loop
+/// with the trace recorder or without.
+fn run_on<P, T, C>(
+    config: &SimConfig,
+    precoder: &mut P,
+    trigger: &mut T,
+    channel: Channel<'_, C>,
+    seed: RealizationSeed,
+    trace: bool,
+) -> Result<RunResult, SimError>
+where
+    P: Precoder<U8, U8> + Precoder<Dyn, Dyn>,
+    T: Trigger,
+    C: ChannelModel<U8, U8> + ChannelModel<Dyn, Dyn>,
+{
+    config.validate()?;
     if trace {
-        finish(dispatch(
-            config,
-            precoder,
-            trigger,
-            channel,
-            seed,
-            trace_buffer(config),
-        )?)
+        let buffer = trace_buffer(config);
+        finish(dispatch(config, precoder, trigger, channel, seed, buffer)?)
     } else {
         finish(dispatch(config, precoder, trigger, channel, seed, ())?)
     }
