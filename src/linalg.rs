@@ -971,7 +971,7 @@ mod tests {
     /// 2.46–2.61; the bound 2.3 tells them apart.
     #[test]
     fn the_shift_converges_in_about_two_sweeps_per_eigenvalue() {
-        for scale in [1.0, 1e-160, 1e160] {
+        for scale in [1.0, 1e-200, 1e200] {
             let mut next = lcg(11);
             let (mut sweeps, mut eigenvalues) = (0, 0);
             for case in 0..400 {
