@@ -1020,6 +1020,10 @@ mod tests {
         assert!(!all_finite_complex(&[C64::new(f64::NAN, f64::NAN)]));
         assert!(!all_finite_complex(&[
             C64::new(f64::NAN, 0.0),
+            C64::new(f64::NAN, 0.0)
+        ]));
+        assert!(!all_finite_complex(&[
+            C64::new(f64::NAN, 0.0),
             C64::new(0.0, f64::NAN)
         ]));
         for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
