@@ -164,3 +164,35 @@ fn drift_noise_term_where_it_dominates() {
     );
     assert_eq!(mc.mean_lyapunov, 0.0);
 }
+
+/// A formation offset with a velocity part (the follower flies 0.3 m/s faster along x and
+/// 0.2 along y, a formation that opens) makes `(A − I)s̄` non-zero, a term the paper's
+/// static offset hides: the exact drift still agrees with Monte Carlo, and the paper's form
+/// still differs from it by exactly the noise gap at the nominal motion.
+#[test]
+fn drift_with_an_opening_formation() {
+    let mut params = Model::paper().params().clone();
+    params.formation_offset = StateVector::from([0.0, 0.3, 0.0, 0.0, 2.5, 0.2, 0.0, 0.0]);
+    let model = Model::new(params).unwrap();
+    assert!(model.offset_drift.norm() > 1e-3, "{}", model.offset_drift);
+    let sigma = typical_prior(&model);
+    let e_hat = StateVector::from([0.2, 0.1, -0.02, 0.0, -0.3, 0.05, 0.01, 0.0]);
+    let x_hat = StateVector::from([0.3, -0.2, 0.05, 0.01, 0.4, 0.5, 0.02, -0.01]);
+    let mc = monte_carlo(&model, &e_hat, &x_hat, &sigma, 400_000);
+    let exact = expected_drift(&model, &e_hat, &x_hat, &sigma);
+    assert!(
+        (mc.mean_drift - exact).abs() < 5.0 * mc.drift_se,
+        "exact {exact} vs Monte Carlo {} ± {}",
+        mc.mean_drift,
+        mc.drift_se
+    );
+    let p = model.params();
+    let noise_gap = (p.lyapunov_weight
+        * (p.leader_noise
+            - p.formation_selector * p.leader_noise * p.formation_selector.transpose()))
+    .trace();
+    let zero = StateVector::zeros();
+    let at_nominal = expected_drift(&model, &e_hat, &zero, &sigma);
+    let paper = expected_drift_paper(&model, &e_hat, &sigma);
+    assert!((paper - at_nominal - noise_gap).abs() < 1e-12);
+}

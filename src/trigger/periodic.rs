@@ -109,5 +109,8 @@ mod tests {
             .filter(|&k| schedule.decide(&model, &state(k, &e, &x, &s)))
             .count();
         assert_eq!(sent as u64, (slots as f64 / interval).floor() as u64 + 1);
+        // The interval it reports (the matched scheme's, in reports) is the one it keeps.
+        assert_eq!(schedule.interval(), interval);
+        assert!((slots as f64 / sent as f64 - schedule.interval()).abs() < 1e-3);
     }
 }
