@@ -92,6 +92,13 @@ mod tests {
         assert!(PeriodicSchedule::new(f64::NAN).is_none());
         let mut never = PeriodicSchedule::new(f64::INFINITY).unwrap();
         assert!((0..50).all(|k| !never.decide(&model, &state(k, &e, &x, &s))));
+        // First consulted at slot 6 (mid-run): the due slots already passed are skipped,
+        // and the schedule goes on from round(j·2.5) ≥ 6.
+        let mut late = PeriodicSchedule::new(2.5).unwrap();
+        let sent: Vec<u64> = (6..16)
+            .filter(|&k| late.decide(&model, &state(k, &e, &x, &s)))
+            .collect();
+        assert_eq!(sent, vec![8, 10, 13, 15]);
     }
 
     #[test]
