@@ -391,3 +391,48 @@ fn non_finite_channel_is_an_error() {
             .is_err()
     );
 }
+
+/// Every precoder refuses what no link can hand it: a non-finite channel entry, a noise
+/// variance that is not positive and finite, a negative or non-finite power, each named
+/// `InvalidInput` rather than turned into a NaN precoder; the valid edge `P = 0` is accepted.
+#[test]
+fn every_precoder_refuses_invalid_inputs() {
+    let mut rng = ChaCha8Rng::seed_from_u64(99);
+    let good = channel(&mut rng, 8, 8, 8);
+    let h = ChannelMatrix::<U8, U8>::from_fn(|i, j| good[(i, j)]);
+    let prior = Prior::new(covariance(&mut rng, 3.0));
+    let mut nan_h = h;
+    nan_h[(3, 5)].im = f64::NAN;
+    for kind in [
+        PrecoderKind::LyapunovDrift,
+        PrecoderKind::WaterFilling,
+        PrecoderKind::WidelyLinear,
+        PrecoderKind::EqualPower,
+        PrecoderKind::WaterFillingAligned,
+    ] {
+        let mut precoder = kind;
+        let mut f = PrecoderMatrix::<U8>::zeros();
+        let mut run = |h: &ChannelMatrix<U8, U8>, noise: f64, power: f64| {
+            Precoder::<U8, U8>::precode(&mut precoder, h, &prior, noise, power, &mut f)
+        };
+        assert!(run(&h, 0.1, 1.0).is_ok(), "{kind:?}");
+        assert!(run(&h, 0.1, 0.0).is_ok(), "{kind:?} at zero power");
+        for (what, h, noise, power) in [
+            ("NaN in H", &nan_h, 0.1, 1.0),
+            ("zero noise", &h, 0.0, 1.0),
+            ("negative noise", &h, -0.1, 1.0),
+            ("infinite noise", &h, f64::INFINITY, 1.0),
+            ("negative power", &h, 0.1, -1.0),
+            ("NaN power", &h, 0.1, f64::NAN),
+            ("infinite power", &h, 0.1, f64::INFINITY),
+        ] {
+            assert!(
+                matches!(
+                    run(h, noise, power),
+                    Err(eventmimo::precoding::PrecodingError::InvalidInput)
+                ),
+                "{kind:?} accepted {what}"
+            );
+        }
+    }
+}
