@@ -71,6 +71,15 @@ fn monte_carlo(
     }
 }
 
+/// `tr(P(W_L − CW_LCᵀ))`: where the paper's plant-noise term and the exact one differ.
+fn noise_gap(model: &Model) -> f64 {
+    let p = model.params();
+    (p.lyapunov_weight
+        * (p.leader_noise
+            - p.formation_selector * p.leader_noise * p.formation_selector.transpose()))
+    .trace()
+}
+
 /// A prior covariance the filter actually produces: 6 slots of prediction from 10⁻³·I.
 fn typical_prior(model: &Model) -> StateMatrix {
     let mut sigma = StateMatrix::identity() * 1e-3;
@@ -126,11 +135,7 @@ fn drift_at_the_nominal_motion() {
         mc.mean_drift,
         mc.drift_se
     );
-    let p = model.params();
-    let noise_gap = (p.lyapunov_weight
-        * (p.leader_noise
-            - p.formation_selector * p.leader_noise * p.formation_selector.transpose()))
-    .trace();
+    let noise_gap = noise_gap(&model);
     let paper = expected_drift_paper(&model, &e_hat, &sigma);
     assert!((paper - exact - noise_gap).abs() < 1e-12);
 }
@@ -186,11 +191,7 @@ fn drift_with_an_opening_formation() {
         mc.mean_drift,
         mc.drift_se
     );
-    let p = model.params();
-    let noise_gap = (p.lyapunov_weight
-        * (p.leader_noise
-            - p.formation_selector * p.leader_noise * p.formation_selector.transpose()))
-    .trace();
+    let noise_gap = noise_gap(&model);
     let zero = StateVector::zeros();
     let at_nominal = expected_drift(&model, &e_hat, &zero, &sigma);
     let paper = expected_drift_paper(&model, &e_hat, &sigma);

@@ -160,6 +160,13 @@ fn any_split_of_the_paper_merges_to_the_plain_run_bytes() {
     }
 }
 
+/// [`every_kind_of_unit`] at `runs` realizations, written to `units.toml` in `dir`: its path.
+fn units_file(dir: &std::path::Path, runs: u64) -> String {
+    let file = dir.join("units.toml");
+    std::fs::write(&file, every_kind_of_unit(runs)).unwrap();
+    file.to_str().unwrap().to_string()
+}
+
 /// A short experiment with every kind of unit: points split into blocks of realizations
 /// (more than one block), a periodic scheme matched to an interval, a calibrated threshold,
 /// and a sweep over a field of the link model.
@@ -200,10 +207,8 @@ vary = [{{ field = "channel.rician_k", values = [0.0, 3.0] }}]
 #[test]
 fn blocks_calibrations_and_varied_fields_merge_to_the_plain_run_bytes() {
     let tmp = tempfile::tempdir().unwrap();
-    let file = tmp.path().join("units.toml");
     // 2 blocks of 1000 realizations and one of 5 per point and stage.
-    std::fs::write(&file, every_kind_of_unit(2005)).unwrap();
-    let file = file.to_str().unwrap().to_string();
+    let file = units_file(tmp.path(), 2005);
     let plain = tmp.path().join("plain");
     ok(&["run", &file, "--out", plain.to_str().unwrap()]);
     for count in [3, 7] {
@@ -223,15 +228,9 @@ fn blocks_calibrations_and_varied_fields_merge_to_the_plain_run_bytes() {
 #[test]
 fn the_units_experiment_keeps_its_pinned_numbers() {
     let tmp = tempfile::tempdir().unwrap();
-    let file = tmp.path().join("units.toml");
-    std::fs::write(&file, every_kind_of_unit(2005)).unwrap();
+    let file = units_file(tmp.path(), 2005);
     let out = tmp.path().join("plain");
-    ok(&[
-        "run",
-        file.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    ok(&["run", &file, "--out", out.to_str().unwrap()]);
     let pinned = std::fs::read_to_string(format!(
         "{}/tests/fixtures/units-csv.sha256",
         env!("CARGO_MANIFEST_DIR")
@@ -277,9 +276,7 @@ fn an_infinite_calibrated_threshold_survives_the_record() {
 #[test]
 fn one_of_several_shards_without_stage_leaves_stage_two_for_later() {
     let tmp = tempfile::tempdir().unwrap();
-    let file = tmp.path().join("units.toml");
-    std::fs::write(&file, every_kind_of_unit(2005)).unwrap();
-    let file = file.to_str().unwrap().to_string();
+    let file = units_file(tmp.path(), 2005);
     let dir = tmp.path().join("run");
     let out = dir.to_str().unwrap();
     // Shard 1 of 3 holds one block of every point's stage 1: no point is complete.
