@@ -1,8 +1,9 @@
 //! Linear algebra the slot loop needs and no crate does cheaply enough: the Householder
 //! reductions to tridiagonal form (Hermitian for the channel, real for the covariance
 //! blocks), the eigenproblem of a real symmetric tridiagonal matrix, the second half of
-//! every eigendecomposition here, and products with the model's sparse, block-diagonal
-//! matrices.
+//! every eigendecomposition here, its eigenvalues alone without square roots
+//! ([`tridiagonal_eigenvalues`], for spectral sampling), and products with the model's
+//! sparse, block-diagonal matrices.
 //!
 //! ```text
 //! A = Q T Qᴴ,   A Hermitian (or real symmetric), T real symmetric tridiagonal, Q Householder
@@ -18,6 +19,10 @@
 //! `tqli`): each sweep chases a bulge from the bottom of the unreduced block to its top with
 //! plane rotations, applied to columns of `Z`, which nalgebra stores contiguously. The
 //! dense solvers would first re-reduce `T` (already tridiagonal) and rotate rows.
+
+mod root_free;
+
+pub use root_free::tridiagonal_eigenvalues;
 
 use crate::link::C64;
 use crate::plant::{STATE_DIM, StateMatrix, StateVector};
@@ -49,6 +54,14 @@ impl<D: Dim> HouseholderQ<D>
 where
     DefaultAllocator: Allocator<D, D>,
 {
+    /// `Q = I`, the reduction of a matrix that is diagonal already (no reflection, phase 1).
+    pub fn identity(dim: D) -> Self {
+        Self {
+            reflectors: OMatrix::from_element_generic(dim, dim, C64::new(0.0, 0.0)),
+            phase: C64::new(1.0, 0.0),
+        }
+    }
+
     /// `X ← Q X` for the columns of `x`, stored one after another (`n` entries each).
     pub fn apply(&self, x: &mut [C64]) {
         let n = self.reflectors.nrows();
