@@ -11,7 +11,9 @@ use divan::{Bencher, black_box};
 use eventmimo::estimation::{Information, KalmanFilter, Prior, PriorModes};
 use eventmimo::experiments::{Experiment, run_point};
 use eventmimo::linalg::{hermitian_tridiagonal, tridiagonal_eigen};
-use eventmimo::link::{ChannelMatrix, PrecoderMatrix, fill_rayleigh};
+use eventmimo::link::{
+    ChannelMatrix, PrecoderMatrix, Sampling, fill_rayleigh, squared_singular_values,
+};
 use eventmimo::model::Model;
 use eventmimo::plant::{StateMatrix, StateVector};
 use eventmimo::precoding::{Precoder, channel_modes};
@@ -26,10 +28,15 @@ fn main() {
 }
 
 fn config(horizon: f64) -> SimConfig {
+    config_sampled(horizon, Sampling::Dense)
+}
+
+fn config_sampled(horizon: f64, sampling: Sampling) -> SimConfig {
     SimConfig::new(
         Model::paper(),
         LinkParams {
             snr_db: 10.0,
+            sampling,
             ..LinkParams::default()
         },
         Scenario {
@@ -72,6 +79,15 @@ fn slot_with_event_check(b: Bencher) {
 #[divan::bench(args = [PrecoderKind::LyapunovDrift, PrecoderKind::WaterFilling])]
 fn slot_with_transmission(b: Bencher, precoder: PrecoderKind) {
     let c = config(60.0);
+    let s = periodic(1.0, precoder);
+    b.counter(ItemsCount::new(SLOTS))
+        .bench(|| simulate(&c, &s, black_box(1)).unwrap());
+}
+
+/// A slot that transmits, with the channel drawn whole or as its singular values (issue 14).
+#[divan::bench(args = [PrecoderKind::LyapunovDrift, PrecoderKind::WaterFilling])]
+fn slot_with_spectral_transmission(b: Bencher, precoder: PrecoderKind) {
+    let c = config_sampled(60.0, Sampling::Spectral);
     let s = periodic(1.0, precoder);
     b.counter(ItemsCount::new(SLOTS))
         .bench(|| simulate(&c, &s, black_box(1)).unwrap());
@@ -259,6 +275,34 @@ mod random_numbers {
         }
     }
 
+    /// One slot's spectrally sampled channel (issue 14): 15 Gamma variates and the root-free
+    /// eigenvalue iteration, from an xoshiro256++ generator.
+    #[divan::bench]
+    fn spectral_draw(b: Bencher) {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
+        let (mut values, mut scratch) = ([0.0; 8], [0.0; 8]);
+        b.bench_local(|| {
+            squared_singular_values(&mut rng, 8, 8, &mut values, &mut scratch).unwrap();
+            values[0]
+        });
+    }
+
+    /// The 15 Gamma variates of a spectral draw alone.
+    #[divan::bench]
+    fn spectral_gamma_variates(b: Bencher) {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
+        b.bench_local(|| {
+            (1..=8)
+                .chain(1..=7)
+                .map(|k| {
+                    rand_distr::Gamma::new(k as f64, 1.0)
+                        .unwrap()
+                        .sample(&mut rng)
+                })
+                .sum::<f64>()
+        });
+    }
+
     /// One slot's channel: seek the key stream to the slot, then draw `H`.
     #[divan::bench(args = ["chacha8", "xoshiro256++"])]
     fn channel_draw(b: Bencher, generator: &str) {
@@ -312,6 +356,18 @@ mod prediction {
 /// work, the rest is the chain of dependent rotations.
 mod diagnostics {
     use super::*;
+
+    /// The root-free iteration on the same problem, from `d` and `e²` (spectral sampling's).
+    #[divan::bench]
+    fn tridiagonal_eigenvalues_root_free(b: Bencher) {
+        let (d0, e0) = channel_tridiagonal();
+        let e2 = e0.map(|x| x * x);
+        b.bench(|| {
+            let (mut d, mut e) = black_box((d0, e2));
+            eventmimo::linalg::tridiagonal_eigenvalues(&mut d, &mut e).unwrap();
+            d
+        });
+    }
 
     #[divan::bench]
     fn tridiagonal_eigenvalues_only(b: Bencher) {

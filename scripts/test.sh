@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The whole test suite, one command (the README's): the Rust tests; the Python package in a
+# The whole test suite, one command (the README's): the Rust tests, and once the slow ones
+# (`#[ignore]`: the closed-loop equivalence of spectral sampling); the Python package in a
 # fresh virtual environment with pytest and the quickstart (scripts/test-python.sh); every
 # pgfplots figure that `reproduce` and the ablation experiment write, compiled with
 # pdflatex; and the paper's experiment as a 4-shard, 2-stage array job on a real local Slurm
@@ -29,6 +30,9 @@ need() {
 
 log "cargo test --release"
 cargo test --release
+
+log "the slow tests, once: dense and spectral sampling agree in the closed loop (issue 14)"
+cargo test --release --test spectral -- --ignored
 
 log "Python: pip install . in a fresh virtual environment, pytest, the quickstart"
 scripts/test-python.sh

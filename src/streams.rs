@@ -62,6 +62,9 @@ pub enum Purpose {
     Erasure,
     /// The nodes of a Gilbert–Elliott loss chain (positioned by node).
     ErasureProcess,
+    /// The singular values of a spectrally sampled i.i.d. Rayleigh channel (positioned by
+    /// slot; issue 14's `sampling = "spectral"`).
+    ChannelSpectrum,
     /// A purpose of one's own (a user's model), numbered.
     Custom(u16),
 }
@@ -80,6 +83,7 @@ impl Purpose {
             Purpose::CsiError => 7,
             Purpose::Erasure => 8,
             Purpose::ErasureProcess => 9,
+            Purpose::ChannelSpectrum => 10,
             Purpose::Custom(n) => 1 << 16 | u64::from(n),
         }
     }

@@ -155,3 +155,56 @@ fn link_models_allocate_nothing_per_slot() {
         assert_eq!(short, long, "{channel:?}: allocations grow with the slots");
     }
 }
+
+/// Spectral sampling (issue 14) allocates nothing either: whole realizations of every
+/// precoder on the paper's 8×8 arrays, with the channel drawn as its singular values, make
+/// no allocation at all (the model's scratch is on the stack), with erasures too.
+#[test]
+fn spectral_sampling_allocates_nothing() {
+    use eventmimo::link::{ChannelParams, Sampling};
+    use eventmimo::simulation::{PrecoderKind, TriggerPolicy};
+    let scenario = Scenario {
+        horizon: 1000.0,
+        ..Scenario::default()
+    };
+    let link = LinkParams {
+        snr_db: 0.0,
+        sampling: Sampling::Spectral,
+        ..LinkParams::default()
+    };
+    for channel in [
+        ChannelParams::default(),
+        ChannelParams {
+            erasure_probability: 0.2,
+            ..ChannelParams::default()
+        },
+    ] {
+        let config = SimConfig::new(eventmimo::model::Model::paper(), link, scenario)
+            .unwrap()
+            .with_channel(channel)
+            .unwrap();
+        for precoder in [
+            PrecoderKind::LyapunovDrift,
+            PrecoderKind::WaterFilling,
+            PrecoderKind::WidelyLinear,
+            PrecoderKind::EqualPower,
+            PrecoderKind::WaterFillingAligned,
+        ] {
+            for trigger in [
+                TriggerPolicy::Event {
+                    l_max: 0.5,
+                    drift: eventmimo::trigger::DriftForm::Exact,
+                },
+                TriggerPolicy::Periodic { interval: 3.0 },
+            ] {
+                let scheme = Scheme { trigger, precoder };
+                let mut transmissions = 0;
+                let count = allocations_during(|| {
+                    transmissions = simulate(&config, &scheme, 1).unwrap().metrics.transmissions
+                });
+                assert!(transmissions > 1000, "{scheme:?}: {transmissions}");
+                assert_eq!(count, 0, "{scheme:?} with {channel:?} allocated");
+            }
+        }
+    }
+}

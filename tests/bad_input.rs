@@ -684,3 +684,29 @@ fn bad_varied_fields() {
         &["rician"],
     );
 }
+
+/// Spectral sampling (issue 14) where its law argument fails — a link model that is not
+/// i.i.d. Rayleigh, or imperfect CSI — and an unknown sampling name: exit 2, naming
+/// `link.sampling` and the `[channel]` field that conflicts.
+#[test]
+fn spectral_sampling_on_a_link_it_cannot_stand_for() {
+    let spectral = edit("[link]", "state_bound", "3.0\nsampling = \"spectral\"");
+    for (field, line) in [
+        ("rician_k", "rician_k = 2.0"),
+        ("leader_correlation", "leader_correlation = 0.5"),
+        ("follower_correlation", "follower_correlation = 0.5"),
+        ("time_correlation", "doppler_hz = 10.0"),
+        ("csi_error", "csi_error = 0.1"),
+    ] {
+        rejects(
+            field,
+            &format!("{spectral}\n[channel]\n{line}\n"),
+            &["link.sampling", field, "i.i.d. Rayleigh"],
+        );
+    }
+    rejects(
+        "unknown sampling",
+        &edit("[link]", "state_bound", "3.0\nsampling = \"fast\""),
+        &["sampling", "fast"],
+    );
+}

@@ -242,3 +242,19 @@ def test_modes_are_decompositions():
     assert np.allclose(Sigma @ S, S * lam, atol=1e-10) and np.allclose(S.T @ S, np.eye(8), atol=1e-12)
     with pytest.raises(ValueError, match="Sigma: must be 8 × 8"):
         eventmimo.prior_modes(np.eye(3))
+
+
+def test_spectral_sampling_runs_built_in_precoders_and_refuses_a_python_one():
+    """Spectral sampling (issue 14) stands for the channel only for a precoder of the form
+    F = V·M: the built-in ones run on it, a NumPy precoder (which may use H in any way) is
+    refused with a ValueError naming link.sampling, and so is a link model it cannot stand for."""
+    exp = eventmimo.paper().with_values({"link.sampling": "spectral"})
+    run = eventmimo.simulate(exp, scheme="proposed", snr_db=10.0)
+    dense = eventmimo.simulate(scheme="proposed", snr_db=10.0)
+    assert run.metrics["transmissions"] > 0 and run.metrics["slots"] == dense.metrics["slots"]
+    with pytest.raises(ValueError, match=r"link\.sampling: .*dense"):
+        eventmimo.simulate(exp, scheme="proposed", snr_db=10.0, precoder=numpy_f_star)
+    with pytest.raises(ValueError, match=r"link\.sampling: .*rician_k"):
+        exp.with_values({"channel.rician_k": 3.0})
+    with pytest.raises(ValueError, match="sampling"):
+        eventmimo.paper().with_values({"link.sampling": "fast"})

@@ -3,7 +3,7 @@
 //! (what `eventmimo check` prints).
 
 use super::{Experiment, IntervalSpec, Matching, TriggerSpec};
-use crate::link::ChannelParams;
+use crate::link::{ChannelParams, Sampling};
 use crate::plant::{INPUT_DIM, STATE_DIM};
 use crate::scenario::LeaderInput;
 use crate::trigger::DriftForm;
@@ -98,6 +98,9 @@ pub fn describe(e: &Experiment) -> String {
         num(l.max_power),
         num(l.state_bound)
     );
+    if l.sampling == Sampling::Spectral {
+        let _ = writeln!(t, "sampling = \"spectral\"");
+    }
 
     if e.channel != ChannelParams::default() {
         // The section as TOML, every field the file gave or took by default.

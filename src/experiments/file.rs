@@ -11,7 +11,7 @@ use super::{
     Sweep, TrajectorySpec, TriggerSpec,
 };
 use super::{FigureX, FigureY};
-use crate::link::ChannelParams;
+use crate::link::{ChannelParams, Sampling};
 use crate::model::{Model, ModelError, ModelParams};
 use crate::plant::{INPUT_DIM, STATE_DIM};
 use crate::scenario::Scenario;
@@ -323,6 +323,10 @@ pub struct LinkSection {
     pub max_power: f64,
     /// `q`.
     pub state_bound: f64,
+    /// How the channel is drawn: `"dense"` (the default) or `"spectral"`, its singular
+    /// values alone, where that is equal in law (issue 14; [`crate::link::Sampling`]).
+    #[serde(skip_serializing_if = "Sampling::is_dense")]
+    pub sampling: Sampling,
 }
 
 impl Default for LinkSection {
@@ -333,6 +337,7 @@ impl Default for LinkSection {
             follower_antennas: l.follower_antennas,
             max_power: l.max_power,
             state_bound: l.state_bound,
+            sampling: l.sampling,
         }
     }
 }
@@ -573,6 +578,7 @@ impl ExperimentFile {
             max_power: self.link.max_power,
             state_bound: self.link.state_bound,
             snr_db: 0.0,
+            sampling: self.link.sampling,
         };
         let config = crate::simulation::SimConfig::new(model, link, self.scenario)?
             .with_channel(self.channel)?;

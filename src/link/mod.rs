@@ -18,7 +18,9 @@
 //! ([`Kronecker`]), Gauss–Markov time correlation ([`GaussMarkov`]), imperfect and outdated
 //! channel knowledge ([`Csi`]) and erasures ([`Erasures`]) — compose; [`ChannelParams`] is
 //! the experiment file's `[channel]` section and builds the composed [`Fading`] model. Each
-//! draws from a stream of its own and is neutral by default.
+//! draws from a stream of its own and is neutral by default. [`Sampling::Spectral`] draws the
+//! i.i.d. Rayleigh channel as its singular values alone ([`SpectralRayleigh`], issue 14),
+//! equal in law for every built-in precoder.
 
 pub mod bridge;
 mod csi;
@@ -27,6 +29,7 @@ mod gauss_markov;
 mod kronecker;
 mod params;
 mod rician;
+mod spectral;
 
 pub use csi::Csi;
 pub use erasure::{Erasures, GilbertElliott};
@@ -34,6 +37,7 @@ pub use gauss_markov::{GaussMarkov, GaussMarkovLaw, doppler_correlation};
 pub use kronecker::{Kronecker, exponential_correlation};
 pub use params::{ChannelError, ChannelParams, Fading, FadingAllocator, Scattered};
 pub use rician::{Rician, steering};
+pub use spectral::{Sampling, SpectralRayleigh, squared_singular_values};
 
 use crate::estimation::Information;
 use crate::plant::{STATE_DIM, StateMatrix, StateVector};

@@ -55,4 +55,9 @@ where
             InformationMatrix::PriorEigenbasis(information),
         ))
     }
+
+    /// `F = V·M(Π, Σ)` (module docs): spectral sampling stands for the channel.
+    fn singular_value_form(&self) -> bool {
+        true
+    }
 }

@@ -52,6 +52,11 @@ where
             InformationMatrix::PriorEigenbasis(information),
         ))
     }
+
+    /// `F = V·M(Π, Σ)` (module docs): spectral sampling stands for the channel.
+    fn singular_value_form(&self) -> bool {
+        true
+    }
 }
 
 /// The water-filling of (opt4) over `streams` paired modes: stream k has the squared gain

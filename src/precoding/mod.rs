@@ -115,6 +115,16 @@ where
         power: f64,
         f: &mut PrecoderMatrix<NL>,
     ) -> Result<Allocation, PrecodingError>;
+
+    /// Whether `F = V·M` for `H = UΠVᴴ`, with `M` a function of the singular values `Π` and
+    /// the prior alone: then the closed loop depends on `H` only through `Π`, and
+    /// [`crate::link::Sampling::Spectral`] may stand for an i.i.d. Rayleigh channel (issue
+    /// 14; [`crate::link::SpectralRayleigh`]). Every built-in precoder has this form; one of
+    /// one's own may use `H` in any way, so it is assumed not to, and spectral sampling is
+    /// refused for it.
+    fn singular_value_form(&self) -> bool {
+        false
+    }
 }
 
 /// The information `J = Re(FᴴHᴴHF)/σ²` that precoder `F` delivers through channel `H` with
@@ -182,6 +192,18 @@ pub(crate) fn write_aligned<NL: Dim>(
     DefaultAllocator: nalgebra::allocator::Allocator<NL, NL>
         + nalgebra::allocator::Allocator<NL, crate::link::StateDim>,
 {
+    if let Some(axes) = modes.axes() {
+        // vᵢ = e_k: F's row k is √pᵢ sᵢᵀ.
+        f.fill(C64::new(0.0, 0.0));
+        for (i, &p) in powers[..modes.streams].iter().enumerate() {
+            if p > 0.0 {
+                for col in 0..STATE_DIM {
+                    f[(axes[i], col)] = C64::new(p.sqrt() * directions[(col, i)], 0.0);
+                }
+            }
+        }
+        return;
+    }
     let mut vectors = f.clone_owned();
     modes.write_vectors(|i| powers[i] > 0.0, &mut vectors);
     f.fill(C64::new(0.0, 0.0));

@@ -2,7 +2,7 @@
 //! and the right singular vectors it transmits along, formed only where power goes.
 
 use super::PrecodingError;
-use crate::linalg::{HouseholderQ, hermitian_tridiagonal, tridiagonal_eigen};
+use crate::linalg::{HouseholderQ, all_finite_complex, hermitian_tridiagonal, tridiagonal_eigen};
 use crate::link::{C64, ChannelMatrix, LinkAllocator, PrecoderMatrix};
 use crate::plant::STATE_DIM;
 use nalgebra::{DefaultAllocator, Dim, DimSub, OMatrix, OVector, U1};
@@ -24,6 +24,8 @@ where
     basis: OMatrix<f64, NL, NL>,
     order: [usize; STATE_DIM],
     q: HouseholderQ<NL>,
+    /// Whether the channel was diagonal, so that `vᵢ = e_{order[i]}` (no rotation at all).
+    axes: bool,
 }
 
 impl<NL: Dim> ChannelModes<NL>
@@ -36,6 +38,13 @@ where
         let n = self.basis.nrows() as f64;
         let pi2 = self.squared_gains[i];
         pi2 > 0.0 && pi2 > n * f64::EPSILON * self.squared_gains[0]
+    }
+
+    /// For a diagonal channel (a spectrally sampled one), the axis `k` with `vᵢ = e_k` for
+    /// each mode i: a precoder then writes rows of `F` instead of rank-one updates. `None`
+    /// for a general channel.
+    pub fn axes(&self) -> Option<&[usize]> {
+        self.axes.then_some(&self.order[..self.streams])
     }
 
     /// Writes the right singular vector `vᵢ` into column i of `out` for every mode i < r
@@ -93,6 +102,9 @@ where
     DefaultAllocator: LinkAllocator<NF, NL>,
 {
     const WHAT: &str = "channel Gram matrix HᴴH";
+    if let Some(modes) = diagonal_modes(h) {
+        return Ok(modes);
+    }
     let gram = lower_gram(h);
     let trace = gram.trace().re;
     if !trace.is_finite() {
@@ -122,6 +134,48 @@ where
         basis,
         order,
         q,
+        axes: false,
+    })
+}
+
+/// The modes of a diagonal channel, `HᴴH = diag(|hᵢᵢ|²)` with `vᵢ = eᵢ`, read off without
+/// an eigenproblem; `None` if `h` has a non-zero entry off its diagonal. A spectrally sampled
+/// channel is `diag(Π)` ([`crate::link::SpectralRayleigh`]); a dense draw has a non-zero
+/// `h₁₀`, so the test costs it one comparison.
+fn diagonal_modes<NF: Dim, NL: DimSub<U1>>(h: &ChannelMatrix<NF, NL>) -> Option<ChannelModes<NL>>
+where
+    DefaultAllocator: LinkAllocator<NF, NL>,
+{
+    let zero = C64::new(0.0, 0.0);
+    for (j, column) in h.column_iter().enumerate() {
+        if column.iter().enumerate().any(|(i, &x)| i != j && x != zero) {
+            return None;
+        }
+    }
+    if !all_finite_complex(h.as_slice()) {
+        return None;
+    }
+    let (_, dim) = h.shape_generic();
+    let values = OVector::<f64, NL>::from_fn_generic(dim, U1, |j, _| {
+        if j < h.nrows() {
+            h[(j, j)].norm_sqr()
+        } else {
+            0.0
+        }
+    });
+    let streams = h.nrows().min(h.ncols()).min(STATE_DIM);
+    let order = largest(values.as_slice(), streams);
+    let mut squared_gains = [0.0; STATE_DIM];
+    for (gain, &k) in squared_gains.iter_mut().zip(&order[..streams]) {
+        *gain = values[k];
+    }
+    Some(ChannelModes {
+        squared_gains,
+        streams,
+        basis: OMatrix::<f64, NL, NL>::identity_generic(dim, dim),
+        order,
+        q: HouseholderQ::identity(dim),
+        axes: true,
     })
 }
 
@@ -239,6 +293,48 @@ mod tests {
                 } else {
                     assert!(subset.column(i).iter().all(|z| *z == C64::new(0.0, 0.0)));
                 }
+            }
+        }
+    }
+
+    /// A diagonal channel (spectral sampling's form, complex entries and zeros allowed) gets
+    /// its modes without an eigenproblem: `HᴴH vᵢ = πᵢ² vᵢ` with `vᵢ` the axes, descending;
+    /// a channel with one entry off the diagonal takes the general path.
+    #[test]
+    fn diagonal_channels_have_axis_modes() {
+        use nalgebra::{DMatrix, Dyn};
+        for case in 0..60 {
+            let (nf, nl) = (1 + case % 9, 1 + (case / 9) % 9);
+            let h: ChannelMatrix<Dyn, Dyn> = DMatrix::from_fn(nf, nl, |i, j| {
+                let x =
+                    ((i * 7 + case * 3) % 11) as f64 * if (i + case) % 5 == 0 { 0.0 } else { 1.0 };
+                if i == j {
+                    C64::new(x, 0.5 * x - 1.0 * (i % 2) as f64)
+                } else {
+                    C64::new(0.0, 0.0)
+                }
+            });
+            let modes = channel_modes(&h).unwrap();
+            let axes = modes.axes().expect("a diagonal channel");
+            let gram = h.ad_mul(&h);
+            let v = modes.vectors();
+            for i in 0..modes.streams {
+                let vi = v.column(i).into_owned();
+                let residual = &gram * &vi - &vi * C64::new(modes.squared_gains[i], 0.0);
+                assert!(
+                    residual.norm() <= 1e-13 * gram.norm().max(1.0),
+                    "case {case}"
+                );
+                assert_eq!(vi[axes[i]], C64::new(1.0, 0.0));
+                assert!((vi.norm() - 1.0).abs() < 1e-15);
+                if i > 0 {
+                    assert!(modes.squared_gains[i] <= modes.squared_gains[i - 1]);
+                }
+            }
+            let mut off = h.clone();
+            if nf > 1 {
+                off[(1, 0)] = C64::new(1e-3, 0.0);
+                assert!(channel_modes(&off).unwrap().axes().is_none(), "case {case}");
             }
         }
     }

@@ -50,4 +50,9 @@ where
             InformationMatrix::Diagonal(information),
         ))
     }
+
+    /// `F = V·M(Π, Σ)` (module docs): spectral sampling stands for the channel.
+    fn singular_value_form(&self) -> bool {
+        true
+    }
 }

@@ -16,7 +16,9 @@
 //! complex modes of [`super::channel_modes`] give them, at F*'s cost.
 
 use super::lyapunov_drift::drift_optimal_powers;
-use super::{Allocation, Precoder, PrecodingError, allocation, channel_modes, check_inputs};
+use super::{
+    Allocation, ChannelModes, Precoder, PrecodingError, allocation, channel_modes, check_inputs,
+};
 use crate::estimation::{InformationMatrix, Prior};
 use crate::link::{C64, ChannelMatrix, LinkAllocator, PrecoderMatrix};
 use crate::plant::STATE_DIM;
@@ -44,6 +46,16 @@ where
         let modes_of_prior = prior.modes()?;
         let modes = channel_modes(h)?;
         let streams = (2 * h.nrows()).min(2 * h.ncols()).min(STATE_DIM);
+        // Stream k delivers p_k π²_{⌊k/2⌋}/σ² along s_k.
+        let information = |modes: &ChannelModes<NL>, powers: &[f64; STATE_DIM]| {
+            core::array::from_fn(|k| {
+                if k < streams {
+                    powers[k] * modes.squared_gains[k / 2] / noise_variance
+                } else {
+                    0.0
+                }
+            })
+        };
         let (level, powers) = drift_optimal_powers(
             streams,
             |k| (modes.usable(k / 2), modes.squared_gains[k / 2]),
@@ -51,6 +63,30 @@ where
             noise_variance,
             power,
         );
+        let s = &modes_of_prior.vectors;
+        let phase = |k: usize| {
+            if k.is_multiple_of(2) {
+                C64::new(1.0, 0.0)
+            } else {
+                C64::new(0.0, 1.0)
+            }
+        };
+        if let Some(axes) = modes.axes() {
+            // v_m = e_a: F's row a is Σ_k √p_k φ_k s_kᵀ over the two streams of mode m.
+            f.fill(C64::new(0.0, 0.0));
+            for (k, &p) in powers[..streams].iter().enumerate() {
+                if p > 0.0 {
+                    for col in 0..STATE_DIM {
+                        f[(axes[k / 2], col)] += phase(k) * (p.sqrt() * s[(col, k)]);
+                    }
+                }
+            }
+            return Ok(allocation(
+                level,
+                powers,
+                InformationMatrix::PriorEigenbasis(information(&modes, &powers)),
+            ));
+        }
         let mut vectors = f.clone_owned();
         modes.write_vectors(
             |m| {
@@ -61,33 +97,25 @@ where
             &mut vectors,
         );
         f.fill(C64::new(0.0, 0.0));
-        let s = &modes_of_prior.vectors;
         for (k, &p) in powers[..streams].iter().enumerate() {
             if p > 0.0 {
                 // F += √p_k φ_k v_m s_kᵀ, φ_k = 1 or j.
                 let v = vectors.column(k / 2);
-                let phase = if k % 2 == 0 {
-                    C64::new(1.0, 0.0)
-                } else {
-                    C64::new(0.0, 1.0)
-                };
                 for col in 0..STATE_DIM {
-                    let weight = phase * (p.sqrt() * s[(col, k)]);
+                    let weight = phase(k) * (p.sqrt() * s[(col, k)]);
                     f.column_mut(col).axpy(weight, &v, C64::new(1.0, 0.0));
                 }
             }
         }
-        let information: [f64; STATE_DIM] = core::array::from_fn(|k| {
-            if k < streams {
-                powers[k] * modes.squared_gains[k / 2] / noise_variance
-            } else {
-                0.0
-            }
-        });
         Ok(allocation(
             level,
             powers,
-            InformationMatrix::PriorEigenbasis(information),
+            InformationMatrix::PriorEigenbasis(information(&modes, &powers)),
         ))
+    }
+
+    /// `F = V·M(Π, Σ)` (module docs): spectral sampling stands for the channel.
+    fn singular_value_form(&self) -> bool {
+        true
     }
 }

@@ -30,7 +30,7 @@ pub use crate::streams::RealizationSeed;
 pub use scheme::{AnyTrigger, PrecoderKind, Scheme, TriggerPolicy};
 
 use crate::estimation::EstimationError;
-use crate::link::{self, ChannelError, ChannelModel, ChannelParams, RayleighFading};
+use crate::link::{self, ChannelError, ChannelModel, ChannelParams, RayleighFading, Sampling};
 use crate::model::Model;
 use crate::plant::{StateMatrix, StateVector};
 use crate::precoding::{Precoder, PrecodingError};
@@ -62,6 +62,10 @@ pub struct LinkParams {
     pub max_power: f64,
     /// The bound `q ≥ ‖x_L‖²` that scales the per-transmission budget `tr(FᴴF) ≤ P_max/q`.
     pub state_bound: f64,
+    /// How a transmitting slot's channel is drawn: the full matrix (the default) or its
+    /// singular values alone (issue 14), where that is equal in law.
+    #[serde(skip_serializing_if = "Sampling::is_dense")]
+    pub sampling: Sampling,
 }
 
 impl Default for LinkParams {
@@ -72,6 +76,7 @@ impl Default for LinkParams {
             snr_db: 10.0,
             max_power: 1.0,
             state_bound: 3.0,
+            sampling: Sampling::Dense,
         }
     }
 }
@@ -215,13 +220,19 @@ impl SimConfig {
         self.scenario.slots(self.model.params().sample_time)
     }
 
-    /// Checks the link, its models, the scenario and that the horizon is between one slot
-    /// and [`MAX_SLOTS`] slots of the model's sample time.
+    /// Checks the link, its models (and that the sampling suits them), the scenario and that
+    /// the horizon is between one slot and [`MAX_SLOTS`] slots of the model's sample time.
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.link.validate()?;
-        self.channel.validate(self.model.params().sample_time)?;
-        self.scenario.validate()?;
         let ts = self.model.params().sample_time;
+        self.channel.validate(ts)?;
+        if let Some(reason) = self.link.sampling.conflict(&self.channel, ts) {
+            return Err(ConfigError::Link {
+                field: "sampling",
+                message: reason,
+            });
+        }
+        self.scenario.validate()?;
         let slots = (self.scenario.horizon / ts).round();
         if !(slots >= 1.0 && slots <= MAX_SLOTS as f64) {
             return Err(ConfigError::Scenario(ScenarioError {

@@ -213,4 +213,9 @@ where
             }
         }
     }
+
+    /// Every built-in precoder has the form `V·M(Π, Σ)`.
+    fn singular_value_form(&self) -> bool {
+        true
+    }
 }

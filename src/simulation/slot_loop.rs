@@ -1,12 +1,13 @@
 //! The slot loop of [`super`]'s module docs, generic over the precoder, the trigger, the
 //! channel model and what records the slots.
 
-use super::{Cancel, RealizationSeed, RunMetrics, SimConfig, SimError, SlotRecord};
+use super::{Cancel, ConfigError, RealizationSeed, RunMetrics, SimConfig, SimError, SlotRecord};
 use crate::control::{formation_input, tracking_input};
 use crate::estimation::{Information, InformationMatrix, KalmanFilter};
 use crate::linalg::{SparseMatrix, all_finite};
 use crate::link::{
-    self, C64, ChannelMatrix, ChannelModel, LinkAllocator, PrecoderMatrix, Received,
+    self, C64, ChannelMatrix, ChannelModel, LinkAllocator, PrecoderMatrix, Received, Sampling,
+    SpectralRayleigh,
 };
 use crate::plant::{InputVector, StateMatrix, StateVector};
 use crate::precoding::{Precoder, information_of};
@@ -88,6 +89,29 @@ where
 {
     let link = &config.link;
     let (ts, slots) = (config.model.params().sample_time, config.slots());
+    // Spectral sampling stands for the channel only where its law argument holds: the
+    // configuration's link was checked by `SimConfig::validate`; the parts are checked here.
+    let spectral = link.sampling == Sampling::Spectral;
+    if spectral {
+        let refuse = |message: &str| {
+            Err(SimError::Config(ConfigError::Link {
+                field: "sampling",
+                message: message.into(),
+            }))
+        };
+        if matches!(channel, Channel::Given(_)) {
+            return refuse(
+                "spectral sampling replaces the channel model; a model of one's own needs \
+                 sampling = \"dense\"",
+            );
+        }
+        if !Precoder::<U8, U8>::singular_value_form(precoder) {
+            return refuse(
+                "spectral sampling needs a built-in precoder (F = V·M); a precoder of one's own \
+                 may use H in any way, so it needs sampling = \"dense\"",
+            );
+        }
+    }
     macro_rules! with_dims {
         ($nf:expr, $nl:expr) => {
             match channel {
@@ -96,6 +120,15 @@ where
                         precoder,
                         trigger,
                         channel: model,
+                    };
+                    run(config, parts, seed, $nf, $nl, &mut recorder)
+                }
+                Channel::FromConfig if spectral => {
+                    let mut model = SpectralRayleigh::new($nl);
+                    let parts = Parts {
+                        precoder,
+                        trigger,
+                        channel: &mut model,
                     };
                     run(config, parts, seed, $nf, $nl, &mut recorder)
                 }

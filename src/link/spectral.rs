@@ -1,0 +1,169 @@
+//! Spectral sampling of the i.i.d. Rayleigh link (issue 14): the channel of a slot drawn as
+//! its singular values alone, `H ≐ diag(Π)`, without forming `H`.
+//!
+//! ```text
+//! H = U Π Vᴴ,  every built-in precoder F = V·M(Π, Σ)  ⇒  Uᴴy = Π M x + Uᴴz,  Uᴴz ~ CN(0, σ²I)
+//! m = max(N_F, N_L), n = min(N_F, N_L):  B upper bidiagonal n×n,
+//! B_ii² ~ Gamma(m − i + 1, 1),  B_{i,i+1}² ~ Gamma(n − i, 1)       (i = 1…n; Dumitriu & Edelman 2002, β = 2)
+//! Π² = eig(BᵀB),  BᵀB = tridiag(√(qᵢεᵢ), qᵢ + εᵢ₋₁, √(qᵢεᵢ)),  qᵢ = B_ii², εᵢ = B_{i,i+1}²
+//! ```
+//!
+//! Why it is exact in law: the follower's posterior given `y` is its posterior given `Uᴴy`
+//! (`U` is unitary and known with `G`), `Uᴴz` has the law of `z`, and a precoder of the form
+//! `F = V·M` makes `UᴴHF = ΠM`, with `M` a function of `Π` and the prior only. So the closed
+//! loop of such a precoder over a channel with i.i.d. `CN(0, 1)` entries has the law it has
+//! over `diag(Π)` with `Π` distributed as `H`'s singular values, which the bidiagonal gives
+//! (the `β = 2` Laguerre model of Dumitriu & Edelman, "Matrix models for beta ensembles",
+//! J. Math. Phys. 43, 2002; χ²₂ₖ/2 = Gamma(k, 1) for unit-variance complex entries).
+//!
+//! It costs `2n − 1` Gamma variates and one root-free tridiagonal eigenvalue problem
+//! ([`crate::linalg::tridiagonal_eigenvalues`]) instead of `2N_FN_L` normals, a Gram matrix,
+//! its Householder reduction and a QL iteration with vectors; and `diag(Π)` makes the
+//! precoders' channel modes trivial ([`crate::precoding::channel_modes`] notices a diagonal
+//! channel). It holds only where the argument does — i.i.d. Rayleigh fading, perfect CSI at
+//! the leader, one follower, a precoder that uses `H` only through its SVD — which
+//! [`Sampling::check`] and the slot loop enforce.
+
+use super::{ChannelMatrix, ChannelModel, ChannelParams};
+use crate::linalg::{NoConvergence, tridiagonal_eigenvalues};
+use crate::streams::{Purpose, Streams};
+use nalgebra::allocator::Allocator;
+use nalgebra::{Complex, DefaultAllocator, Dim, OVector, U1};
+use rand::Rng;
+use rand_distr::{Distribution, Gamma};
+use serde::{Deserialize, Serialize};
+
+/// How a transmitting slot's channel is drawn (issue 14): `dense`, the `N_F×N_L` matrix of
+/// i.i.d. `CN(0, 1)` entries (SPEC 4, the default), or `spectral`, its singular values alone
+/// (module docs), equal in law for every built-in precoder and far cheaper.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Sampling {
+    /// The full channel matrix (SPEC 4): the paper's numbers, bit for bit.
+    #[default]
+    Dense,
+    /// `diag(Π)` with `Π` drawn by the Dumitriu–Edelman bidiagonal model.
+    Spectral,
+}
+
+impl Sampling {
+    /// Whether this is the default, dense sampling (which a written-out configuration omits).
+    pub fn is_dense(&self) -> bool {
+        *self == Sampling::Dense
+    }
+
+    /// Why spectral sampling cannot stand for the link `channel` describes, naming the
+    /// offending `[channel]` field; `None` where the law argument holds (module docs): i.i.d.
+    /// Rayleigh fading with perfect CSI at the leader. Erasures are compatible: whether a
+    /// packet is lost does not depend on `H`.
+    pub fn conflict(&self, channel: &ChannelParams, sample_time: f64) -> Option<String> {
+        if self.is_dense() {
+            return None;
+        }
+        let reason = if channel.k_factor() > 0.0 {
+            "channel.rician_k: a line-of-sight component makes H's law depend on more than its singular values"
+        } else if channel.leader_correlation > 0.0 {
+            "channel.leader_correlation: correlated antennas make H's law depend on more than its singular values"
+        } else if channel.follower_correlation > 0.0 {
+            "channel.follower_correlation: correlated antennas make H's law depend on more than its singular values"
+        } else if channel.time_correlation(sample_time).is_some() {
+            "channel.time_correlation: a channel correlated in time must be drawn whole, slot after slot"
+        } else if channel.csi_error > 0.0 {
+            "channel.csi_error: with imperfect CSI the precoder's modes are not the channel's"
+        } else {
+            return None;
+        };
+        Some(format!(
+            "spectral sampling needs an i.i.d. Rayleigh link with perfect CSI; {reason}"
+        ))
+    }
+}
+
+/// Draws the squared singular values of an `nf × nl` matrix of i.i.d. `CN(0, 1)` entries
+/// into `values[..min(nf, nl)]`, in descending order, from the Dumitriu–Edelman bidiagonal
+/// (module docs); `scratch` needs `min(nf, nl)` entries. Square-root free from the Gamma
+/// variates to the spectrum.
+pub fn squared_singular_values<R: Rng + ?Sized>(
+    rng: &mut R,
+    nf: usize,
+    nl: usize,
+    values: &mut [f64],
+    scratch: &mut [f64],
+) -> Result<(), NoConvergence> {
+    let (m, n) = (nf.max(nl), nf.min(nl));
+    let (d, e2) = (&mut values[..n], &mut scratch[..n]);
+    let mut previous = 0.0;
+    for i in 0..n {
+        // B_ii² ~ Gamma(m − i), B_{i,i+1}² ~ Gamma(n − 1 − i) (0-based i).
+        let q = gamma(rng, m - i);
+        let epsilon = if i + 1 < n {
+            gamma(rng, n - 1 - i)
+        } else {
+            0.0
+        };
+        d[i] = q + previous;
+        e2[i] = q * epsilon;
+        previous = epsilon;
+    }
+    tridiagonal_eigenvalues(d, e2)?;
+    d.sort_unstable_by(|a, b| b.total_cmp(a));
+    for v in d.iter_mut() {
+        *v = v.max(0.0);
+    }
+    Ok(())
+}
+
+/// One `Gamma(shape, 1)` variate, shape a positive integer.
+fn gamma<R: Rng + ?Sized>(rng: &mut R, shape: usize) -> f64 {
+    Gamma::new(shape as f64, 1.0)
+        .expect("a positive integer shape")
+        .sample(rng)
+}
+
+/// The spectrally sampled i.i.d. Rayleigh channel (module docs): `H = diag(π₁, …, π_r)`,
+/// `r = min(N_F, N_L)`, descending, zeros elsewhere, from the stream of purpose
+/// [`Purpose::ChannelSpectrum`] at the slot — a stream of its own, so that both schemes of a
+/// realization see the same `Π` in a slot where both transmit.
+#[derive(Debug, Clone)]
+pub struct SpectralRayleigh<NL: Dim>
+where
+    DefaultAllocator: Allocator<NL>,
+{
+    values: OVector<f64, NL>,
+    scratch: OVector<f64, NL>,
+}
+
+impl<NL: Dim> SpectralRayleigh<NL>
+where
+    DefaultAllocator: Allocator<NL>,
+{
+    /// The model for `nl` transmit antennas (its scratch is sized once, here).
+    pub fn new(nl: NL) -> Self {
+        Self {
+            values: OVector::zeros_generic(nl, U1),
+            scratch: OVector::zeros_generic(nl, U1),
+        }
+    }
+}
+
+impl<NF: Dim, NL: Dim> ChannelModel<NF, NL> for SpectralRayleigh<NL>
+where
+    DefaultAllocator: Allocator<NF, NL> + Allocator<NL>,
+{
+    /// Writes `diag(Π)`; if the eigenvalue iteration fails (it cannot on positive finite
+    /// variates), a NaN channel, which every precoder refuses: an error, not a silent draw.
+    fn draw(&mut self, slot: u64, streams: &Streams, h: &mut ChannelMatrix<NF, NL>) {
+        let (nf, nl) = h.shape();
+        let zero = Complex::new(0.0, 0.0);
+        h.fill(zero);
+        let mut rng = streams.at(Purpose::ChannelSpectrum, slot);
+        let (values, scratch) = (self.values.as_mut_slice(), self.scratch.as_mut_slice());
+        let drawn = squared_singular_values(&mut rng, nf, nl, values, scratch);
+        for i in 0..nf.min(nl) {
+            h[(i, i)] = match drawn {
+                Ok(()) => Complex::new(values[i].sqrt(), 0.0),
+                Err(NoConvergence) => Complex::new(f64::NAN, 0.0),
+            };
+        }
+    }
+}
