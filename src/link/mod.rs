@@ -146,9 +146,23 @@ pub fn noise_variance(snr_db: f64, max_power: f64) -> f64 {
     max_power / 10f64.powf(snr_db / 10.0)
 }
 
+/// Whether every entry of `h` off its diagonal is zero: the form of a spectrally sampled
+/// channel, `diag(Π)` ([`SpectralRayleigh`]), whose products take `min(N_F, N_L)` entries.
+/// A dense draw has `h₁₀ ≠ 0`, so the test costs it one comparison.
+pub fn is_diagonal<NF: Dim, NL: Dim>(h: &ChannelMatrix<NF, NL>) -> bool
+where
+    DefaultAllocator: Allocator<NF, NL>,
+{
+    let zero = C64::new(0.0, 0.0);
+    h.column_iter()
+        .enumerate()
+        .all(|(j, column)| column.iter().enumerate().all(|(i, &x)| i == j || x == zero))
+}
+
 /// Transmits the real state `x` through precoder `F` and channel `H`: writes `Fx` into
 /// `precoded` and the reception `y = H(Fx) + z`, `z ~ CN(0, σ_z² I)`, into `received` (the
-/// communication model of Sec. II-B). Matrix-vector products only: `G = HF` is never formed.
+/// communication model of Sec. II-B). Matrix-vector products only: `G = HF` is never formed;
+/// a diagonal `H` ([`is_diagonal`]) multiplies entry by entry.
 #[allow(clippy::too_many_arguments)]
 pub fn transmit<NF, NL, R>(
     h: &ChannelMatrix<NF, NL>,
@@ -167,7 +181,14 @@ pub fn transmit<NF, NL, R>(
     for (p, row) in precoded.iter_mut().zip(f.row_iter()) {
         *p = row.iter().zip(state.iter()).map(|(fi, x)| fi * *x).sum();
     }
-    h.mul_to(precoded, received);
+    if is_diagonal(h) {
+        received.fill(C64::new(0.0, 0.0));
+        for i in 0..h.nrows().min(h.ncols()) {
+            received[i] = h[(i, i)] * precoded[i];
+        }
+    } else {
+        h.mul_to(precoded, received);
+    }
     let scale = (noise_variance / 2.0).sqrt();
     for r in received.iter_mut() {
         let re: f64 = StandardNormal.sample(rng);
@@ -177,7 +198,8 @@ pub fn transmit<NF, NL, R>(
 }
 
 /// The information vector `i = (2/σ_z²) Re(Fᴴ Hᴴ y)` of a reception `y` (see
-/// [`observation_information`]), from two matrix-vector products; `back` is scratch for `Hᴴy`.
+/// [`observation_information`]), from two matrix-vector products (the first entry by entry
+/// for a diagonal `H`); `back` is scratch for `Hᴴy`.
 pub fn information_vector<NF, NL>(
     h: &ChannelMatrix<NF, NL>,
     f: &PrecoderMatrix<NL>,
@@ -190,7 +212,14 @@ where
     NL: Dim,
     DefaultAllocator: Allocator<NF, NL> + Allocator<NL, StateDim> + Allocator<NL> + Allocator<NF>,
 {
-    h.ad_mul_to(received, back);
+    if is_diagonal(h) {
+        back.fill(C64::new(0.0, 0.0));
+        for i in 0..h.nrows().min(h.ncols()) {
+            back[i] = h[(i, i)].conj() * received[i];
+        }
+    } else {
+        h.ad_mul_to(received, back);
+    }
     let scale = 2.0 / noise_variance;
     StateVector::from_fn(|k, _| {
         scale
@@ -287,35 +316,45 @@ mod tests {
     }
 
     /// The matrix-vector path (`y = H(Fx) + z`, `i = Re(FᴴHᴴy)`) equals the reference through
-    /// `G = HF` on the same noise.
+    /// `G = HF` on the same noise, for dense channels and for diagonal ones (the entry-by-entry
+    /// path of a spectral draw), tall and wide.
     #[test]
     fn matrix_vector_reception_equals_the_reference() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let h: ChannelMatrix<Dyn, Dyn> =
-            OMatrix::from_fn_generic(Dyn(5), Dyn(3), |_, _| complex_gaussian(&mut rng, 1.0));
-        let f: PrecoderMatrix<Dyn> =
-            OMatrix::from_fn_generic(Dyn(3), Const, |_, _| complex_gaussian(&mut rng, 1.0));
-        let x = StateVector::from_fn(|i, _| i as f64 - 3.5);
-        let sigma2 = 0.3;
-        let mut precoded = OVector::<C64, Dyn>::zeros(3);
-        let mut y = Received::<Dyn>::zeros(5);
-        let mut noise_rng = ChaCha8Rng::seed_from_u64(4);
-        transmit(&h, &f, &x, sigma2, &mut noise_rng, &mut precoded, &mut y);
-        let g = &h * &f;
-        let mut noise_rng = ChaCha8Rng::seed_from_u64(4);
-        let reference: Vec<C64> = (0..5)
-            .map(|r| {
-                (0..STATE_DIM).map(|c| g[(r, c)] * x[c]).sum::<C64>()
-                    + complex_gaussian(&mut noise_rng, sigma2)
-            })
-            .collect();
-        for (a, b) in y.iter().zip(&reference) {
-            assert!((a - b).norm() < 1e-12);
+        for (nf, nl, diagonal) in [(5, 3, false), (5, 3, true), (3, 5, true), (4, 4, true)] {
+            let h: ChannelMatrix<Dyn, Dyn> = OMatrix::from_fn_generic(Dyn(nf), Dyn(nl), |r, c| {
+                let z = complex_gaussian(&mut rng, 1.0);
+                if diagonal && r != c {
+                    C64::new(0.0, 0.0)
+                } else {
+                    z
+                }
+            });
+            assert_eq!(is_diagonal(&h), diagonal);
+            let f: PrecoderMatrix<Dyn> =
+                OMatrix::from_fn_generic(Dyn(nl), Const, |_, _| complex_gaussian(&mut rng, 1.0));
+            let x = StateVector::from_fn(|i, _| i as f64 - 3.5);
+            let sigma2 = 0.3;
+            let mut precoded = OVector::<C64, Dyn>::zeros(nl);
+            let mut y = Received::<Dyn>::zeros(nf);
+            let mut noise_rng = ChaCha8Rng::seed_from_u64(4);
+            transmit(&h, &f, &x, sigma2, &mut noise_rng, &mut precoded, &mut y);
+            let g = &h * &f;
+            let mut noise_rng = ChaCha8Rng::seed_from_u64(4);
+            let reference: Vec<C64> = (0..nf)
+                .map(|r| {
+                    (0..STATE_DIM).map(|c| g[(r, c)] * x[c]).sum::<C64>()
+                        + complex_gaussian(&mut noise_rng, sigma2)
+                })
+                .collect();
+            for (a, b) in y.iter().zip(&reference) {
+                assert!((a - b).norm() < 1e-12, "{nf}×{nl}");
+            }
+            let mut back = OVector::<C64, Dyn>::zeros(nl);
+            let i = information_vector(&h, &f, &y, sigma2, &mut back);
+            let expected = observation_information(&g, &y, sigma2).vector;
+            assert!((i - expected).norm() < 1e-12 * expected.norm(), "{nf}×{nl}");
         }
-        let mut back = OVector::<C64, Dyn>::zeros(3);
-        let i = information_vector(&h, &f, &y, sigma2, &mut back);
-        let expected = observation_information(&g, &y, sigma2).vector;
-        assert!((i - expected).norm() < 1e-12 * expected.norm());
     }
 
     #[test]

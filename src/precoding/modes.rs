@@ -3,7 +3,7 @@
 
 use super::PrecodingError;
 use crate::linalg::{HouseholderQ, all_finite_complex, hermitian_tridiagonal, tridiagonal_eigen};
-use crate::link::{C64, ChannelMatrix, LinkAllocator, PrecoderMatrix};
+use crate::link::{C64, ChannelMatrix, LinkAllocator, PrecoderMatrix, is_diagonal};
 use crate::plant::STATE_DIM;
 use nalgebra::{DefaultAllocator, Dim, DimSub, OMatrix, OVector, U1};
 
@@ -146,13 +146,7 @@ fn diagonal_modes<NF: Dim, NL: DimSub<U1>>(h: &ChannelMatrix<NF, NL>) -> Option<
 where
     DefaultAllocator: LinkAllocator<NF, NL>,
 {
-    let zero = C64::new(0.0, 0.0);
-    for (j, column) in h.column_iter().enumerate() {
-        if column.iter().enumerate().any(|(i, &x)| i != j && x != zero) {
-            return None;
-        }
-    }
-    if !all_finite_complex(h.as_slice()) {
+    if !is_diagonal(h) || !all_finite_complex(h.as_slice()) {
         return None;
     }
     let (_, dim) = h.shape_generic();
@@ -164,7 +158,13 @@ where
         }
     });
     let streams = h.nrows().min(h.ncols()).min(STATE_DIM);
-    let order = largest(values.as_slice(), streams);
+    // A spectral draw is descending already: then the order is the identity, no selection.
+    let descending = values.as_slice().windows(2).all(|w| w[0] >= w[1]);
+    let order = if descending {
+        core::array::from_fn(|i| i)
+    } else {
+        largest(values.as_slice(), streams)
+    };
     let mut squared_gains = [0.0; STATE_DIM];
     for (gain, &k) in squared_gains.iter_mut().zip(&order[..streams]) {
         *gain = values[k];
