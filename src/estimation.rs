@@ -30,7 +30,7 @@
 
 use crate::linalg::{
     DiagonalBlocks, SparseMatrix, all_finite, symmetric_part, symmetric_tridiagonal,
-    tridiagonal_eigen,
+    tridiagonal_eigen, tridiagonal_eigen_pair,
 };
 use crate::plant::{STATE_DIM, StateMatrix, StateVector};
 use nalgebra::SMatrix;
@@ -197,7 +197,19 @@ impl PriorModes {
         let mut vectors = StateMatrix::zeros();
         let mut filled = 0;
         let groups = uncoupled_groups(covariance);
-        for group in groups.iter().take_while(|g| g.len > 0) {
+        // Two blocks of half the states each (the UAV's two axes) are decomposed side by
+        // side, so that their latency-bound QL iterations overlap (issue 14).
+        const HALF: usize = STATE_DIM / 2;
+        if groups[0].len == HALF && groups[1].len == HALF {
+            block_pair_modes::<HALF>(covariance, &groups, &mut values, &mut vectors)?;
+            filled = STATE_DIM;
+        }
+        let rest = if filled == STATE_DIM {
+            &groups[..0]
+        } else {
+            &groups[..]
+        };
+        for group in rest.iter().take_while(|g| g.len > 0) {
             let states = &group.states[..group.len];
             // Each block size is its own fixed-size (stack) decomposition.
             macro_rules! by_size {
@@ -470,6 +482,37 @@ fn uncoupled_groups(covariance: &StateMatrix) -> [Group; STATE_DIM] {
         g.len += 1;
     }
     groups
+}
+
+/// [`block_modes`] for the two `N`×`N` blocks of `groups`, their QL iterations side by side
+/// ([`tridiagonal_eigen_pair`]): the same numbers, bit for bit, in less time.
+fn block_pair_modes<const N: usize>(
+    covariance: &StateMatrix,
+    groups: &[Group; STATE_DIM],
+    values: &mut [f64; STATE_DIM],
+    vectors: &mut StateMatrix,
+) -> Result<(), EstimationError> {
+    let reduce = |states: &[usize], d: &mut [f64], e: &mut [f64]| {
+        let block = SMatrix::<f64, N, N>::from_fn(|i, j| covariance[(states[i], states[j])]);
+        symmetric_tridiagonal(block, d, e)
+    };
+    let (first, second) = (&groups[0].states[..N], &groups[1].states[..N]);
+    let (mut d, mut e) = ([0.0; STATE_DIM], [0.0; STATE_DIM]);
+    let (d1, d2) = d.split_at_mut(N);
+    let (e1, e2) = e.split_at_mut(N);
+    let mut z1 = reduce(first, d1, e1);
+    let mut z2 = reduce(second, &mut d2[..N], &mut e2[..N]);
+    tridiagonal_eigen_pair((d1, e1, &mut z1), (&mut d2[..N], &mut e2[..N], &mut z2))
+        .map_err(|_| EstimationError::NoConvergence)?;
+    for (block, (states, z)) in [(first, &z1), (second, &z2)].into_iter().enumerate() {
+        for k in 0..N {
+            values[block * N + k] = d[block * N + k];
+            for (i, &state) in states.iter().enumerate() {
+                vectors[(state, block * N + k)] = z[(i, k)];
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The eigenpairs of the `N`×`N` block of `covariance` on `states`, written as values into

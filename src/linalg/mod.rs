@@ -331,30 +331,114 @@ fn ql_iteration<R: Dim, C: Dim>(
 where
     DefaultAllocator: Allocator<R, C>,
 {
-    let n = d.len();
-    assert!(
-        e.len() == n && z.ncols() == n,
-        "dimensions of d, e and z must agree"
-    );
-    if n == 0 {
-        return Ok(0);
+    let mut lane = QlLane::new(d, e, z);
+    while lane.next_sweep()? {
+        while lane.rotate() {}
     }
-    e[n - 1] = 0.0;
-    // QL deflates from the top and converges fastest, and most accurately, when the large
-    // entries are at the bottom (LAPACK `dsteqr` picks QL or QR for this reason): a matrix
-    // graded the other way, as the covariances and the channel's tridiagonals mostly are,
-    // is reversed, `T = P T′ P`, with the basis reversed along, `Q T Qᵀ = (QP) T′ (QP)ᵀ`.
-    if d[n - 1].abs() < d[0].abs() {
-        d.reverse();
-        e[..n - 1].reverse();
-        for i in 0..n / 2 {
-            z.swap_columns(i, n - 1 - i);
+    Ok(lane.total)
+}
+
+/// Two independent tridiagonal eigenproblems, [`tridiagonal_eigen`] on each, solved side by
+/// side: each step of the loop makes one rotation of each, so that the two chains of
+/// dependent rotations (the iteration's cost: it is latency-bound) overlap instead of
+/// following one another. Each result is [`tridiagonal_eigen`]'s, bit for bit. The
+/// covariance's two axis blocks are such a pair (issue 14).
+pub fn tridiagonal_eigen_pair<R1: Dim, C1: Dim, R2: Dim, C2: Dim>(
+    first: (&mut [f64], &mut [f64], &mut OMatrix<f64, R1, C1>),
+    second: (&mut [f64], &mut [f64], &mut OMatrix<f64, R2, C2>),
+) -> Result<(), NoConvergence>
+where
+    DefaultAllocator: Allocator<R1, C1> + Allocator<R2, C2>,
+{
+    let mut a = QlLane::new(first.0, first.1, first.2);
+    let mut b = QlLane::new(second.0, second.1, second.2);
+    let (mut in_a, mut in_b) = (a.next_sweep()?, b.next_sweep()?);
+    while in_a || in_b {
+        if in_a && !a.rotate() {
+            in_a = a.next_sweep()?;
+        }
+        if in_b && !b.rotate() {
+            in_b = b.next_sweep()?;
         }
     }
-    let mut total = 0;
-    for l in 0..n {
-        let mut sweeps = 0;
-        loop {
+    Ok(())
+}
+
+/// The implicit QL iteration of [`tridiagonal_eigen`] as a state machine: [`Self::next_sweep`]
+/// deflates, finishes 2×2 blocks in closed form and sets up the next sweep's shift;
+/// [`Self::rotate`] makes one rotation of it. One lane is the classic loop; two lanes
+/// stepped in turn are [`tridiagonal_eigen_pair`].
+struct QlLane<'a, R: Dim, C: Dim>
+where
+    DefaultAllocator: Allocator<R, C>,
+{
+    d: &'a mut [f64],
+    e: &'a mut [f64],
+    z: &'a mut OMatrix<f64, R, C>,
+    /// The eigenvalue being found, and the sweeps spent on it.
+    l: usize,
+    sweeps: usize,
+    total: usize,
+    /// The sweep in progress: the block `l..=m`, the next rotation's index plus one, and
+    /// the iteration's running quantities.
+    m: usize,
+    i: usize,
+    s: f64,
+    c: f64,
+    p: f64,
+    g: f64,
+}
+
+impl<'a, R: Dim, C: Dim> QlLane<'a, R, C>
+where
+    DefaultAllocator: Allocator<R, C>,
+{
+    #[inline(always)]
+    fn new(d: &'a mut [f64], e: &'a mut [f64], z: &'a mut OMatrix<f64, R, C>) -> Self {
+        let n = d.len();
+        assert!(
+            e.len() == n && z.ncols() == n,
+            "dimensions of d, e and z must agree"
+        );
+        if n > 0 {
+            e[n - 1] = 0.0;
+            // QL deflates from the top and converges fastest, and most accurately, when the
+            // large entries are at the bottom (LAPACK `dsteqr` picks QL or QR for this
+            // reason): a matrix graded the other way, as the covariances and the channel's
+            // tridiagonals mostly are, is reversed, `T = P T′ P`, with the basis reversed
+            // along, `Q T Qᵀ = (QP) T′ (QP)ᵀ`.
+            if d[n - 1].abs() < d[0].abs() {
+                d.reverse();
+                e[..n - 1].reverse();
+                for i in 0..n / 2 {
+                    z.swap_columns(i, n - 1 - i);
+                }
+            }
+        }
+        Self {
+            d,
+            e,
+            z,
+            l: 0,
+            sweeps: 0,
+            total: 0,
+            m: 0,
+            i: 0,
+            s: 0.0,
+            c: 0.0,
+            p: 0.0,
+            g: 0.0,
+        }
+    }
+
+    /// Deflates what has converged and sets up the next sweep: `Ok(true)` with a sweep to
+    /// rotate, `Ok(false)` once every eigenvalue is found.
+    #[inline(always)]
+    fn next_sweep(&mut self) -> Result<bool, NoConvergence> {
+        let (d, e) = (&mut *self.d, &mut *self.e);
+        let n = d.len();
+        while self.l < n {
+            let l = self.l;
             // The first negligible off-diagonal at or below l splits off the block l..=m.
             let mut m = l;
             while m + 1 < n {
@@ -365,11 +449,13 @@ where
                 m += 1;
             }
             if m == l {
-                break;
+                self.l += 1;
+                self.sweeps = 0;
+                continue;
             }
-            sweeps += 1;
-            total += 1;
-            if sweeps > MAX_SWEEPS || !d[l].is_finite() || !e[l].is_finite() {
+            self.sweeps += 1;
+            self.total += 1;
+            if self.sweeps > MAX_SWEEPS || !d[l].is_finite() || !e[l].is_finite() {
                 return Err(NoConvergence);
             }
             if m == l + 1 {
@@ -378,7 +464,7 @@ where
                 d[l] = big;
                 d[l + 1] = small;
                 e[l] = 0.0;
-                rotate_columns(z, l, c, -s);
+                rotate_columns(self.z, l, c, -s);
                 continue;
             }
             // Wilkinson shift from the leading 2×2 of the block: with δ = (d₁ − d₀)/2 the
@@ -386,71 +472,80 @@ where
             // one division on the way (the textbook g = δ/e, e/(g ± √(g² + 1)) has two).
             let delta = 0.5 * (d[l + 1] - d[l]);
             let scale = delta.abs().max(e[l].abs());
-            let mut r;
-            let mut g = if scale > 1e-150 && scale < 1e150 {
-                r = (delta * delta + e[l] * e[l]).sqrt();
+            self.g = if scale > 1e-150 && scale < 1e150 {
+                let r = (delta * delta + e[l] * e[l]).sqrt();
                 d[m] - d[l] + e[l] * e[l] / (delta + r.copysign(delta))
             } else {
                 let g = delta / e[l];
-                r = g.hypot(1.0);
+                let r = g.hypot(1.0);
                 d[m] - d[l] + e[l] / (g + r.copysign(g))
             };
-            let (mut s, mut c, mut p) = (1.0, 1.0, 0.0);
-            let mut deflated = false;
-            for i in (l..m).rev() {
-                let f = s * e[i];
-                let b = c * e[i];
-                let scale = f.abs().max(g.abs());
-                if scale > 1e-150 && scale < 1e150 {
-                    // x = f² + g² cannot overflow or underflow here. The updates of d and g
-                    // are the textbook ones, p = s·r′ and g = c·r′ − b with
-                    // r′ = (dᵢ − h)s + 2cb, rewritten with s = f/√x and c = g/√x as ratios
-                    // over x, so that the next rotation waits on one division instead of a
-                    // square root, a division and four dependent products.
-                    let (ff, gg, fg) = (f * f, g * g, f * g);
-                    let x = ff + gg;
-                    let (root, inverse) = (x.sqrt(), 1.0 / x);
-                    e[i + 1] = root;
-                    // 1/√x = √x/x: the square root and the one division run side by side.
-                    let unit = root * inverse;
-                    s = f * unit;
-                    c = g * unit;
-                    let h = d[i + 1] - p;
-                    let dh = d[i] - h;
-                    p = (ff * dh + 2.0 * fg * b) * inverse;
-                    d[i + 1] = h + p;
-                    g = (fg * dh + b * (gg - ff)) * inverse;
-                    rotate_columns(z, i, c, s);
-                    continue;
-                }
-                r = f.hypot(g);
-                e[i + 1] = r;
-                if r == 0.0 {
-                    // Underflow split the block: restart with the smaller one.
-                    d[i + 1] -= p;
-                    e[m] = 0.0;
-                    deflated = true;
-                    break;
-                }
-                // Two divisions, not one reciprocal: 1/r overflows for subnormal r.
-                s = f / r;
-                c = g / r;
-                g = d[i + 1] - p;
-                r = (d[i] - g) * s + 2.0 * c * b;
-                p = s * r;
-                d[i + 1] = g + p;
-                g = c * r - b;
-                rotate_columns(z, i, c, s);
-            }
-            if deflated {
-                continue;
-            }
-            d[l] -= p;
-            e[l] = g;
-            e[m] = 0.0;
+            (self.s, self.c, self.p) = (1.0, 1.0, 0.0);
+            self.m = m;
+            self.i = m;
+            return Ok(true);
         }
+        Ok(false)
     }
-    Ok(total)
+
+    /// One rotation of the sweep in progress (from the bottom of the block up); `false` once
+    /// the sweep is done.
+    #[inline(always)]
+    fn rotate(&mut self) -> bool {
+        let (d, e) = (&mut *self.d, &mut *self.e);
+        let (l, m) = (self.l, self.m);
+        self.i -= 1;
+        let i = self.i;
+        let (s, c, p, g) = (self.s, self.c, self.p, self.g);
+        let f = s * e[i];
+        let b = c * e[i];
+        let scale = f.abs().max(g.abs());
+        if scale > 1e-150 && scale < 1e150 {
+            // x = f² + g² cannot overflow or underflow here. The updates of d and g are the
+            // textbook ones, p = s·r′ and g = c·r′ − b with r′ = (dᵢ − h)s + 2cb, rewritten
+            // with s = f/√x and c = g/√x as ratios over x, so that the next rotation waits on
+            // one division instead of a square root, a division and four dependent products.
+            let (ff, gg, fg) = (f * f, g * g, f * g);
+            let x = ff + gg;
+            let (root, inverse) = (x.sqrt(), 1.0 / x);
+            e[i + 1] = root;
+            // 1/√x = √x/x: the square root and the one division run side by side.
+            let unit = root * inverse;
+            self.s = f * unit;
+            self.c = g * unit;
+            let h = d[i + 1] - p;
+            let dh = d[i] - h;
+            self.p = (ff * dh + 2.0 * fg * b) * inverse;
+            d[i + 1] = h + self.p;
+            self.g = (fg * dh + b * (gg - ff)) * inverse;
+            rotate_columns(self.z, i, self.c, self.s);
+        } else {
+            let r = f.hypot(g);
+            e[i + 1] = r;
+            if r == 0.0 {
+                // Underflow split the block: restart with the smaller one.
+                d[i + 1] -= p;
+                e[m] = 0.0;
+                return false;
+            }
+            // Two divisions, not one reciprocal: 1/r overflows for subnormal r.
+            self.s = f / r;
+            self.c = g / r;
+            let g = d[i + 1] - p;
+            let r = (d[i] - g) * self.s + 2.0 * self.c * b;
+            self.p = self.s * r;
+            d[i + 1] = g + self.p;
+            self.g = self.c * r - b;
+            rotate_columns(self.z, i, self.c, self.s);
+        }
+        if i > l {
+            return true;
+        }
+        d[l] -= self.p;
+        e[l] = self.g;
+        e[m] = 0.0;
+        false
+    }
 }
 
 /// The eigendecomposition of `[[a, b], [b, c]]` (LAPACK `dlaev2`): the eigenvalue of larger
@@ -906,6 +1001,78 @@ mod tests {
                 }
             };
             check(&d, &e)?;
+        }
+    }
+
+    /// Two problems solved side by side give each one's solution alone, bit for bit: sizes
+    /// 1–12 either side, graded, split, degenerate, zero and near-overflow matrices (the
+    /// guarded rotations and the underflow restart included).
+    #[test]
+    fn a_pair_side_by_side_is_each_alone() {
+        let mut s = 99u64;
+        let mut next = || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut problem = |n: usize, kind: usize| -> (Vec<f64>, Vec<f64>) {
+            let scale = match kind {
+                4 => 1e200,
+                5 => 1e-200,
+                _ => 1.0,
+            };
+            let d = (0..n)
+                .map(|i| match kind {
+                    0 => 10f64.powi(10 - (20 * i / n) as i32) * (1.0 + next()),
+                    2 => (i % 2) as f64,
+                    3 => 0.0,
+                    _ => next() * scale,
+                })
+                .collect();
+            let e = (0..n)
+                .map(|i| match kind {
+                    0 => 10f64.powi(9 - (20 * i / n) as i32) * next(),
+                    1 if i % 3 == 1 => 0.0,
+                    2 => {
+                        if i % 2 == 0 {
+                            0.0
+                        } else {
+                            1e-9
+                        }
+                    }
+                    3 => 0.0,
+                    _ => next() * scale,
+                })
+                .collect();
+            (d, e)
+        };
+        for case in 0..3000 {
+            let (n1, n2) = (1 + case % 12, 1 + (case / 12) % 12);
+            let (a, b) = (problem(n1, case % 6), problem(n2, (case / 6) % 6));
+            let alone = |(d, e): &(Vec<f64>, Vec<f64>)| {
+                let (mut d, mut e) = (d.clone(), e.clone());
+                let mut z = nalgebra::DMatrix::<f64>::identity(d.len(), d.len());
+                tridiagonal_eigen(&mut d, &mut e, &mut z).map(|()| (d, z))
+            };
+            let (ra, rb) = (alone(&a), alone(&b));
+            let (mut d1, mut e1, mut d2, mut e2) =
+                (a.0.clone(), a.1.clone(), b.0.clone(), b.1.clone());
+            let mut z1 = nalgebra::DMatrix::<f64>::identity(n1, n1);
+            let mut z2 = nalgebra::DMatrix::<f64>::identity(n2, n2);
+            let pair =
+                tridiagonal_eigen_pair((&mut d1, &mut e1, &mut z1), (&mut d2, &mut e2, &mut z2));
+            match (ra, rb) {
+                (Ok((da, za)), Ok((db, zb))) => {
+                    assert!(pair.is_ok(), "case {case}");
+                    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(&d1), bits(&da), "case {case}");
+                    assert_eq!(bits(&d2), bits(&db), "case {case}");
+                    assert_eq!(bits(z1.as_slice()), bits(za.as_slice()), "case {case}");
+                    assert_eq!(bits(z2.as_slice()), bits(zb.as_slice()), "case {case}");
+                }
+                _ => assert!(pair.is_err(), "case {case}"),
+            }
         }
     }
 
