@@ -153,10 +153,21 @@ pub fn is_diagonal<NF: Dim, NL: Dim>(h: &ChannelMatrix<NF, NL>) -> bool
 where
     DefaultAllocator: Allocator<NF, NL>,
 {
-    let zero = C64::new(0.0, 0.0);
-    h.column_iter()
-        .enumerate()
-        .all(|(j, column)| column.iter().enumerate().all(|(i, &x)| i == j || x == zero))
+    let rows = h.nrows();
+    let nonzero = |entries: &[C64]| {
+        entries
+            .iter()
+            .fold(false, |any, z| any | (z.re != 0.0) | (z.im != 0.0))
+    };
+    // Column by column, each as the two runs around its diagonal entry, without an early
+    // exit inside a run (so that it vectorises); a dense draw stops after the first column.
+    for (j, column) in h.as_slice().chunks_exact(rows.max(1)).enumerate() {
+        let (above, rest) = column.split_at(j.min(rows));
+        if nonzero(above) || nonzero(rest.get(1..).unwrap_or(&[])) {
+            return false;
+        }
+    }
+    true
 }
 
 /// Transmits the real state `x` through precoder `F` and channel `H`: writes `Fx` into
