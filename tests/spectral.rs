@@ -440,18 +440,40 @@ fn closed_loop_metrics_agree_between_dense_and_spectral() {
     }
 }
 
+/// The shipped `experiments/paper_spectral.toml` is the paper's file with `sampling =
+/// "spectral"` (and its name): the comparison it offers is of the sampling alone.
+#[test]
+fn the_spectral_paper_file_is_the_paper_file_but_the_sampling() {
+    use eventmimo::experiments::PAPER_EXPERIMENT;
+    let body = |text: &str| -> Vec<String> {
+        text.lines()
+            .filter(|l| !l.starts_with('#'))
+            .map(str::to_owned)
+            .collect()
+    };
+    let mut expected = body(PAPER_EXPERIMENT);
+    let name = expected
+        .iter()
+        .position(|l| l == "name = \"paper\"")
+        .unwrap();
+    expected[name] = "name = \"paper_spectral\"".into();
+    let bound = expected
+        .iter()
+        .position(|l| l == "state_bound = 3.0")
+        .unwrap();
+    expected.insert(bound + 1, "sampling = \"spectral\"".into());
+    assert_eq!(body(PAPER_SPECTRAL), expected);
+}
+
+const PAPER_SPECTRAL: &str = include_str!("../experiments/paper_spectral.toml");
+
 /// The paper's experiment with spectral sampling gives bit-identical results on 1 and 2
 /// threads (every spectrum is keyed by its realization and slot), and differs from the dense
 /// run (it is drawn from another stream).
 #[test]
 fn spectral_results_do_not_depend_on_the_thread_count() {
     use eventmimo::experiments::{Experiment, NoStore, PAPER_EXPERIMENT, run_experiment};
-    let text = PAPER_EXPERIMENT.replace(
-        "state_bound = 3.0\n",
-        "state_bound = 3.0\nsampling = \"spectral\"\n",
-    );
-    assert_ne!(text, PAPER_EXPERIMENT);
-    let mut spectral = Experiment::from_toml(&text).unwrap();
+    let mut spectral = Experiment::from_toml(PAPER_SPECTRAL).unwrap();
     let mut dense = Experiment::from_toml(PAPER_EXPERIMENT).unwrap();
     for e in [&mut spectral, &mut dense] {
         e.runs = 6;
