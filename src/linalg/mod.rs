@@ -22,7 +22,7 @@
 
 mod root_free;
 
-pub use root_free::tridiagonal_eigenvalues;
+pub use root_free::{EIGENVALUE_RANGE, tridiagonal_eigenvalues};
 
 use crate::link::C64;
 use crate::plant::{STATE_DIM, StateMatrix, StateVector};
@@ -323,7 +323,7 @@ where
 /// [`tridiagonal_eigen`], returning the number of QL sweeps it took (the closed-form 2×2
 /// steps included): the measure of the shift's convergence that its tests check.
 #[inline(always)]
-fn ql_iteration<R: Dim, C: Dim>(
+pub(crate) fn ql_iteration<R: Dim, C: Dim>(
     d: &mut [f64],
     e: &mut [f64],
     z: &mut OMatrix<f64, R, C>,

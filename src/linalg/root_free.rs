@@ -15,11 +15,17 @@
 //!
 //! Like the QL iteration with vectors ([`super::tridiagonal_eigen`]) it is latency-bound, and
 //! shortened the same way: `γ` and the next `p` are written as `γ = x/r` and
-//! `p = x²/(r·p′)` with `x = p′(dᵢ − σ) − e²ᵢγ′`, so that `x` and `1/p′` are formed while `1/r`
-//! is, and each step waits on one addition, one division and one product (dsterf's has two
-//! divisions and four products in its chain).
+//! `p = x²/(r·p′) = γ·(x/p′)` with `x = p′(dᵢ − σ) − e²ᵢγ′`, so that `x` and `1/p′` are formed
+//! while `1/r` is, and each step waits on one addition, one division and one product
+//! (dsterf's has two divisions and four products in its chain).
 
 use super::{MAX_SWEEPS, NoConvergence, symmetric_2x2};
+
+/// The largest magnitude of a diagonal entry (and of an off-diagonal one, whose square is
+/// given) that [`tridiagonal_eigenvalues`] accepts: the iteration forms products of three
+/// entries, `p(dᵢ − σ)` with `p = γ²`, which stay below `f64::MAX` for entries up to 10¹⁰⁰.
+/// A channel's squared singular values are of the order of `N_F N_L`.
+pub const EIGENVALUE_RANGE: f64 = 1e100;
 
 /// The eigenvalues (unsorted, into `d`) of the symmetric tridiagonal matrix with diagonal `d`
 /// and squared off-diagonal `e2` (`e2[i] = eᵢ²` couples `i` and `i + 1`, all `≥ 0`;
@@ -27,8 +33,8 @@ use super::{MAX_SWEEPS, NoConvergence, symmetric_2x2};
 /// Wilkinson shifts (module docs). `e2` is overwritten.
 ///
 /// The deflation test is [`super::tridiagonal_eigen`]'s, squared, so both take the same
-/// sweeps and reach the same absolute accuracy, `O(ε‖T‖)`. A negative or non-finite input
-/// is [`NoConvergence`].
+/// sweeps and reach the same absolute accuracy, `O(ε‖T‖)`. A negative or non-finite input,
+/// or one beyond [`EIGENVALUE_RANGE`], is [`NoConvergence`].
 pub fn tridiagonal_eigenvalues(d: &mut [f64], e2: &mut [f64]) -> Result<(), NoConvergence> {
     root_free_ql(d, e2).map(|_| ())
 }
@@ -42,7 +48,14 @@ fn root_free_ql(d: &mut [f64], e2: &mut [f64]) -> Result<usize, NoConvergence> {
     if n == 0 {
         return Ok(0);
     }
-    if e2[..n - 1].iter().any(|&x| !(x >= 0.0 && x.is_finite())) || !super::all_finite(d) {
+    // The iteration squares what it is given (p = γ², x = p(dᵢ − σ)): inside these bounds
+    // nothing it forms can overflow.
+    let in_range = |x: f64, bound: f64| x.abs() <= bound;
+    if !(e2[..n - 1]
+        .iter()
+        .all(|&x| x >= 0.0 && in_range(x, EIGENVALUE_RANGE * EIGENVALUE_RANGE))
+        && d.iter().all(|&x| in_range(x, EIGENVALUE_RANGE)))
+    {
         return Err(NoConvergence);
     }
     e2[n - 1] = 0.0;
@@ -81,15 +94,10 @@ fn root_free_ql(d: &mut [f64], e2: &mut [f64]) -> Result<usize, NoConvergence> {
             }
             // Wilkinson shift from the leading 2×2: with δ = (d₁ − d₀)/2 the eigenvalue of
             // [[d₀, e], [e, d₁]] nearer d₀ is d₀ − e²/(δ + sign(δ)√(δ² + e²)), from e² with
-            // one square root and one division (dsterf's form calls hypot, a slow libm call).
+            // one square root and one division (dsterf's form calls hypot, a slow libm call;
+            // in range, δ² + e² cannot overflow).
             let delta = 0.5 * (d[l + 1] - d[l]);
-            let shift = if delta.abs() < 1e150 && e2[l] < 1e300 {
-                d[l] - e2[l] / (delta + (delta * delta + e2[l]).sqrt().copysign(delta))
-            } else {
-                let root = e2[l].sqrt();
-                let g = delta / root;
-                d[l] - root / (g + g.hypot(1.0).copysign(g))
-            };
+            let shift = d[l] - e2[l] / (delta + (delta * delta + e2[l]).sqrt().copysign(delta));
             let (mut c, mut s) = (1.0, 0.0);
             let mut gamma = d[m] - shift;
             let mut p = gamma * gamma;
@@ -107,8 +115,8 @@ fn root_free_ql(d: &mut [f64], e2: &mut [f64]) -> Result<usize, NoConvergence> {
                     c = p * inverse_r;
                     s = bb * inverse_r;
                     gamma = x * inverse_r;
-                    // γ²/c = x²/(r·p′).
-                    p = (x * x * inverse_p) * inverse_r;
+                    // γ²/c = x²/(r·p′) = γ·(x/p′), formed without x², which would overflow.
+                    p = gamma * (x * inverse_p);
                 } else {
                     c = p / r;
                     s = bb / r;
@@ -250,6 +258,90 @@ mod tests {
         }
         let per_matrix = sweeps as f64 / cases as f64;
         assert!(per_matrix < 2.5 * 8.0, "{per_matrix} sweeps per 8×8 matrix");
+    }
+
+    /// The Dumitriu–Edelman tridiagonals of 8×8 complex Gaussian matrices, `BᵀB` from
+    /// `B_ii² ~ Gamma(8 − i)`, `B_{i,i+1}² ~ Gamma(7 − i)`: as `(d, e²)`.
+    fn laguerre_tridiagonals(count: usize) -> Vec<(Vec<f64>, Vec<f64>)> {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Gamma};
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(21);
+        let mut gamma = |k: usize| Gamma::new(k as f64, 1.0).unwrap().sample(&mut rng);
+        (0..count)
+            .map(|_| {
+                let q: Vec<f64> = (0..8).map(|i| gamma(8 - i)).collect();
+                let eps: Vec<f64> = (0..8)
+                    .map(|i| if i < 7 { gamma(7 - i) } else { 0.0 })
+                    .collect();
+                let d = (0..8)
+                    .map(|i| q[i] + if i > 0 { eps[i - 1] } else { 0.0 })
+                    .collect();
+                let e2 = (0..8).map(|i| q[i] * eps[i]).collect();
+                (d, e2)
+            })
+            .collect()
+    }
+
+    /// The root-free iteration takes the sweeps of the iteration with vectors on the same
+    /// matrices — the same Wilkinson shift, deflation test and closed-form 2×2 blocks, so
+    /// the same count but for rare rounding ties — and that count is about two sweeps per
+    /// eigenvalue (cubic convergence). A slower shift, a missed deflation or a lost 2×2 step
+    /// shows as more sweeps; a miscounted one as fewer.
+    #[test]
+    fn it_takes_the_sweeps_of_the_iteration_with_vectors() {
+        let sample = laguerre_tridiagonals(2000);
+        let (mut root_free, mut with_vectors) = (0, 0);
+        for (d, e2) in &sample {
+            let (mut d1, mut e1) = (d.clone(), e2.iter().map(|x| x.sqrt()).collect::<Vec<_>>());
+            let mut z = DMatrix::<f64>::zeros(0, 8);
+            with_vectors += crate::linalg::ql_iteration(&mut d1, &mut e1, &mut z).unwrap();
+            let (mut d2, mut e22) = (d.clone(), e2.clone());
+            root_free += root_free_ql(&mut d2, &mut e22).unwrap();
+            for (a, b) in sorted(d1).iter().zip(&sorted(d2)) {
+                assert!((a - b).abs() <= 1e-13 * 100.0);
+            }
+        }
+        let per_matrix = root_free as f64 / sample.len() as f64;
+        let difference = (root_free as f64 - with_vectors as f64).abs() / with_vectors as f64;
+        assert!(
+            difference < 0.005,
+            "{root_free} sweeps against {with_vectors}"
+        );
+        assert!(
+            (12.0..17.0).contains(&per_matrix),
+            "{per_matrix} sweeps per 8×8 matrix"
+        );
+    }
+
+    /// The last entry of `e2` is scratch: whatever it holds is ignored. Entries beyond
+    /// [`EIGENVALUE_RANGE`] are refused; up to it, a scaled matrix has the scaled eigenvalues
+    /// in the same sweeps.
+    #[test]
+    fn scratch_is_ignored_and_the_range_is_kept() {
+        let (d, e2) = laguerre_tridiagonals(1).remove(0);
+        let (mut d0, mut e0) = (d.clone(), e2.clone());
+        let sweeps = root_free_ql(&mut d0, &mut e0).unwrap();
+        for junk in [f64::NAN, -1.0, f64::INFINITY] {
+            let (mut d1, mut e1) = (d.clone(), e2.clone());
+            e1[7] = junk;
+            assert_eq!(root_free_ql(&mut d1, &mut e1), Ok(sweeps));
+            assert_eq!(d1, d0);
+        }
+        let scale = 1e98;
+        let (mut d2, mut e22): (Vec<f64>, Vec<f64>) = (
+            d.iter().map(|x| x * scale).collect(),
+            e2.iter().map(|x| x * scale * scale).collect(),
+        );
+        assert_eq!(root_free_ql(&mut d2, &mut e22), Ok(sweeps));
+        for (a, b) in sorted(d2).iter().zip(&sorted(d0.clone())) {
+            assert!((a / scale - b).abs() <= 1e-12 * 100.0, "{a} vs {b}");
+        }
+        let mut big = d.clone();
+        big[3] = 2.0 * EIGENVALUE_RANGE;
+        assert!(tridiagonal_eigenvalues(&mut big, &mut e2.clone()).is_err());
+        let mut coupling = e2.clone();
+        coupling[2] = 2.0 * EIGENVALUE_RANGE * EIGENVALUE_RANGE;
+        assert!(tridiagonal_eigenvalues(&mut d.clone(), &mut coupling).is_err());
     }
 
     #[test]
