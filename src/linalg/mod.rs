@@ -22,7 +22,7 @@
 
 mod root_free;
 
-pub use root_free::{EIGENVALUE_RANGE, tridiagonal_eigenvalues};
+pub use root_free::tridiagonal_eigenvalues;
 
 use crate::link::C64;
 use crate::plant::{STATE_DIM, StateMatrix, StateVector};

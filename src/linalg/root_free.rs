@@ -21,23 +21,23 @@
 
 use super::{MAX_SWEEPS, NoConvergence, symmetric_2x2};
 
-/// The largest magnitude of a diagonal entry (and of an off-diagonal one, whose square is
-/// given) that [`tridiagonal_eigenvalues`] accepts: the iteration forms products of three
-/// entries, `p(dᵢ − σ)` with `p = γ²`, which stay below `f64::MAX` for entries up to 10¹⁰⁰.
-/// A channel's squared singular values are of the order of `N_F N_L`.
-pub const EIGENVALUE_RANGE: f64 = 1e100;
-
 /// The eigenvalues (unsorted, into `d`) of the symmetric tridiagonal matrix with diagonal `d`
 /// and squared off-diagonal `e2` (`e2[i] = eᵢ²` couples `i` and `i + 1`, all `≥ 0`;
 /// `e2.len() == d.len()`, its last entry is scratch), by the root-free QL iteration with
 /// Wilkinson shifts (module docs). `e2` is overwritten.
 ///
 /// The deflation test is [`super::tridiagonal_eigen`]'s, squared, so both take the same
-/// sweeps and reach the same absolute accuracy, `O(ε‖T‖)`. A negative or non-finite input,
-/// or one beyond [`EIGENVALUE_RANGE`], is [`NoConvergence`].
+/// sweeps and reach the same absolute accuracy, `O(ε‖T‖)`. The iteration squares what it is
+/// given (`p = γ²`, `x = p(dᵢ − σ)`), so a matrix whose norm is far from 1 (beyond
+/// 10^±90; a channel's squared singular values are of the order of `N_F N_L`) is first
+/// scaled by a power of two, exactly, as LAPACK's `dsterf` does. A negative or non-finite
+/// input is [`NoConvergence`].
 pub fn tridiagonal_eigenvalues(d: &mut [f64], e2: &mut [f64]) -> Result<(), NoConvergence> {
     root_free_ql(d, e2).map(|_| ())
 }
+
+/// Squared norms inside which the iteration runs on the matrix as given.
+const UNSCALED: (f64, f64) = (1e-180, 1e180);
 
 /// [`tridiagonal_eigenvalues`], returning its number of sweeps (the closed-form 2×2 steps
 /// included), for the tests.
@@ -48,15 +48,31 @@ fn root_free_ql(d: &mut [f64], e2: &mut [f64]) -> Result<usize, NoConvergence> {
     if n == 0 {
         return Ok(0);
     }
-    // The iteration squares what it is given (p = γ², x = p(dᵢ − σ)): inside these bounds
-    // nothing it forms can overflow.
-    let in_range = |x: f64, bound: f64| x.abs() <= bound;
-    if !(e2[..n - 1]
-        .iter()
-        .all(|&x| x >= 0.0 && in_range(x, EIGENVALUE_RANGE * EIGENVALUE_RANGE))
-        && d.iter().all(|&x| in_range(x, EIGENVALUE_RANGE)))
-    {
+    if !(e2[..n - 1].iter().all(|&x| x >= 0.0 && x.is_finite()) && super::all_finite(d)) {
         return Err(NoConvergence);
+    }
+    let norm2 = d
+        .iter()
+        .map(|x| x * x)
+        .chain(e2[..n - 1].iter().copied())
+        .fold(0.0, f64::max);
+    if norm2 == 0.0 {
+        return Ok(0);
+    }
+    if !(UNSCALED.0..=UNSCALED.1).contains(&norm2) {
+        // ‖T‖ → about 1 by 2ᵏ: exact, and undone on the eigenvalues.
+        let norm = d
+            .iter()
+            .map(|x| x.abs())
+            .chain(e2[..n - 1].iter().map(|x| x.sqrt()))
+            .fold(0.0, f64::max);
+        let k = -(norm.log2().round() as i32);
+        let factor = 2f64.powi(k);
+        d.iter_mut().for_each(|x| *x *= factor);
+        e2.iter_mut().for_each(|x| *x = *x * factor * factor);
+        let sweeps = root_free_ql(d, e2)?;
+        d.iter_mut().for_each(|x| *x /= factor);
+        return Ok(sweeps);
     }
     e2[n - 1] = 0.0;
     // Large entries at the bottom, where QL deflates last (see `tridiagonal_eigen`).
@@ -313,11 +329,12 @@ mod tests {
         );
     }
 
-    /// The last entry of `e2` is scratch: whatever it holds is ignored. Entries beyond
-    /// [`EIGENVALUE_RANGE`] are refused; up to it, a scaled matrix has the scaled eigenvalues
-    /// in the same sweeps.
+    /// The last entry of `e2` is scratch: whatever it holds is ignored. A scaled matrix has
+    /// the scaled eigenvalues, beyond 10^±90 through the exact scaling by a power of two (in
+    /// the same sweeps), down to 10⁻¹⁵⁵, where the couplings' squares are subnormal, to the
+    /// precision they keep.
     #[test]
-    fn scratch_is_ignored_and_the_range_is_kept() {
+    fn scratch_is_ignored_and_any_scale_is_solved() {
         let (d, e2) = laguerre_tridiagonals(1).remove(0);
         let (mut d0, mut e0) = (d.clone(), e2.clone());
         let sweeps = root_free_ql(&mut d0, &mut e0).unwrap();
@@ -336,12 +353,63 @@ mod tests {
         for (a, b) in sorted(d2).iter().zip(&sorted(d0.clone())) {
             assert!((a / scale - b).abs() <= 1e-12 * 100.0, "{a} vs {b}");
         }
-        let mut big = d.clone();
-        big[3] = 2.0 * EIGENVALUE_RANGE;
-        assert!(tridiagonal_eigenvalues(&mut big, &mut e2.clone()).is_err());
-        let mut coupling = e2.clone();
-        coupling[2] = 2.0 * EIGENVALUE_RANGE * EIGENVALUE_RANGE;
-        assert!(tridiagonal_eigenvalues(&mut d.clone(), &mut coupling).is_err());
+        // Tiny entries make p = γ² subnormal: the steps take the guarded form, c = p/r.
+        let tiny = 1e-155;
+        let (mut d3, mut e3): (Vec<f64>, Vec<f64>) = (
+            d.iter().map(|x| x * tiny).collect(),
+            e2.iter().map(|x| x * tiny * tiny).collect(),
+        );
+        root_free_ql(&mut d3, &mut e3).unwrap();
+        for (a, b) in sorted(d3).iter().zip(&sorted(d0.clone())) {
+            assert!((a / tiny - b).abs() <= 1e-9 * 100.0, "{a} vs {b}");
+        }
+        // Beyond 10^±90 the matrix is scaled first: the same eigenvalues, scaled back.
+        for scale in [1e120, 1e-150, 1e150] {
+            let (mut d4, mut e4): (Vec<f64>, Vec<f64>) = (
+                d.iter().map(|x| x * scale).collect(),
+                e2.iter().map(|x| x * scale * scale).collect(),
+            );
+            root_free_ql(&mut d4, &mut e4).unwrap();
+            for (a, b) in sorted(d4).iter().zip(&sorted(d0.clone())) {
+                assert!(
+                    (a / scale - b).abs() <= 1e-12 * 100.0,
+                    "{scale}: {a} vs {b}"
+                );
+            }
+        }
+        let (mut zero, mut e5) = (vec![0.0; 4], vec![0.0; 4]);
+        assert_eq!(root_free_ql(&mut zero, &mut e5), Ok(0));
+        assert_eq!(zero, vec![0.0; 4]);
+    }
+
+    /// A step whose γ is exactly zero (the shift hits `dₘ`) takes the guarded form
+    /// (`p = 0`, `c = 0`): still the eigenvalues of the matrix, against nalgebra's solver.
+    #[test]
+    fn a_zero_step_takes_the_guarded_form() {
+        // [[0, 1], [1, 0]] gives the shift −1 = d₂.
+        for extra in [vec![], vec![0.5], vec![0.5, 2.0]] {
+            let mut d = vec![0.0, 0.0, -1.0];
+            d.extend(&extra);
+            let n = d.len();
+            let off: Vec<f64> = (0..n).map(|i| if i + 1 < n { 1.0 } else { 0.0 }).collect();
+            let dense = DMatrix::from_fn(n, n, |i, j| {
+                if i == j {
+                    d[i]
+                } else if j == i + 1 {
+                    off[i]
+                } else if i == j + 1 {
+                    off[j]
+                } else {
+                    0.0
+                }
+            });
+            let expected = sorted(dense.symmetric_eigenvalues().iter().copied().collect());
+            let (mut d1, mut e1) = (d.clone(), off.iter().map(|x| x * x).collect::<Vec<_>>());
+            tridiagonal_eigenvalues(&mut d1, &mut e1).unwrap();
+            for (a, b) in sorted(d1).iter().zip(&expected) {
+                assert!((a - b).abs() <= 1e-14 * 4.0, "{n}: {a} vs {b}");
+            }
+        }
     }
 
     #[test]
