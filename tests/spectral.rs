@@ -388,6 +388,38 @@ fn paired_z(pairs: &[(f64, f64)]) -> f64 {
     z_score(&d, 0.0)
 }
 
+/// The slow test's question in the fast suite: the proposed scheme at 10 dB over 300 paired
+/// realizations has the same mean deviation, transmissions and energy with either sampling,
+/// within 4 standard errors (a check that the spectral loop transmits through the channel
+/// it should, not a test of the law, which the slow test makes).
+#[test]
+fn a_few_hundred_realizations_agree_between_dense_and_spectral() {
+    let (dense, spectral) = (SimConfig::paper(10.0), spectral_config(10.0));
+    let runs: Vec<_> = (0..300)
+        .map(|r| {
+            let seed = RealizationSeed {
+                seed: 11,
+                point: 0,
+                realization: r,
+            };
+            let a = simulate(&dense, &Scheme::proposed(1.0), seed).unwrap().metrics;
+            let b = simulate(&spectral, &Scheme::proposed(1.0), seed).unwrap().metrics;
+            (a, b)
+        })
+        .collect();
+    type Metric = fn(&eventmimo::simulation::RunMetrics) -> f64;
+    let metrics: [(&str, Metric); 3] = [
+        ("deviation", |m| m.mean_deviation),
+        ("transmissions", |m| m.transmissions as f64),
+        ("energy", |m| m.energy),
+    ];
+    for (what, metric) in metrics {
+        let pairs: Vec<(f64, f64)> = runs.iter().map(|(a, b)| (metric(a), metric(b))).collect();
+        let z = paired_z(&pairs);
+        assert!(z.abs() < 4.0, "{what}: z = {z}");
+    }
+}
+
 /// The closed loop of both paper schemes at 0 and 15 dB over 4000 realizations: the mean
 /// deviation, input power, transmissions and energy agree between dense and spectral
 /// sampling within 3 paired standard errors (the same realization keys: plant noise shared,

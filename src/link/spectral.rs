@@ -167,3 +167,75 @@ where
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::streams::RealizationSeed;
+    use nalgebra::{DMatrix, Dyn, U8};
+
+    /// A slot's channel is `diag(√Π)` of that slot's keyed spectrum, whatever was drawn
+    /// before, with zeros off the diagonal, for the paper's arrays and for tall and wide ones.
+    #[test]
+    fn a_slot_draws_the_keyed_spectrum_on_the_diagonal() {
+        let streams = Streams::new(RealizationSeed {
+            seed: 3,
+            point: 1,
+            realization: 4,
+        });
+        let expected = |nf: usize, nl: usize, slot: u64| {
+            let n = nf.min(nl);
+            let (mut values, mut scratch) = (vec![0.0; n], vec![0.0; n]);
+            let mut rng = streams.at(Purpose::ChannelSpectrum, slot);
+            squared_singular_values(&mut rng, nf, nl, &mut values, &mut scratch).unwrap();
+            DMatrix::from_fn(nf, nl, |i, j| {
+                Complex::new(if i == j { values[i].sqrt() } else { 0.0 }, 0.0)
+            })
+        };
+        let mut fixed = SpectralRayleigh::new(U8);
+        let mut h = ChannelMatrix::<U8, U8>::from_element(Complex::new(7.0, 1.0));
+        for slot in [9, 2, 9] {
+            fixed.draw(slot, &streams, &mut h);
+            assert_eq!(h.as_slice(), expected(8, 8, slot).as_slice(), "slot {slot}");
+        }
+        for (nf, nl) in [(4, 8), (8, 3), (1, 5)] {
+            let mut model = SpectralRayleigh::new(Dyn(nl));
+            let mut h = ChannelMatrix::<Dyn, Dyn>::from_element(nf, nl, Complex::new(1.0, 1.0));
+            model.draw(5, &streams, &mut h);
+            assert_eq!(h, expected(nf, nl, 5), "{nf}×{nl}");
+            assert!(h[(0, 0)].re > 0.0);
+        }
+    }
+
+    /// The refusals name the conflicting field; the neutral link and erasures are accepted.
+    #[test]
+    fn conflicts_name_the_field() {
+        let spectral = Sampling::Spectral;
+        assert_eq!(spectral.conflict(&ChannelParams::default(), 0.1), None);
+        assert_eq!(
+            Sampling::Dense.conflict(
+                &ChannelParams {
+                    csi_error: 0.5,
+                    ..ChannelParams::default()
+                },
+                0.1
+            ),
+            None
+        );
+        let lossy = ChannelParams {
+            erasure_probability: 0.5,
+            ..ChannelParams::default()
+        };
+        assert_eq!(spectral.conflict(&lossy, 0.1), None);
+        let static_doppler = ChannelParams {
+            doppler_hz: Some(0.0),
+            ..ChannelParams::default()
+        };
+        assert!(
+            spectral
+                .conflict(&static_doppler, 0.1)
+                .unwrap()
+                .contains("time_correlation")
+        );
+    }
+}
