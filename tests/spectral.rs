@@ -402,8 +402,12 @@ fn a_few_hundred_realizations_agree_between_dense_and_spectral() {
                 point: 0,
                 realization: r,
             };
-            let a = simulate(&dense, &Scheme::proposed(1.0), seed).unwrap().metrics;
-            let b = simulate(&spectral, &Scheme::proposed(1.0), seed).unwrap().metrics;
+            let a = simulate(&dense, &Scheme::proposed(1.0), seed)
+                .unwrap()
+                .metrics;
+            let b = simulate(&spectral, &Scheme::proposed(1.0), seed)
+                .unwrap()
+                .metrics;
             (a, b)
         })
         .collect();

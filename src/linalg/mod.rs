@@ -500,7 +500,10 @@ where
         let f = s * e[i];
         let b = c * e[i];
         let scale = f.abs().max(g.abs());
-        if scale > 1e-150 && scale < 1e150 {
+        // The ratios below form products of three entries (f²·(dᵢ − h)): in this window of
+        // the rotation's scale they can neither overflow nor underflow, as f² alone could
+        // in a wider one (matrices of norm 10⁻¹⁵⁰ came out wrong with 10^±150 here).
+        if scale > 1e-90 && scale < 1e90 {
             // x = f² + g² cannot overflow or underflow here. The updates of d and g are the
             // textbook ones, p = s·r′ and g = c·r′ − b with r′ = (dᵢ − h)s + 2cb, rewritten
             // with s = f/√x and c = g/√x as ratios over x, so that the next rotation waits on

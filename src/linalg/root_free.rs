@@ -28,8 +28,8 @@ use super::{MAX_SWEEPS, NoConvergence, symmetric_2x2};
 ///
 /// The deflation test is [`super::tridiagonal_eigen`]'s, squared, so both take the same
 /// sweeps and reach the same absolute accuracy, `O(ε‖T‖)`. The iteration squares what it is
-/// given (`p = γ²`, `x = p(dᵢ − σ)`), so a matrix whose norm is far from 1 (beyond
-/// 10^±90; a channel's squared singular values are of the order of `N_F N_L`) is first
+/// given (`p = γ²`, `x = p(dᵢ − σ)`, of the order of ‖T‖³), so a matrix whose norm is far
+/// from 1 (beyond 10^±50; a channel's squared singular values are of the order of `N_F N_L`) is first
 /// scaled by a power of two, exactly, as LAPACK's `dsterf` does. A negative or non-finite
 /// input is [`NoConvergence`].
 pub fn tridiagonal_eigenvalues(d: &mut [f64], e2: &mut [f64]) -> Result<(), NoConvergence> {
@@ -37,7 +37,7 @@ pub fn tridiagonal_eigenvalues(d: &mut [f64], e2: &mut [f64]) -> Result<(), NoCo
 }
 
 /// Squared norms inside which the iteration runs on the matrix as given.
-const UNSCALED: (f64, f64) = (1e-180, 1e180);
+const UNSCALED: (f64, f64) = (1e-100, 1e100);
 
 /// [`tridiagonal_eigenvalues`], returning its number of sweeps (the closed-form 2×2 steps
 /// included), for the tests.
@@ -380,6 +380,67 @@ mod tests {
         let (mut zero, mut e5) = (vec![0.0; 4], vec![0.0; 4]);
         assert_eq!(root_free_ql(&mut zero, &mut e5), Ok(0));
         assert_eq!(zero, vec![0.0; 4]);
+    }
+
+    /// Random tridiagonals at every scale whose squared couplings are representable, from
+    /// 10⁻¹⁵⁰ to 10¹⁵⁰ (the unscaled window and both sides of it), and small-integer ones,
+    /// whose steps often take the guarded form (`p = 0`): the eigenvalues of nalgebra's dense
+    /// solver, to `O(ε‖T‖)`, from this iteration and from the QL iteration with vectors.
+    #[test]
+    fn every_scale_and_integer_matrices_agree_with_the_iteration_with_vectors() {
+        let mut s = 5u64;
+        let mut next = || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let check = |d: Vec<f64>, e: Vec<f64>, what: &str| {
+            let n = d.len();
+            // nalgebra's dense symmetric solver: another algorithm, the independent truth.
+            let dense = DMatrix::from_fn(n, n, |i, j| match (i, j) {
+                _ if i == j => d[i],
+                _ if j == i + 1 => e[i],
+                _ if i == j + 1 => e[j],
+                _ => 0.0,
+            });
+            let expected = sorted(dense.symmetric_eigenvalues().iter().copied().collect());
+            let mut d1 = d.clone();
+            let mut e1 = e.clone();
+            let mut z = DMatrix::<f64>::zeros(0, n);
+            crate::linalg::ql_iteration(&mut d1, &mut e1, &mut z).unwrap();
+            let (mut d2, mut e2) = (d.clone(), e.iter().map(|x| x * x).collect::<Vec<_>>());
+            tridiagonal_eigenvalues(&mut d2, &mut e2).unwrap();
+            let norm = d.iter().chain(&e).map(|x| x.abs()).fold(0.0, f64::max);
+            for ((a, b), c) in sorted(d1).iter().zip(&sorted(d2)).zip(&expected) {
+                assert!(
+                    (b - c).abs() <= 4e-13 * norm,
+                    "{what}: root-free {b:e} vs {c:e}"
+                );
+                assert!(
+                    (a - c).abs() <= 4e-13 * norm,
+                    "{what}: with vectors {a:e} vs {c:e}"
+                );
+            }
+        };
+        for scale in [
+            1e-150, 1e-100, 1e-55, 1e-50, 1e-20, 1.0, 1e20, 1e50, 1e100, 1e150,
+        ] {
+            for case in 0..200 {
+                let n = 1 + case % 10;
+                let d = (0..n).map(|_| next() * scale).collect();
+                let e = (0..n).map(|_| next() * scale).collect();
+                check(d, e, &format!("scale {scale} case {case}"));
+            }
+        }
+        for case in 0..20_000 {
+            let n = 3 + case % 6;
+            let d = (0..n)
+                .map(|_| ((next() + 0.5) * 5.0).floor() - 2.0)
+                .collect();
+            let e = (0..n).map(|_| ((next() + 0.5) * 3.0).floor()).collect();
+            check(d, e, &format!("integer case {case}"));
+        }
     }
 
     /// A step whose γ is exactly zero (the shift hits `dₘ`) takes the guarded form
