@@ -343,6 +343,13 @@ mod tests {
             e1[7] = junk;
             assert_eq!(root_free_ql(&mut d1, &mut e1), Ok(sweeps));
             assert_eq!(d1, d0);
+            // On a matrix that is scaled first, too: the scaling reads no scratch either.
+            let huge = 2f64.powi(400);
+            let mut d2: Vec<f64> = d.iter().map(|x| x * huge).collect();
+            let mut e22: Vec<f64> = e2.iter().map(|x| x * huge * huge).collect();
+            e22[7] = junk;
+            assert_eq!(root_free_ql(&mut d2, &mut e22), Ok(sweeps));
+            assert!(d2.iter().zip(&d0).all(|(a, b)| a / huge == *b), "{junk}");
         }
         let scale = 1e98;
         let (mut d2, mut e22): (Vec<f64>, Vec<f64>) = (
