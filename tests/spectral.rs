@@ -388,6 +388,17 @@ fn paired_z(pairs: &[(f64, f64)]) -> f64 {
     z_score(&d, 0.0)
 }
 
+/// A realization's metric, by name.
+type Metric = (&'static str, fn(&eventmimo::simulation::RunMetrics) -> f64);
+
+/// The closed-loop metrics the dense and spectral runs are compared in.
+const METRICS: [Metric; 4] = [
+    ("deviation", |m| m.mean_deviation),
+    ("input power", |m| m.mean_input_power),
+    ("transmissions", |m| m.transmissions as f64),
+    ("energy", |m| m.energy),
+];
+
 /// The slow test's question in the fast suite: the proposed scheme at 10 dB over 300 paired
 /// realizations has the same mean deviation, transmissions and energy with either sampling,
 /// within 4 standard errors (a check that the spectral loop transmits through the channel
@@ -411,13 +422,10 @@ fn a_few_hundred_realizations_agree_between_dense_and_spectral() {
             (a, b)
         })
         .collect();
-    type Metric = fn(&eventmimo::simulation::RunMetrics) -> f64;
-    let metrics: [(&str, Metric); 3] = [
-        ("deviation", |m| m.mean_deviation),
-        ("transmissions", |m| m.transmissions as f64),
-        ("energy", |m| m.energy),
-    ];
-    for (what, metric) in metrics {
+    for (what, metric) in METRICS
+        .into_iter()
+        .filter(|(what, _)| *what != "input power")
+    {
         let pairs: Vec<(f64, f64)> = runs.iter().map(|(a, b)| (metric(a), metric(b))).collect();
         let z = paired_z(&pairs);
         assert!(z.abs() < 4.0, "{what}: z = {z}");
@@ -453,14 +461,7 @@ fn closed_loop_metrics_agree_between_dense_and_spectral() {
                     (a, b)
                 })
                 .collect();
-            type Metric = fn(&eventmimo::simulation::RunMetrics) -> f64;
-            let metrics: [(&str, Metric); 4] = [
-                ("deviation", |m| m.mean_deviation),
-                ("input power", |m| m.mean_input_power),
-                ("transmissions", |m| m.transmissions as f64),
-                ("energy", |m| m.energy),
-            ];
-            for (what, metric) in metrics {
+            for (what, metric) in METRICS {
                 let pairs: Vec<(f64, f64)> =
                     runs.iter().map(|(a, b)| (metric(a), metric(b))).collect();
                 let z = paired_z(&pairs);

@@ -158,6 +158,17 @@ mod tests {
     use crate::linalg::tridiagonal_eigen;
     use nalgebra::DMatrix;
 
+    /// Uniform numbers in [0, 1) from a xorshift generator seeded with `seed`.
+    fn uniform(seed: u64) -> impl FnMut() -> f64 {
+        let mut s = seed;
+        move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
     fn sorted(mut v: Vec<f64>) -> Vec<f64> {
         v.sort_by(f64::total_cmp);
         v
@@ -186,13 +197,7 @@ mod tests {
     /// sweeps or fewer, and their sum is the trace.
     #[test]
     fn eigenvalues_agree_with_the_iteration_with_vectors() {
-        let mut s = 7u64;
-        let mut next = || {
-            s ^= s << 13;
-            s ^= s >> 7;
-            s ^= s << 17;
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = uniform(7);
         for case in 0..3000 {
             let n = 1 + case % 12;
             let grade: f64 = match case % 4 {
@@ -238,13 +243,8 @@ mod tests {
     /// of sweeps per eigenvalue.
     #[test]
     fn bidiagonal_squares_give_the_squared_singular_values() {
-        let mut s = 11u64;
-        let mut next = || {
-            s ^= s << 13;
-            s ^= s >> 7;
-            s ^= s << 17;
-            (s >> 11) as f64 / (1u64 << 53) as f64 + 0.01
-        };
+        let mut uniform = uniform(11);
+        let mut next = || uniform() + 0.01;
         let mut sweeps = 0;
         let cases = 500;
         for case in 0..cases {
@@ -395,13 +395,8 @@ mod tests {
     /// solver, to `O(ε‖T‖)`, from this iteration and from the QL iteration with vectors.
     #[test]
     fn every_scale_and_integer_matrices_agree_with_the_iteration_with_vectors() {
-        let mut s = 5u64;
-        let mut next = || {
-            s ^= s << 13;
-            s ^= s >> 7;
-            s ^= s << 17;
-            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut uniform = uniform(5);
+        let mut next = || uniform() - 0.5;
         let check = |d: Vec<f64>, e: Vec<f64>, what: &str| {
             let n = d.len();
             // nalgebra's dense symmetric solver: another algorithm, the independent truth.
