@@ -33,6 +33,7 @@ pub mod cluster;
 pub mod control;
 pub mod estimation;
 pub mod experiments;
+pub mod formation;
 pub mod linalg;
 pub mod link;
 pub mod model;

@@ -204,6 +204,8 @@ mod tests {
                 mean_input_power: 0.0,
                 energy: 0.0,
                 lost: 0,
+                followers: Vec::new(),
+                iterations: 0,
             })
             .collect()
     }

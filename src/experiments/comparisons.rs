@@ -38,6 +38,9 @@ pub struct ComparedPoint {
     pub input_power: Margin,
     /// Both schemes' intervals `ΔT/T_s` (better, than).
     pub intervals: (Option<f64>, Option<f64>),
+    /// In a formation's sweep, the margin of the worst follower's `e_iᵀPe_i` per
+    /// realization (SPEC 12); `None` otherwise.
+    pub worst_deviation: Option<Margin>,
 }
 
 /// A comparison answered.
@@ -107,6 +110,12 @@ impl Comparison {
             capitalise(&part("eᵀPe", |p| &p.deviation)),
             capitalise(&part("‖u_F‖²", |p| &p.input_power)),
         );
+        if self.points.iter().all(|p| p.worst_deviation.is_some()) && !self.points.is_empty() {
+            let worst = part("worst-follower eᵀPe", |p| {
+                p.worst_deviation.as_ref().expect("checked above")
+            });
+            text.push_str(&format!(" {}.", capitalise(&worst)));
+        }
         // Over a sweep of three points or more, how the advantage moves from end to end.
         if let [first, .., last] = self.points.as_slice()
             && self.points.len() >= 3
@@ -239,6 +248,12 @@ pub fn evaluate(experiment: &Experiment, results: &[SweepResult]) -> Vec<Compari
                         deviation: margin(better, than, |m| m.mean_deviation),
                         input_power: margin(better, than, |m| m.mean_input_power),
                         intervals: (better.interval_slots(), than.interval_slots()),
+                        worst_deviation: sweep
+                            .points
+                            .iter()
+                            .flat_map(|q| &q.schemes)
+                            .any(|s| s.worst.is_some())
+                            .then(|| margin(better, than, |m| m.worst().0)),
                     }
                 })
                 .collect();
@@ -270,6 +285,8 @@ mod tests {
                 mean_input_power: 2.0 * d,
                 energy: 0.0,
                 lost: 0,
+                followers: Vec::new(),
+                iterations: 0,
             })
             .collect();
         let mut acc = Accumulator::default();
@@ -286,6 +303,8 @@ mod tests {
             configured_interval: None,
             calibration: None,
             realizations,
+            followers: Vec::new(),
+            worst: None,
         }
     }
 

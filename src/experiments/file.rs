@@ -77,6 +77,9 @@ pub struct ExperimentFile {
     /// The leader's path and initial states.
     #[serde(default)]
     pub scenario: Scenario,
+    /// A formation of followers (SPEC 12); absent means the paper's single follower.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub formation: Option<FormationSection>,
     /// The schemes compared at every point, in order.
     #[serde(rename = "scheme")]
     pub schemes: Vec<SchemeSection>,
@@ -342,6 +345,77 @@ impl Default for LinkSection {
     }
 }
 
+/// A formation as written (SPEC 12): its followers, of which the first `count` fly.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct FormationSection {
+    /// How many of the listed followers fly, the first ones (default: all); a sweep varies
+    /// it as `formation.count`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub count: Option<usize>,
+    /// The followers, in order.
+    #[serde(rename = "follower", default)]
+    pub followers: Vec<FollowerSection>,
+}
+
+/// One follower as written.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct FollowerSection {
+    /// `s̄_i` as `[s_x, s_y]` in metres, or all 8 entries.
+    pub offset: Vec<f64>,
+    /// `N_{F,i}` (default: `link.follower_antennas`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub antennas: Option<usize>,
+    /// Receiver noise relative to the point's, in dB (default 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise_db: Option<f64>,
+}
+
+impl FormationSection {
+    /// The flying followers, checked, with follower i on stream index i.
+    fn resolve(
+        &self,
+        model: &Model,
+        link: &LinkParams,
+    ) -> Result<crate::formation::Formation, ExperimentError> {
+        let listed = self.followers.len();
+        let count = self.count.unwrap_or(listed);
+        if count == 0 {
+            return Err(field_error(
+                "formation.count",
+                "must be at least 1: a formation without followers has nobody to control",
+            ));
+        }
+        if count > listed {
+            return Err(field_error(
+                "formation.count",
+                format!("is {count}, but only {listed} followers are listed"),
+            ));
+        }
+        let mut followers = Vec::with_capacity(count);
+        for (i, f) in self.followers.iter().take(count).enumerate() {
+            let offset = crate::formation::offset_from(&f.offset).ok_or_else(|| {
+                field_error(
+                    format!("formation.follower[{i}].offset"),
+                    format!(
+                        "must be [s_x, s_y] or {STATE_DIM} entries, has {}",
+                        f.offset.len()
+                    ),
+                )
+            })?;
+            followers.push(crate::formation::Follower {
+                offset,
+                antennas: f.antennas.unwrap_or(link.follower_antennas),
+                noise_db: f.noise_db.unwrap_or(0.0),
+                stream: i as u32,
+            });
+        }
+        crate::formation::Formation::new(model, followers, crate::simulation::MAX_ANTENNAS)
+            .map_err(|e| ExperimentError::Config(ConfigError::Formation(e)))
+    }
+}
+
 /// Which trigger a scheme uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -524,6 +598,7 @@ impl ExperimentFile {
             link,
             channel,
             scenario,
+            formation,
         } = self.resolve_environment()?;
         let schemes = self.resolve_schemes()?;
         let sweeps = self.resolve_sweeps()?;
@@ -557,6 +632,7 @@ impl ExperimentFile {
             link,
             channel,
             scenario,
+            formation,
             schemes,
             sweeps,
             trajectory,
@@ -565,6 +641,7 @@ impl ExperimentFile {
             file: self.clone(),
         };
         check_references(&experiment)?;
+        check_formation_precoders(&experiment)?;
         Ok(experiment)
     }
 
@@ -580,13 +657,27 @@ impl ExperimentFile {
             snr_db: 0.0,
             sampling: self.link.sampling,
         };
-        let config = crate::simulation::SimConfig::new(model, link, self.scenario)?
+        let mut config = crate::simulation::SimConfig::new(model, link, self.scenario)?
             .with_channel(self.channel)?;
+        let mut link = link;
+        if let Some(section) = &self.formation {
+            let formation = section.resolve(&config.model, &link)?;
+            if formation.is_single() {
+                // One follower is the paper's system: its offset and antennas, no formation.
+                link.follower_antennas = formation.followers()[0].antennas;
+                config.model = formation.models()[0].clone();
+                config.link = link;
+            } else {
+                config.formation = Some(Arc::new(formation));
+            }
+            config.validate()?;
+        }
         Ok(Environment {
             model: config.model,
             link,
             channel: self.channel,
             scenario: self.scenario,
+            formation: config.formation,
         })
     }
 
@@ -854,7 +945,12 @@ impl ExperimentFile {
         for (i, f) in list.iter().enumerate() {
             let at = |x: &str| format!("figure[{i}].{x}");
             check_name(&at("name"), &f.name)?;
-            if out.iter().any(|o| o.name == f.name) || f.name == super::TRAJECTORY_FIGURE {
+            let reserved = [
+                super::TRAJECTORY_FIGURE,
+                "formation_trajectory_sx",
+                "formation_trajectory_sy",
+            ];
+            if out.iter().any(|o| o.name == f.name) || reserved.contains(&f.name.as_str()) {
                 return Err(field_error(
                     at("name"),
                     format!("\"{}\" is used twice or reserved", f.name),
@@ -999,6 +1095,34 @@ fn check_references(experiment: &Experiment) -> Result<(), ExperimentError> {
             return Err(field_error(
                 format!("sweep[{k}].match_interval"),
                 "no other event-, threshold- or estimation-error-triggered scheme to calibrate",
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// A formation of several followers takes the multicast precoders only (SPEC 12): checked
+/// at every point where one flies, naming the scheme.
+fn check_formation_precoders(experiment: &Experiment) -> Result<(), ExperimentError> {
+    let several = experiment.formation.is_some()
+        || experiment
+            .sweeps
+            .iter()
+            .flat_map(|s| &s.environments)
+            .any(|e| e.formation.is_some());
+    if !several {
+        return Ok(());
+    }
+    for (i, s) in experiment.schemes.iter().enumerate() {
+        use crate::simulation::PrecoderKind as K;
+        if !matches!(s.precoder, K::Neediest | K::SumTrace | K::WaterFilling) {
+            return Err(field_error(
+                format!("scheme[{i}].precoder"),
+                format!(
+                    "\"{}\" serves one follower; a formation of several takes neediest, \
+                     sum_trace or water_filling (on the stacked channel)",
+                    s.precoder.name()
+                ),
             ));
         }
     }

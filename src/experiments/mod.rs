@@ -29,9 +29,9 @@ pub mod units;
 pub use describe::describe;
 pub use file::{ExperimentError, ExperimentFile};
 pub use monte_carlo::{
-    FailedRealization, NoStore, PointResult, PointStore, Progress, Replay, RunError, RunFailure,
-    SchemeResult, SweepResult, Trace, TracedRun, point_key, resolve_scheme, run_point, run_sweep,
-    run_traced, run_trajectory,
+    FailedRealization, FollowerRow, FollowerSummary, NoStore, PointResult, PointStore, Progress,
+    Replay, RunError, RunFailure, SchemeResult, SweepResult, Trace, TracedRun, point_key,
+    resolve_scheme, run_point, run_sweep, run_traced, run_trajectory,
 };
 pub use spec::{
     ComparisonSpec, Environment, FigureSpec, FigureX, FigureY, IntervalSpec, Matching, Point,
@@ -66,6 +66,8 @@ pub struct Experiment {
     pub channel: ChannelParams,
     /// The leader's path.
     pub scenario: Scenario,
+    /// The formation (SPEC 12); `None`: one follower.
+    pub formation: Option<std::sync::Arc<crate::formation::Formation>>,
     /// The schemes, in order.
     pub schemes: Vec<SchemeSpec>,
     /// The sweeps.

@@ -144,6 +144,53 @@ pub struct SchemeResult {
     /// paired comparisons of [`super::claims`] need them, because all schemes of a
     /// realization share its plant noise and channels.
     pub realizations: Vec<RunMetrics>,
+    /// A formation's followers, each one's statistics over the realizations (SPEC 12);
+    /// empty for one follower.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub followers: Vec<FollowerSummary>,
+    /// The statistics of each realization's worst follower (its largest `e_iᵀPe_i`, and
+    /// largest `‖u_{F,i}‖²`), for a formation.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub worst: Option<FollowerSummary>,
+}
+
+/// One follower's (or the worst follower's) statistics over the realizations of a point.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FollowerSummary {
+    /// Per-realization mean `e_iᵀPe_i`.
+    pub deviation: Summary,
+    /// Per-realization mean `‖u_{F,i}‖²`.
+    pub input_power: Summary,
+}
+
+/// Which follower a row of a formation's sweep table describes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FollowerRow {
+    /// The mean over the followers (the scheme's own statistics).
+    Mean,
+    /// The worst follower of each realization.
+    Worst,
+    /// Follower i (0-based).
+    Index(usize),
+}
+
+impl SchemeResult {
+    /// The deviation and input-power statistics of `row`; one follower's own for every row
+    /// without a formation.
+    pub fn follower_metrics(&self, row: FollowerRow) -> (&Summary, &Summary) {
+        let own = (&self.deviation, &self.input_power);
+        match row {
+            FollowerRow::Mean => own,
+            FollowerRow::Worst => self
+                .worst
+                .as_ref()
+                .map_or(own, |w| (&w.deviation, &w.input_power)),
+            FollowerRow::Index(i) => self
+                .followers
+                .get(i)
+                .map_or(own, |f| (&f.deviation, &f.input_power)),
+        }
+    }
 }
 
 impl SchemeResult {
@@ -159,6 +206,8 @@ impl SchemeResult {
         let summary = |s: &Summary| Some((s.mean, s.ci95, Some(s.median)));
         match y {
             FigureY::Deviation => summary(&self.deviation),
+            FigureY::WorstDeviation => summary(self.follower_metrics(FollowerRow::Worst).0),
+            FigureY::WorstInputPower => summary(self.follower_metrics(FollowerRow::Worst).1),
             FigureY::InputPower => summary(&self.input_power),
             FigureY::Energy => summary(&self.energy),
             FigureY::IntervalSlots => self.interval_slots().map(|v| (v, None, None)),
@@ -193,6 +242,9 @@ pub struct Trace {
     pub scheme: String,
     /// Its slots.
     pub records: Vec<SlotRecord>,
+    /// A formation's followers: each one's state `x_{F,i}` per slot (SPEC 12); empty for
+    /// one follower, whose states are in the records.
+    pub followers: Vec<Vec<crate::plant::StateVector>>,
 }
 
 /// Where finished points are kept between runs (the run record of an output folder), so
@@ -458,9 +510,10 @@ fn traced(
         let trace = Trace {
             scheme: scheme_spec.name.clone(),
             records: run.trace.unwrap_or_default(),
+            followers: run.followers.into_iter().map(|f| f.states).collect(),
         };
         runs[index] = Some(TracedRun {
-            metrics: run.metrics,
+            metrics: run.metrics.clone(),
             trace,
             scheme,
         });
@@ -568,13 +621,14 @@ pub(super) fn config_at(
     p: &Point,
     environment: Option<&Arc<Environment>>,
 ) -> SimConfig {
-    let (model, link, channel, scenario) = match environment {
-        Some(e) => (&e.model, e.link, e.channel, e.scenario),
+    let (model, link, channel, scenario, formation) = match environment {
+        Some(e) => (&e.model, e.link, e.channel, e.scenario, &e.formation),
         None => (
             &experiment.model,
             experiment.link,
             experiment.channel,
             experiment.scenario,
+            &experiment.formation,
         ),
     };
     SimConfig {
@@ -586,6 +640,7 @@ pub(super) fn config_at(
         channel,
         scenario,
         cancel: Default::default(),
+        formation: formation.clone(),
     }
 }
 
@@ -617,6 +672,28 @@ pub(super) fn reduce(
         transmissions += m.transmissions;
     }
     let summary = |a: &Accumulator| a.summary().expect("runs ≥ 1");
+    // A formation's followers and its worst follower, per realization.
+    let count = metrics.iter().map(|m| m.followers.len()).max().unwrap_or(0);
+    let of = |values: &mut dyn Iterator<Item = (f64, f64)>| {
+        let (mut d, mut u) = (Accumulator::with_capacity(n), Accumulator::with_capacity(n));
+        for (x, y) in values {
+            d.push(x);
+            u.push(y);
+        }
+        FollowerSummary {
+            deviation: summary(&d),
+            input_power: summary(&u),
+        }
+    };
+    let followers: Vec<FollowerSummary> = (0..count)
+        .map(|i| {
+            of(&mut metrics.iter().map(|m| {
+                let f = m.per_follower()[i.min(m.per_follower().len() - 1)];
+                (f.mean_deviation, f.mean_input_power)
+            }))
+        })
+        .collect();
+    let worst = (count > 0).then(|| of(&mut metrics.iter().map(RunMetrics::worst)));
     SchemeResult {
         scheme: spec.name.clone(),
         runs: n as u64,
@@ -628,5 +705,7 @@ pub(super) fn reduce(
         configured_interval: periodic_interval(scheme),
         calibration,
         realizations: metrics.to_vec(),
+        followers,
+        worst,
     }
 }

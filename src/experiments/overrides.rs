@@ -11,7 +11,7 @@ use super::file::ExperimentFile;
 
 /// The sections whose fields a sweep or an override may set: what a point's environment is
 /// made of. (`name`, `seed`, `runs`, schemes and sweeps are the experiment, not a point.)
-pub const SETTABLE_SECTIONS: [&str; 4] = ["model", "link", "channel", "scenario"];
+pub const SETTABLE_SECTIONS: [&str; 5] = ["model", "link", "channel", "scenario", "formation"];
 
 fn error(path: &str, message: impl Into<String>) -> ExperimentError {
     ExperimentError::Field {

@@ -138,6 +138,9 @@ pub struct Environment {
     pub channel: ChannelParams,
     /// The leader's path.
     pub scenario: Scenario,
+    /// The formation's followers (SPEC 12); `None` is one follower, folded into the model's
+    /// offset and the link's `follower_antennas`.
+    pub formation: Option<std::sync::Arc<crate::formation::Formation>>,
 }
 
 /// A named list of points.
@@ -205,6 +208,10 @@ pub enum FigureY {
     IntervalSlots,
     /// Mean radiated energy per realization.
     Energy,
+    /// A formation's worst follower per realization: mean of its `e_iᵀPe_i` (SPEC 12).
+    WorstDeviation,
+    /// A formation's worst follower per realization: mean of its `‖u_{F,i}‖²`.
+    WorstInputPower,
 }
 
 impl FigureX {
@@ -238,6 +245,8 @@ impl FigureY {
             FigureY::InputPower => "input_power",
             FigureY::IntervalSlots => "interval_slots",
             FigureY::Energy => "energy",
+            FigureY::WorstDeviation => "worst_deviation",
+            FigureY::WorstInputPower => "worst_input_power",
         }
     }
 
@@ -248,6 +257,8 @@ impl FigureY {
             FigureY::InputPower => "input_power",
             FigureY::IntervalSlots => "interval",
             FigureY::Energy => "energy",
+            FigureY::WorstDeviation => "worst_deviation",
+            FigureY::WorstInputPower => "worst_input_power",
         }
     }
 }

@@ -45,46 +45,74 @@ pub struct Column {
     pub values: ColumnValues,
 }
 
+/// The column a formation's sweep gains (SPEC 12): which follower a row describes —
+/// `mean` (the mean over the followers), `worst` (each realization's worst follower) or the
+/// follower's number from 1. Sweeps whose points all have one follower keep
+/// [`SWEEP_HEADER`] exactly.
+pub const FOLLOWER_COLUMN: &str = "follower";
+
 /// The columns of a sweep table, one row per (point, scheme): the statistics of SPEC 9.
 /// `energy` is the mean radiated energy per realization. A sweep over other fields adds a
 /// column per field with the point's value, and one with calibrated thresholds the
-/// `calibrated_l_max` column.
+/// `calibrated_l_max` column. A sweep with a formation of several followers has, per
+/// (point, scheme), the rows `mean`, `worst`, `1` … `N` of the [`FOLLOWER_COLUMN`]: their
+/// deviation and input-power statistics are that follower's, the other columns the scheme's
+/// (one broadcast serves all).
 pub fn sweep_columns(sweep: &SweepResult) -> Vec<Column> {
-    let rows: Vec<(
-        &crate::experiments::Point,
-        &crate::experiments::SchemeResult,
-    )> = sweep
+    use crate::experiments::{FollowerRow, Point, SchemeResult};
+    let formation = sweep
+        .points
+        .iter()
+        .flat_map(|p| &p.schemes)
+        .any(|s| s.worst.is_some());
+    let rows: Vec<(&Point, &SchemeResult, FollowerRow)> = sweep
         .points
         .iter()
         .flat_map(|p| p.schemes.iter().map(move |s| (&p.point, s)))
+        .flat_map(|(p, s)| {
+            let who: Vec<FollowerRow> = if formation {
+                [FollowerRow::Mean, FollowerRow::Worst]
+                    .into_iter()
+                    .chain((0..s.followers.len().max(1)).map(FollowerRow::Index))
+                    .collect()
+            } else {
+                vec![FollowerRow::Mean]
+            };
+            who.into_iter().map(move |w| (p, s, w))
+        })
         .collect();
-    let text = |f: &dyn Fn(&crate::experiments::SchemeResult) -> String| {
-        ColumnValues::Text(rows.iter().map(|(_, s)| f(s)).collect())
+    let text = |f: &dyn Fn(&SchemeResult, FollowerRow) -> String| {
+        ColumnValues::Text(rows.iter().map(|(_, s, w)| f(s, *w)).collect())
     };
-    let int = |f: &dyn Fn(&crate::experiments::SchemeResult) -> u64| {
-        ColumnValues::Integer(rows.iter().map(|(_, s)| f(s)).collect())
+    let int = |f: &dyn Fn(&SchemeResult) -> u64| {
+        ColumnValues::Integer(rows.iter().map(|(_, s, _)| f(s)).collect())
     };
-    let num = |f: &dyn Fn(
-        &crate::experiments::Point,
-        &crate::experiments::SchemeResult,
-    ) -> Option<f64>| {
-        ColumnValues::Number(rows.iter().map(|(p, s)| f(p, s)).collect())
+    let num = |f: &dyn Fn(&Point, &SchemeResult) -> Option<f64>| {
+        ColumnValues::Number(rows.iter().map(|(p, s, _)| f(p, s)).collect())
+    };
+    // The deviation (0) or input-power (1) statistics of a row's follower.
+    let stat = |which: usize, f: &dyn Fn(&crate::experiments::stats::Summary) -> Option<f64>| {
+        ColumnValues::Number(
+            rows.iter()
+                .map(|(_, s, w)| {
+                    let (d, u) = s.follower_metrics(*w);
+                    f(if which == 0 { d } else { u })
+                })
+                .collect(),
+        )
     };
     let mut columns = vec![
-        ("scheme", text(&|s| s.scheme.clone())),
+        ("scheme", text(&|s, _| s.scheme.clone())),
         ("snr_db", num(&|p, _| Some(p.snr_db))),
         ("l_max", num(&|p, _| Some(p.l_max))),
         ("runs", int(&|s| s.runs)),
         ("slots", int(&|s| s.slots)),
-        ("deviation_mean", num(&|_, s| Some(s.deviation.mean))),
-        ("deviation_ci95", num(&|_, s| s.deviation.ci95)),
-        ("deviation_median", num(&|_, s| Some(s.deviation.median))),
-        ("input_power_mean", num(&|_, s| Some(s.input_power.mean))),
-        ("input_power_ci95", num(&|_, s| s.input_power.ci95)),
-        (
-            "input_power_median",
-            num(&|_, s| Some(s.input_power.median)),
-        ),
+        ("deviation_mean", stat(0, &|x| Some(x.mean))),
+        ("deviation_ci95", stat(0, &|x| x.ci95)),
+        ("deviation_median", stat(0, &|x| Some(x.median))),
+        ("input_power_mean", stat(1, &|x| Some(x.mean))),
+        ("input_power_ci95", stat(1, &|x| x.ci95)),
+        ("input_power_median", stat(1, &|x| Some(x.median))),
         ("interval_slots", num(&|_, s| s.interval_slots())),
         ("transmissions", int(&|s| s.transmissions)),
         ("energy", num(&|_, s| Some(s.energy.mean))),
@@ -102,10 +130,20 @@ pub fn sweep_columns(sweep: &SweepResult) -> Vec<Column> {
             values: num(&|p, _| Some(p.values[i])),
         });
     }
-    if rows.iter().any(|(_, s)| s.calibration.is_some()) {
+    if rows.iter().any(|(_, s, _)| s.calibration.is_some()) {
         columns.push(Column {
             name: CALIBRATED_COLUMN.into(),
             values: num(&|_, s| s.calibration.as_ref().map(|c| c.l_max)),
+        });
+    }
+    if formation {
+        columns.push(Column {
+            name: FOLLOWER_COLUMN.into(),
+            values: text(&|_, w| match w {
+                FollowerRow::Mean => "mean".into(),
+                FollowerRow::Worst => "worst".into(),
+                FollowerRow::Index(i) => (i + 1).to_string(),
+            }),
         });
     }
     columns
@@ -118,7 +156,10 @@ pub fn sweep_table(sweep: &SweepResult) -> String {
     let header: Vec<&str> = columns.iter().map(|c| c.name.as_str()).collect();
     let mut out = header.join(",");
     out.push('\n');
-    let rows = sweep.points.iter().map(|p| p.schemes.len()).sum::<usize>();
+    let rows = match &columns[0].values {
+        ColumnValues::Text(v) => v.len(),
+        _ => unreachable!("the first column is the scheme"),
+    };
     for row in 0..rows {
         for (i, column) in columns.iter().enumerate() {
             if i > 0 {
@@ -157,6 +198,41 @@ pub fn trajectory_table(traces: &[Trace]) -> String {
         }
     }
     out
+}
+
+/// The header of `formation_trajectory.csv`.
+pub const FORMATION_TRAJECTORY_HEADER: &str =
+    "scheme,slot,time_s,follower,leader_sx,leader_sy,follower_sx,follower_sy,transmitted";
+
+/// A formation's traced realization (SPEC 12): every follower's `s_x` and `s_y` per slot
+/// beside the leader's, numbered from 1, so that a reader sees the formation keep its
+/// shape; `None` when no trace has followers.
+pub fn formation_trajectory_table(traces: &[Trace]) -> Option<String> {
+    if traces.iter().all(|t| t.followers.is_empty()) {
+        return None;
+    }
+    let mut out = String::from(FORMATION_TRAJECTORY_HEADER);
+    out.push('\n');
+    for trace in traces {
+        for (i, states) in trace.followers.iter().enumerate() {
+            for (r, x) in trace.records.iter().zip(states) {
+                let _ = writeln!(
+                    out,
+                    "{},{},{},{},{},{},{},{},{}",
+                    trace.scheme,
+                    r.slot,
+                    r.time,
+                    i + 1,
+                    r.leader[index::S_X],
+                    r.leader[index::S_Y],
+                    x[index::S_X],
+                    x[index::S_Y],
+                    u8::from(r.transmitted)
+                );
+            }
+        }
+    }
+    Some(out)
 }
 
 /// The states' names in the trace columns (the paper's ordering, Sec. II-D).

@@ -112,6 +112,14 @@ fn labels(x: FigureX, y: FigureY, fields: &[String]) -> [String; 4] {
         FigureY::InputPower => ("‖u_F‖²", "$\\| \\mathbf{u}_\\mathrm{F} \\|^2$"),
         FigureY::IntervalSlots => ("ΔT/Ts", "$\\Delta T/T_\\mathrm{s}$"),
         FigureY::Energy => ("radiated energy", "radiated energy"),
+        FigureY::WorstDeviation => (
+            "worst follower's eᵀPe",
+            "worst follower's $\\mathbf{e}_i^T \\mathbf{P} \\mathbf{e}_i$",
+        ),
+        FigureY::WorstInputPower => (
+            "worst follower's ‖u_F‖²",
+            "worst follower's $\\| \\mathbf{u}_{\\mathrm{F},i} \\|^2$",
+        ),
     };
     [xl, yl.into(), xt, yt.into()]
 }
@@ -214,6 +222,48 @@ pub fn trajectory_figure(name: &str, traces: &[Trace]) -> Figure {
         y_label_tex: "$s_y$ (m)".into(),
         series,
     }
+}
+
+/// A formation's traced realization under its first scheme (SPEC 12): the leader's and
+/// every follower's position `state` (`index::S_X` or `index::S_Y`) over time, so that the
+/// formation's shape shows as parallel lines; `None` without followers.
+pub fn formation_trajectory_figure(name: &str, traces: &[Trace], state: usize) -> Option<Figure> {
+    let trace = traces.iter().find(|t| !t.followers.is_empty())?;
+    let axis = if state == index::S_X { "x" } else { "y" };
+    let mut series = vec![Series {
+        label: "leader".into(),
+        color: LEADER_COLOUR,
+        kind: SeriesKind::Mean,
+        points: trace
+            .records
+            .iter()
+            .map(|r| (r.time, r.leader[state], None))
+            .collect(),
+    }];
+    for (i, states) in trace.followers.iter().enumerate() {
+        series.push(Series {
+            label: format!("follower {}", i + 1),
+            color: i,
+            kind: SeriesKind::Mean,
+            points: trace
+                .records
+                .iter()
+                .zip(states)
+                .map(|(r, x)| (r.time, x[state], None))
+                .collect(),
+        });
+    }
+    Some(Figure {
+        name: name.into(),
+        x_label: "time (s)".into(),
+        y_label: format!("s_{axis} (m), {}", trace.scheme),
+        x_label_tex: "time (s)".into(),
+        y_label_tex: format!(
+            "$s_{axis}$ (m), \\texttt{{{}}}",
+            trace.scheme.replace('_', "\\_")
+        ),
+        series,
+    })
 }
 
 /// The axes' ranges: the data padded by 4%, and whether the vertical axis is logarithmic.

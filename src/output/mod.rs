@@ -136,6 +136,9 @@ pub fn write_all(
             "trajectory.csv".into(),
             csv::trajectory_table(traces).as_bytes(),
         )?;
+        if let Some(table) = csv::formation_trajectory_table(traces) {
+            put("formation_trajectory.csv".into(), table.as_bytes())?;
+        }
     }
     put(
         "report.md".into(),
@@ -151,6 +154,12 @@ pub fn write_all(
         .collect();
     if let Some(traces) = &results.trajectory {
         figures.push(figures::trajectory_figure(TRAJECTORY_FIGURE, traces));
+        for (name, state) in [
+            ("formation_trajectory_sy", crate::plant::index::S_Y),
+            ("formation_trajectory_sx", crate::plant::index::S_X),
+        ] {
+            figures.extend(figures::formation_trajectory_figure(name, traces, state));
+        }
     }
     for fig in &figures {
         figures::write_figure(dir, fig)?;

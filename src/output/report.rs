@@ -166,10 +166,19 @@ fn write_comparisons(t: &mut String, experiment: &Experiment, results: &[SweepRe
         for c in answered.iter().filter(|c| c.section == section) {
             let _ = writeln!(t, "### {}\n", c.question);
             let _ = writeln!(t, "{}\n", c.summary());
+            let formation = c.points.iter().all(|p| p.worst_deviation.is_some());
             let _ = writeln!(
                 t,
-                "| sweep `{}` | ΔT/Ts `{}` / `{}` | eᵀPe margin | | ‖u_F‖² margin | |\n|---|---|---|---|---|---|",
-                c.sweep, c.better, c.than
+                "| sweep `{}` | ΔT/Ts `{}` / `{}` | eᵀPe margin | | ‖u_F‖² margin | |{}\n|---|---|---|---|---|---|{}",
+                c.sweep,
+                c.better,
+                c.than,
+                if formation {
+                    " worst follower's eᵀPe margin | |"
+                } else {
+                    ""
+                },
+                if formation { "---|---|" } else { "" }
             );
             let interval = |v: Option<f64>| v.map_or("—".into(), |v| format!("{v:.2}"));
             let margin = |m: &comparisons::Margin| {
@@ -181,9 +190,13 @@ fn write_comparisons(t: &mut String, experiment: &Experiment, results: &[SweepRe
                 )
             };
             for p in &c.points {
+                let worst = match (&p.worst_deviation, formation) {
+                    (Some(w), true) => format!(" {} | {} |", margin(w), outcome_word(w.outcome)),
+                    _ => String::new(),
+                };
                 let _ = writeln!(
                     t,
-                    "| {} | {} / {} | {} | {} | {} | {} |",
+                    "| {} | {} / {} | {} | {} | {} | {} |{worst}",
                     p.at,
                     interval(p.intervals.0),
                     interval(p.intervals.1),

@@ -41,6 +41,7 @@ mod equal_power;
 pub mod external;
 mod lyapunov_drift;
 mod modes;
+pub mod multicast;
 mod water_filling;
 mod water_filling_aligned;
 mod water_level;

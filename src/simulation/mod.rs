@@ -23,6 +23,7 @@
 //! built-in parts); a precoder, trigger or channel model of one's own reaches it through
 //! [`simulate_with`], with the same metrics and trace.
 
+mod formation_loop;
 mod scheme;
 mod slot_loop;
 
@@ -30,6 +31,7 @@ pub use crate::streams::RealizationSeed;
 pub use scheme::{AnyTrigger, PrecoderKind, Scheme, TriggerPolicy};
 
 use crate::estimation::EstimationError;
+use crate::formation::{Follower, Formation, FormationError};
 use crate::link::{self, ChannelError, ChannelModel, ChannelParams, RayleighFading, Sampling};
 use crate::model::Model;
 use crate::plant::{StateMatrix, StateVector};
@@ -153,6 +155,9 @@ pub enum ConfigError {
     /// A link-model parameter is out of range.
     #[error(transparent)]
     Channel(#[from] ChannelError),
+    /// A follower of a formation is out of range (SPEC 12).
+    #[error(transparent)]
+    Formation(#[from] FormationError),
 }
 
 /// A caller's request to stop, shared with the realizations it started (SPEC 14: a
@@ -192,6 +197,9 @@ pub struct SimConfig {
     pub scenario: Scenario,
     /// Whether to stop early ([`SimError::Cancelled`]); never, by default.
     pub cancel: Cancel,
+    /// The followers of a formation (SPEC 12); `None` is the paper's single follower, with
+    /// the model's offset and the link's `follower_antennas`.
+    pub formation: Option<std::sync::Arc<Formation>>,
 }
 
 impl SimConfig {
@@ -203,6 +211,19 @@ impl SimConfig {
             channel: ChannelParams::default(),
             scenario,
             cancel: Cancel::default(),
+            formation: None,
+        };
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// The same configuration with a formation of `followers` (SPEC 12), each checked and
+    /// given its own model ([`Formation::new`]).
+    pub fn with_followers(self, followers: Vec<Follower>) -> Result<Self, ConfigError> {
+        let formation = Formation::new(&self.model, followers, MAX_ANTENNAS)?;
+        let config = Self {
+            formation: Some(std::sync::Arc::new(formation)),
+            ..self
         };
         config.validate()?;
         Ok(config)
@@ -230,6 +251,16 @@ impl SimConfig {
             return Err(ConfigError::Link {
                 field: "sampling",
                 message: reason,
+            });
+        }
+        if self.link.sampling == Sampling::Spectral
+            && self.formation.as_ref().is_some_and(|f| !f.is_single())
+        {
+            return Err(ConfigError::Link {
+                field: "sampling",
+                message: "spectral sampling stands for one follower's channel; a formation of \
+                          several needs sampling = \"dense\""
+                    .into(),
             });
         }
         self.scenario.validate()?;
@@ -335,7 +366,7 @@ pub struct SlotRecord {
 }
 
 /// The metrics of one realization (SPEC 9).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunMetrics {
     /// Slots simulated.
     pub slots: u64,
@@ -351,10 +382,40 @@ pub struct RunMetrics {
     /// spend their energy.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub lost: u64,
+    /// A formation's followers, each with its own means (SPEC 12); empty for the paper's
+    /// single follower, whose means are the two above. With followers, the two above are
+    /// their mean over the followers.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub followers: Vec<FollowerMetrics>,
+    /// Steps of a local multicast method over all transmissions (`sum_trace`; 0 otherwise).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub iterations: u64,
 }
 
 fn is_zero(n: &u64) -> bool {
     *n == 0
+}
+
+/// One follower's metrics in a formation (SPEC 9 per follower, SPEC 12).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FollowerMetrics {
+    /// Mean over slots of `e_iᵀPe_i`.
+    pub mean_deviation: f64,
+    /// Mean over slots of `‖u_{F,i}‖²`.
+    pub mean_input_power: f64,
+}
+
+/// One follower's end of a formation run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FollowerOutcome {
+    /// Its metrics.
+    pub metrics: FollowerMetrics,
+    /// Its filter's covariance after the last slot's prediction.
+    pub final_covariance: StateMatrix,
+    /// Its filter's estimate of the leader then.
+    pub final_estimate: StateVector,
+    /// Its state `x_{F,i}` per slot, in a traced run (empty otherwise).
+    pub states: Vec<StateVector>,
 }
 
 impl RunMetrics {
@@ -362,6 +423,31 @@ impl RunMetrics {
     /// transmission.
     pub fn interval_slots(&self) -> Option<f64> {
         (self.transmissions > 0).then(|| self.slots as f64 / self.transmissions as f64)
+    }
+
+    /// Each follower's metrics: a formation's, or the single follower's own.
+    pub fn per_follower(&self) -> Vec<FollowerMetrics> {
+        if self.followers.is_empty() {
+            vec![FollowerMetrics {
+                mean_deviation: self.mean_deviation,
+                mean_input_power: self.mean_input_power,
+            }]
+        } else {
+            self.followers.clone()
+        }
+    }
+
+    /// The worst follower's `(deviation, input power)` of this realization: the largest of
+    /// each over the followers (the single follower's own without a formation).
+    pub fn worst(&self) -> (f64, f64) {
+        self.followers.iter().fold(
+            if self.followers.is_empty() {
+                (self.mean_deviation, self.mean_input_power)
+            } else {
+                (f64::NEG_INFINITY, f64::NEG_INFINITY)
+            },
+            |(d, u), f| (d.max(f.mean_deviation), u.max(f.mean_input_power)),
+        )
     }
 }
 
@@ -379,8 +465,12 @@ pub struct RunResult {
     /// The leader's true state at the same time: with the two above, one sample of the
     /// filter's error `x_L − x̂ ~ N(0, Σ)` where the filter's model holds (SPEC 5).
     pub final_leader: StateVector,
-    /// The per-slot trace (from [`simulate_with_trace`]).
+    /// The per-slot trace (from [`simulate_with_trace`]). In a formation, its follower,
+    /// estimate and drift are the first follower's, its `E[L]` the neediest follower's,
+    /// and its `eᵀPe` and `‖u_F‖²` the means over the followers.
     pub trace: Option<Vec<SlotRecord>>,
+    /// A formation's followers (SPEC 12), in order; empty for the paper's single follower.
+    pub followers: Vec<FollowerOutcome>,
 }
 
 /// Runs one realization of `scheme` and returns its metrics.
@@ -515,6 +605,14 @@ where
     C: ChannelModel<U8, U8> + ChannelModel<Dyn, Dyn>,
 {
     config.validate()?;
+    if config.formation.as_ref().is_some_and(|f| !f.is_single()) {
+        return Err(SimError::Config(ConfigError::Formation(FormationError {
+            field: "formation".into(),
+            message: "a formation of several followers runs the built-in schemes (simulate); \
+                      a precoder, trigger or channel model of one's own serves one follower"
+                .into(),
+        })));
+    }
     if trace {
         let buffer = trace_buffer(config);
         finish(dispatch(config, precoder, trigger, channel, seed, buffer)?)
@@ -528,10 +626,31 @@ fn run_scheme<R: Recorder>(
     config: &SimConfig,
     scheme: &Scheme,
     seed: RealizationSeed,
-    recorder: R,
+    mut recorder: R,
 ) -> Result<RunResult, SimError> {
     config.validate()?;
     let mut trigger = scheme.instantiate()?;
+    if let Some(formation) = &config.formation {
+        if formation.is_single() && scheme.precoder != PrecoderKind::SumTrace {
+            // One follower is the paper's system: its loop, with this follower's offset and
+            // antennas.
+            let single = SimConfig {
+                model: formation.models()[0].clone(),
+                link: LinkParams {
+                    follower_antennas: formation.followers()[0].antennas,
+                    ..config.link
+                },
+                formation: None,
+                ..config.clone()
+            };
+            return run_scheme(&single, scheme, seed, recorder);
+        }
+        let (metrics, last, followers) =
+            formation_loop::dispatch(config, formation, scheme, &trigger, seed, &mut recorder)?;
+        let mut result = finish((metrics, last, recorder))?;
+        result.followers = followers;
+        return Ok(result);
+    }
     let mut precoder = scheme.precoder;
     finish(dispatch(
         config,
@@ -557,5 +676,6 @@ fn finish<R: Recorder>(
         final_estimate: last.estimate,
         final_leader: last.leader,
         trace: recorder.into_trace(),
+        followers: Vec::new(),
     })
 }

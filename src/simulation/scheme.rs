@@ -6,6 +6,7 @@ use super::ConfigError;
 use crate::estimation::Prior;
 use crate::link::{ChannelMatrix, LinkAllocator, PrecoderMatrix};
 use crate::model::Model;
+use crate::precoding::multicast::SumTrace;
 use crate::precoding::{
     Allocation, EqualPower, LyapunovDrift, Precoder, PrecodingError, WaterFilling,
     WaterFillingAligned, WidelyLinear,
@@ -83,6 +84,11 @@ pub enum PrecoderKind {
     EqualPower,
     /// The baseline's capacity powers on F*'s pairing.
     WaterFillingAligned,
+    /// A formation's F* for its neediest firing follower (SPEC 12); with one follower, F*.
+    Neediest,
+    /// A formation's local minimum of `Σ_i tr Σ_{i,k|k}` from the best single-follower F*
+    /// (SPEC 12); with one follower, that method on its own trace.
+    SumTrace,
 }
 
 impl PrecoderKind {
@@ -94,6 +100,8 @@ impl PrecoderKind {
             PrecoderKind::WidelyLinear => "widely_linear",
             PrecoderKind::EqualPower => "equal_power",
             PrecoderKind::WaterFillingAligned => "water_filling_aligned",
+            PrecoderKind::Neediest => "neediest",
+            PrecoderKind::SumTrace => "sum_trace",
         }
     }
 }
@@ -211,11 +219,15 @@ where
             PrecoderKind::WaterFillingAligned => {
                 WaterFillingAligned.precode(h, prior, sigma2, p, f)
             }
+            // The neediest of one follower is that follower: F*.
+            PrecoderKind::Neediest => LyapunovDrift.precode(h, prior, sigma2, p, f),
+            PrecoderKind::SumTrace => SumTrace::default().precode(h, prior, sigma2, p, f),
         }
     }
 
-    /// Every built-in precoder has the form `V·M(Π, Σ)`.
+    /// Every closed-form built-in precoder has the form `V·M(Π, Σ)`; `sum_trace`'s local
+    /// method is not claimed to be.
     fn singular_value_form(&self) -> bool {
-        true
+        *self != PrecoderKind::SumTrace
     }
 }

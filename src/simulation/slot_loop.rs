@@ -378,6 +378,8 @@ where
         mean_input_power: sum_input / n,
         energy,
         lost: losses,
+        followers: Vec::new(),
+        iterations: 0,
     };
     Ok((
         metrics,
@@ -390,7 +392,7 @@ where
 }
 
 /// Draws `w = W^{1/2} ξ`, `ξ ~ N(0, I)` (SPEC 1's plant noise).
-fn plant_noise(root: &SparseMatrix, rng: &mut Xoshiro256PlusPlus) -> StateVector {
+pub(super) fn plant_noise(root: &SparseMatrix, rng: &mut Xoshiro256PlusPlus) -> StateVector {
     let xi = StateVector::from_fn(|_, _| StandardNormal.sample(rng));
     root.mul_vector(&xi)
 }

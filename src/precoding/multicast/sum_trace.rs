@@ -1,0 +1,226 @@
+//! `sum_trace`: minimise `Σ_i tr Σ_{i,k|k}` over the broadcast `F` under `tr(FᴴF) ≤ P`
+//! (SPEC 12), by a local method from the best single-follower F*.
+//!
+//! ```text
+//! start:  F₀ = argmin over i of objective(F*_i),  scaled onto ‖F‖² = P
+//! step:   g = ∇ − (Re⟨∇, F⟩/P) F                      (the gradient along the sphere)
+//!         F' = √P (F − αg)/‖F − αg‖,   accepted iff objective(F') ≤ objective(F) − c·α‖g‖²
+//! stop:   ‖g‖·√P ≤ tol·objective, no step of 2⁻⁴⁰α₀ decreases it, or the iteration limit
+//! ```
+//!
+//! More power never increases a posterior trace (`J` grows in the PSD order with the scale
+//! of `F`), so the optimum is on the sphere `‖F‖² = P`; the retraction keeps every iterate
+//! feasible. Every accepted step decreases the objective (Armijo's condition), so the result
+//! is never worse than its start, and the start is never worse than `neediest`'s F* (one of
+//! the candidates). The problem is not convex: the result is a stationary point near the
+//! start, not a certified global optimum (the tests compare it with random restarts).
+
+use super::objective::{posterior_trace, posterior_trace_gradient};
+use super::{Audience, Broadcast, MulticastPrecoder};
+use crate::estimation::{InformationMatrix, Prior};
+use crate::link::{C64, ChannelMatrix, LinkAllocator, PrecoderMatrix};
+use crate::plant::STATE_DIM;
+use crate::precoding::{Allocation, LyapunovDrift, Precoder, PrecodingError, information_of};
+use nalgebra::{DefaultAllocator, Dim, DimSub, U1};
+
+/// The local method of the module docs, with its iteration limit and tolerance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SumTrace {
+    /// The most accepted steps per transmission.
+    pub max_iterations: u32,
+    /// The relative size of the sphere gradient, `‖g‖·√P / objective`, at which a point is
+    /// taken as stationary.
+    pub tolerance: f64,
+}
+
+impl Default for SumTrace {
+    fn default() -> Self {
+        Self {
+            max_iterations: 100,
+            tolerance: 1e-6,
+        }
+    }
+}
+
+/// Armijo's sufficient-decrease constant.
+const ARMIJO: f64 = 1e-4;
+/// The most halvings of a step before the method stops.
+const HALVINGS: u32 = 40;
+
+/// `Σ_i tr Σ_{i,k|k}` for `f` (the objective of the module docs).
+pub fn objective<NF: Dim, NL>(
+    audience: &Audience<'_, NF, NL>,
+    f: &PrecoderMatrix<NL>,
+) -> Result<f64, PrecodingError>
+where
+    NL: DimSub<U1>,
+    DefaultAllocator: LinkAllocator<NF, NL>,
+{
+    let mut total = 0.0;
+    for i in 0..audience.len() {
+        total += posterior_trace(
+            &audience.channels[i],
+            f,
+            &audience.priors[i],
+            audience.noise[i],
+        )?;
+    }
+    Ok(total)
+}
+
+fn real_dot<NL: Dim>(a: &PrecoderMatrix<NL>, b: &PrecoderMatrix<NL>) -> f64
+where
+    DefaultAllocator: nalgebra::allocator::Allocator<NL, crate::link::StateDim>,
+{
+    a.iter().zip(b.iter()).map(|(x, y)| (x.conj() * y).re).sum()
+}
+
+impl SumTrace {
+    /// The method of the module docs; returns the objective it reached with its report.
+    pub fn minimise<NF: Dim, NL>(
+        &self,
+        audience: &Audience<'_, NF, NL>,
+        power: f64,
+        f: &mut PrecoderMatrix<NL>,
+    ) -> Result<(f64, Broadcast), PrecodingError>
+    where
+        NL: DimSub<U1>,
+        DefaultAllocator: LinkAllocator<NF, NL>,
+    {
+        if !(power >= 0.0 && power.is_finite()) || audience.is_empty() {
+            return Err(PrecodingError::InvalidInput);
+        }
+        // The best single-follower F*.
+        let mut candidate = f.clone_owned();
+        let mut best = (f64::INFINITY, 0);
+        for i in 0..audience.len() {
+            LyapunovDrift.precode(
+                &audience.channels[i],
+                &audience.priors[i],
+                audience.noise[i],
+                power,
+                &mut candidate,
+            )?;
+            let value = objective(audience, &candidate)?;
+            if value < best.0 {
+                best = (value, i);
+                f.copy_from(&candidate);
+            }
+        }
+        let (mut value, served) = best;
+        let radius2 = power;
+        let norm2 = f.norm_squared();
+        if norm2 > 0.0 && norm2 < radius2 {
+            // Onto the sphere: more power is never worse.
+            *f *= C64::new((radius2 / norm2).sqrt(), 0.0);
+            value = objective(audience, f)?;
+        }
+        let mut report = Broadcast {
+            served: Some(served),
+            iterations: 0,
+        };
+        if norm2 == 0.0 || radius2 == 0.0 {
+            return Ok((value, report));
+        }
+        let mut gradient = f.clone_owned();
+        let mut step = 0.0;
+        while report.iterations < self.max_iterations {
+            gradient.fill(C64::new(0.0, 0.0));
+            for i in 0..audience.len() {
+                posterior_trace_gradient(
+                    &audience.channels[i],
+                    f,
+                    &audience.priors[i],
+                    audience.noise[i],
+                    &mut gradient,
+                )?;
+            }
+            let along = real_dot(&gradient, f) / radius2;
+            gradient.zip_apply(f, |g, x| *g -= x * along);
+            let g2 = gradient.norm_squared();
+            if !g2.is_finite() {
+                return Err(PrecodingError::InvalidInput);
+            }
+            if g2.sqrt() * radius2.sqrt() <= self.tolerance * value {
+                break;
+            }
+            if step == 0.0 {
+                step = 0.25 * radius2.sqrt() / g2.sqrt();
+            }
+            let mut accepted = None;
+            for _ in 0..HALVINGS {
+                candidate.copy_from(f);
+                candidate.zip_apply(&gradient, |c, g| *c -= g * step);
+                let scale = (radius2 / candidate.norm_squared()).sqrt();
+                candidate *= C64::new(scale, 0.0);
+                let trial = objective(audience, &candidate)?;
+                if trial <= value - ARMIJO * step * g2 {
+                    accepted = Some(trial);
+                    break;
+                }
+                step *= 0.5;
+            }
+            let Some(trial) = accepted else { break };
+            f.copy_from(&candidate);
+            report.iterations += 1;
+            report.served = None;
+            let decrease = value - trial;
+            value = trial;
+            step *= 2.0;
+            if decrease <= 1e-12 * value {
+                break;
+            }
+        }
+        Ok((value, report))
+    }
+}
+
+impl<NF: Dim, NL: Dim> MulticastPrecoder<NF, NL> for SumTrace
+where
+    NL: DimSub<U1>,
+    DefaultAllocator: LinkAllocator<NF, NL>,
+{
+    fn precode(
+        &mut self,
+        audience: &Audience<'_, NF, NL>,
+        power: f64,
+        f: &mut PrecoderMatrix<NL>,
+    ) -> Result<Broadcast, PrecodingError> {
+        self.minimise(audience, power, f).map(|(_, report)| report)
+    }
+}
+
+/// With one follower `sum_trace` is a precoder of the paper's loop too: the local method
+/// from F* on the follower's own trace. Its information is dense (no stream structure).
+impl<NF: Dim, NL: Dim> Precoder<NF, NL> for SumTrace
+where
+    NL: DimSub<U1>,
+    DefaultAllocator: LinkAllocator<NF, NL>,
+{
+    fn precode(
+        &mut self,
+        h: &ChannelMatrix<NF, NL>,
+        prior: &Prior,
+        noise_variance: f64,
+        power: f64,
+        f: &mut PrecoderMatrix<NL>,
+    ) -> Result<Allocation, PrecodingError> {
+        crate::precoding::check_inputs(h, noise_variance, power)?;
+        let audience = Audience {
+            channels: std::slice::from_ref(h),
+            priors: std::slice::from_ref(prior),
+            noise: &[noise_variance],
+            needs: &[0.0],
+            fired: &[true],
+        };
+        self.minimise(&audience, power, f)?;
+        // Power per state direction: the squared column norms of F, which sum to tr(FᴴF).
+        let powers: [f64; STATE_DIM] = core::array::from_fn(|k| f.column(k).norm_squared());
+        Ok(Allocation {
+            active_streams: powers.iter().filter(|&&p| p > 0.0).count(),
+            water_level: 0.0,
+            powers,
+            information: InformationMatrix::Full(information_of(h, f, noise_variance)),
+        })
+    }
+}
