@@ -208,3 +208,76 @@ fn spectral_sampling_allocates_nothing() {
         }
     }
 }
+
+/// A formation allocates its followers' buffers before the first slot and nothing in the
+/// loop: a realization's allocation count does not grow with its horizon, for every
+/// multicast precoder and N = 2 and 4 followers on the paper's arrays.
+#[test]
+fn formation_slot_loop_allocates_nothing_for_a_fixed_formation() {
+    use eventmimo::formation::{Follower, offset_from};
+    use eventmimo::simulation::{PrecoderKind, TriggerPolicy};
+    use eventmimo::trigger::DriftForm;
+    let offsets = [(0.0, 2.5), (0.0, -2.5), (-2.5, 5.0), (-2.5, -5.0)];
+    for n in [2usize, 4] {
+        let followers: Vec<Follower> = offsets[..n]
+            .iter()
+            .enumerate()
+            .map(|(i, &(x, y))| Follower {
+                offset: offset_from(&[x, y]).unwrap(),
+                antennas: 8,
+                noise_db: 0.0,
+                stream: i as u32,
+            })
+            .collect();
+        let config = |horizon: f64| {
+            let scenario = Scenario {
+                horizon,
+                ..Scenario::default()
+            };
+            let link = LinkParams {
+                snr_db: 0.0,
+                ..LinkParams::default()
+            };
+            SimConfig::new(eventmimo::model::Model::paper(), link, scenario)
+                .unwrap()
+                .with_followers(followers.clone())
+                .unwrap()
+        };
+        let (short, long) = (config(50.0), config(500.0));
+        for (trigger, precoder) in [
+            (
+                TriggerPolicy::Event {
+                    l_max: 0.5,
+                    drift: DriftForm::Exact,
+                },
+                PrecoderKind::Neediest,
+            ),
+            (
+                TriggerPolicy::Event {
+                    l_max: 0.5,
+                    drift: DriftForm::Exact,
+                },
+                PrecoderKind::SumTrace,
+            ),
+            (
+                TriggerPolicy::Periodic { interval: 3.0 },
+                PrecoderKind::WaterFilling,
+            ),
+        ] {
+            let scheme = Scheme { trigger, precoder };
+            let mut sent = 0;
+            let count = |c: &SimConfig, sent: &mut u64| {
+                allocations_during(|| {
+                    *sent = simulate(c, &scheme, 1).unwrap().metrics.transmissions
+                })
+            };
+            let a = count(&short, &mut sent);
+            let b = count(&long, &mut sent);
+            assert!(
+                sent > 100,
+                "{n} followers, {precoder:?}: {sent} transmissions"
+            );
+            assert_eq!(a, b, "{n} followers, {precoder:?}: {a} vs {b} allocations");
+        }
+    }
+}
