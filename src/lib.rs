@@ -10,7 +10,8 @@
 //! The modules follow the paper:
 //! [`plant`] (Sec. II-D) → [`model`] (Table I) → [`control`] (Sec. II-A) →
 //! [`estimation`] (Sec. II-C) → [`link`] (Sec. II-B, SPEC 10) → [`precoding`] (Sec. III-A, IV) →
-//! [`trigger`] (Sec. III-B, IV) → [`scenario`] and [`simulation`] (Sec. IV).
+//! [`trigger`] (Sec. III-B, IV) → [`scenario`] and [`simulation`] (Sec. IV); a formation of
+//! N followers ([`formation`], [`precoding::multicast`]) is SPEC 12.
 //!
 //! ```
 //! use eventmimo::simulation::{simulate, Scheme, SimConfig};
