@@ -112,6 +112,8 @@ where
     received: Received<NF>,
     /// `σ_i²` per complex entry.
     noise: f64,
+    /// This slot's `u_{F,i}`, applied after the leader's step.
+    input: InputVector,
     sum_deviation: f64,
     sum_input: f64,
     states: Vec<StateVector>,
@@ -231,6 +233,7 @@ where
             erasures,
             received: OMatrix::from_element_generic(nf, U1, zero),
             noise: complex_noise * 10f64.powf(follower.noise_db / 10.0),
+            input: InputVector::zeros(),
             sum_deviation: 0.0,
             sum_input: 0.0,
             states: Vec::with_capacity(if R::ENABLED { slots as usize } else { 0 }),
@@ -238,7 +241,7 @@ where
     }
     let mut precoder = Multicast::new(scheme.precoder, rows, nl)?;
     let mut priors: Vec<Prior> = members.iter().map(|m| m.filter.prior()).collect();
-    let mut noise: Vec<f64> = members.iter().map(|m| m.noise / 2.0).collect();
+    let noise: Vec<f64> = members.iter().map(|m| m.noise / 2.0).collect();
     let mut needs = vec![0.0; n];
     let mut fired = vec![false; n];
     let mut deviations = vec![StateVector::zeros(); n];
@@ -297,7 +300,6 @@ where
                     csi.estimate(slot, &mut m.fading, &m.streams, &channels[i], &mut known[i]);
                 }
                 priors[i] = m.filter.prior();
-                noise[i] = m.noise / 2.0;
             }
             let audience = Audience {
                 channels: &known,
@@ -351,13 +353,12 @@ where
                     * InputVector::from_fn(|_, _| StandardNormal.sample::<_>(&mut *rng))
             }
         };
-        let mut inputs = [InputVector::zeros(); crate::formation::MAX_FOLLOWERS];
-        for (i, m) in members.iter_mut().enumerate() {
+        for m in members.iter_mut() {
             let estimate = m.model.deviation(&m.state, m.filter.estimate());
-            inputs[i] = formation_input(&m.model.gain, &estimate);
+            m.input = formation_input(&m.model.gain, &estimate);
             let deviation = m.model.deviation(&m.state, &leader);
             let lyapunov = m.model.lyapunov(&deviation);
-            let input_power = inputs[i].norm_squared();
+            let input_power = m.input.norm_squared();
             if !(lyapunov.is_finite() && input_power.is_finite()) {
                 return Err(SimError::NonFinite {
                     slot,
@@ -407,10 +408,10 @@ where
         leader = a.mul_vector(&leader)
             + leader_model.b * leader_input
             + plant_noise(&leader_model.leader_noise_root, &mut leader_rng);
-        for (i, m) in members.iter_mut().enumerate() {
+        for m in members.iter_mut() {
             let rng = m.plant_rng.as_mut().unwrap_or(&mut leader_rng);
             m.state = a.mul_vector(&m.state)
-                + leader_model.b * inputs[i]
+                + leader_model.b * m.input
                 + plant_noise(&m.model.follower_noise_root, rng);
             m.filter.predict();
         }
