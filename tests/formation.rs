@@ -377,7 +377,7 @@ fn sum_trace_meets_the_budget_beats_neediest_and_random_restarts_rarely_beat_it(
     );
     // A local method on a non-convex problem: restarts often find a better local minimum
     // (measured: 30 of 40 instances beyond 10⁻³), but only slightly — the median shortfall
-    // was 0.5% and the largest 5%; a raised iteration limit (2000) does not close it, so
+    // was 0.5% and the largest 4%; a raised iteration limit (2000) does not close it, so
     // these are other minima, not slow convergence.
     let median = gaps[gaps.len() / 2];
     let largest = gaps[gaps.len() - 1];
