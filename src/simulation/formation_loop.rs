@@ -114,6 +114,8 @@ where
     noise: f64,
     /// This slot's `u_{F,i}`, applied after the leader's step.
     input: InputVector,
+    /// Whether it received (and updated with) this slot's transmission.
+    heard: bool,
     sum_deviation: f64,
     sum_input: f64,
     states: Vec<StateVector>,
@@ -234,6 +236,7 @@ where
             received: OMatrix::from_element_generic(nf, U1, zero),
             noise: complex_noise * 10f64.powf(follower.noise_db / 10.0),
             input: InputVector::zeros(),
+            heard: false,
             sum_deviation: 0.0,
             sum_input: 0.0,
             states: Vec::with_capacity(if R::ENABLED { slots as usize } else { 0 }),
@@ -256,6 +259,7 @@ where
         }
         // Every trigger decides every slot, so that a trigger with state stays in step.
         for (i, m) in members.iter_mut().enumerate() {
+            m.heard = false;
             deviations[i] = m.model.deviation(&m.state, m.filter.estimate());
             fired[i] = m
                 .trigger
@@ -335,6 +339,7 @@ where
                         .update(&information, &priors[i])
                         .map_err(|source| SimError::Estimation { slot, source })?;
                 }
+                m.heard = !lost;
                 any_lost |= lost;
                 losses += u64::from(lost);
             }
@@ -353,9 +358,12 @@ where
                     * InputVector::from_fn(|_, _| StandardNormal.sample::<_>(&mut *rng))
             }
         };
-        for m in members.iter_mut() {
-            let estimate = m.model.deviation(&m.state, m.filter.estimate());
-            m.input = formation_input(&m.model.gain, &estimate);
+        for (i, m) in members.iter_mut().enumerate() {
+            // Without a reception the estimate, and so the deviation estimate, is unchanged.
+            if m.heard {
+                deviations[i] = m.model.deviation(&m.state, m.filter.estimate());
+            }
+            m.input = formation_input(&m.model.gain, &deviations[i]);
             let deviation = m.model.deviation(&m.state, &leader);
             let lyapunov = m.model.lyapunov(&deviation);
             let input_power = m.input.norm_squared();
