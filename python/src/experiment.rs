@@ -108,7 +108,7 @@ impl Experiment {
     /// The experiment with fields set by their dotted paths, e.g.
     /// `{"link.leader_antennas": 4, "scenario.horizon": 30.0}`: a top-level field (`seed`,
     /// `runs`), any field of a section (`model`, `link`, `channel`, `scenario`,
-    /// `trajectory`), or one of a scheme, sweep, figure or comparison selected by index or
+    /// `formation`, `trajectory`), or one of a scheme, sweep, figure or comparison selected by index or
     /// name (`"sweep.snr_sweep.snr_db": [0.0, 10.0]`, `"scheme.1.precoder"`); `None` resets a
     /// field to its default. Validated exactly as in a file: raises ValueError naming the
     /// field for an unknown field or a value out of range.

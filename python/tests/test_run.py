@@ -145,3 +145,38 @@ def test_summary_and_progress(paper8):
     total = 13 * 3 * 2
     assert all(t == total for _, t in calls) and calls[-1] == (total, total)
     assert [d for d, _ in calls] == sorted(d for d, _ in calls)
+
+
+def test_a_formation_from_python_gives_the_cli_csv_with_its_follower_rows(cli, tmp_path):
+    """The formation's sweep (SPEC 12) from Python: the CLI's CSV bit for bit, with the
+    `follower` column's mean, worst and per-follower rows."""
+    source = (ROOT / "experiments" / "formation.toml").read_text()
+    small = source.replace("values = [1, 2, 4, 8]", "values = [1, 3]")
+    assert small != source
+    exp = eventmimo.Experiment.from_toml(small)
+    out = tmp_path / "cli"
+    text = tmp_path / "small.toml"
+    text.write_text(small)
+    subprocess.run([cli, "run", text, "--runs", "4", "--out", out], check=True, capture_output=True)
+    expected = read_csv(out / "followers.csv")
+    got = exp.run(runs=4).sweep("followers")
+    assert list(got) == list(expected)
+    assert got["follower"].tolist() == expected["follower"]
+    for column in ["deviation_mean", "input_power_mean", "interval_slots"]:
+        parsed = np.array([float(t) for t in expected[column]])
+        assert parsed.tobytes() == got[column].tobytes(), column
+    rows = [f for f, n in zip(got["follower"], got["followers"]) if n == 3.0]
+    assert rows == ["mean", "worst", "1", "2", "3"] * 3
+    # The worst follower's deviation is the largest of the per-realization followers, so its
+    # mean is at least every follower's mean.
+    for k in range(3):
+        block = got["deviation_mean"][9 + 5 * k : 9 + 5 * (k + 1)]
+        assert block[1] >= block[2:].max() and block[2:].min() <= block[0] <= block[2:].max()
+
+
+def test_bad_formations_are_value_errors_naming_the_field():
+    exp = eventmimo.Experiment.from_file(ROOT / "experiments" / "formation.toml")
+    with pytest.raises(ValueError, match=r"formation\.count"):
+        exp.with_values({"formation.count": 0})
+    with pytest.raises(ValueError, match=r"scheme\[0\]\.precoder"):
+        exp.with_values({"scheme.0.precoder": "widely_linear"})
