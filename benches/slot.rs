@@ -66,6 +66,50 @@ fn slot_without_transmission(b: Bencher) {
         .bench(|| simulate(&c, &s, black_box(1)).unwrap());
 }
 
+/// A formation of `n` followers (SPEC 12) on the paper's arrays: a V from 2.5 m to the side.
+fn formation(horizon: f64, n: usize) -> SimConfig {
+    use eventmimo::formation::{Follower, offset_from};
+    let followers = (0..n)
+        .map(|i| Follower {
+            offset: offset_from(&[
+                -2.5 * (i / 2) as f64,
+                if i % 2 == 0 { 2.5 } else { -2.5 } * (1 + i / 2) as f64,
+            ])
+            .unwrap(),
+            antennas: 8,
+            noise_db: 0.0,
+            stream: i as u32,
+        })
+        .collect();
+    config(horizon).with_followers(followers).unwrap()
+}
+
+/// A formation's idle slot (every follower's event check, control and plant; L_max never
+/// reached) for N followers: the cost grows linearly in N. N = 1 is the paper's loop.
+#[divan::bench(args = [1, 2, 4, 8])]
+fn formation_slot_with_event_check(b: Bencher, n: usize) {
+    let c = formation(60.0, n);
+    let s = Scheme {
+        trigger: TriggerPolicy::Event {
+            l_max: 1e9,
+            drift: eventmimo::trigger::DriftForm::Exact,
+        },
+        precoder: PrecoderKind::Neediest,
+    };
+    b.counter(ItemsCount::new(SLOTS))
+        .bench(|| simulate(&c, &s, black_box(1)).unwrap());
+}
+
+/// A formation's transmitting slot (periodic, every slot) for N followers and each multicast
+/// precoder: `sum_trace`'s cost per transmission is this slot's.
+#[divan::bench(args = [(2, PrecoderKind::Neediest), (8, PrecoderKind::Neediest), (2, PrecoderKind::SumTrace), (8, PrecoderKind::SumTrace), (2, PrecoderKind::WaterFilling), (8, PrecoderKind::WaterFilling)])]
+fn formation_slot_with_transmission(b: Bencher, (n, precoder): (usize, PrecoderKind)) {
+    let c = formation(6.0, n);
+    let s = periodic(1.0, precoder);
+    b.counter(ItemsCount::new(60u64))
+        .bench(|| simulate(&c, &s, black_box(1)).unwrap());
+}
+
 /// A slot with an event-trigger decision but no transmission (L_max never reached).
 #[divan::bench]
 fn slot_with_event_check(b: Bencher) {
