@@ -64,3 +64,74 @@ where
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::estimation::Prior;
+    use crate::link::{ChannelMatrix, fill_rayleigh};
+    use crate::plant::StateMatrix;
+    use nalgebra::U8;
+    use rand::SeedableRng;
+
+    /// The stacked precoder is the baseline's water-filling on the explicitly stacked,
+    /// whitened matrix built here (rows of follower i scaled by 1/σ_i), and with one follower
+    /// the baseline on `H` with its own noise, to rounding.
+    #[test]
+    fn is_the_baselines_water_filling_on_the_whitened_stack() {
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(3);
+        let channels: Vec<ChannelMatrix<U8, U8>> = (0..3)
+            .map(|_| {
+                let mut h = ChannelMatrix::<U8, U8>::zeros();
+                fill_rayleigh(&mut rng, &mut h);
+                h
+            })
+            .collect();
+        let priors = vec![Prior::new(StateMatrix::identity()); 3];
+        let noise = [0.1, 0.4, 0.9];
+        let (needs, fired) = ([0.0; 3], [true; 3]);
+        let audience = Audience {
+            channels: &channels,
+            priors: &priors,
+            noise: &noise,
+            needs: &needs,
+            fired: &fired,
+        };
+        let mut f = PrecoderMatrix::<U8>::zeros();
+        StackedWaterFilling::new(24, U8)
+            .precode(&audience, 1.0, &mut f)
+            .unwrap();
+        let stacked = OMatrix::<C64, Dyn, U8>::from_fn(24, |r, c| {
+            channels[r / 8][(r % 8, c)] / noise[r / 8].sqrt()
+        });
+        let mut reference = PrecoderMatrix::<U8>::zeros();
+        WaterFilling
+            .precode(&stacked, &priors[0], 1.0, 1.0, &mut reference)
+            .unwrap();
+        // Columns are determined up to a phase: compare F Fᴴ.
+        let gram = |m: &PrecoderMatrix<U8>| m * m.adjoint();
+        assert!((gram(&f) - gram(&reference)).norm() < 1e-10);
+        // A stack of the wrong height is refused.
+        assert_eq!(
+            StackedWaterFilling::new(16, U8)
+                .precode(&audience, 1.0, &mut f)
+                .unwrap_err(),
+            PrecodingError::InvalidInput
+        );
+        // One follower: the baseline itself.
+        let one = Audience {
+            channels: &channels[..1],
+            priors: &priors[..1],
+            noise: &noise[..1],
+            needs: &needs[..1],
+            fired: &fired[..1],
+        };
+        StackedWaterFilling::new(8, U8)
+            .precode(&one, 1.0, &mut f)
+            .unwrap();
+        WaterFilling
+            .precode(&channels[0], &priors[0], noise[0], 1.0, &mut reference)
+            .unwrap();
+        assert!((gram(&f) - gram(&reference)).norm() < 1e-10);
+    }
+}

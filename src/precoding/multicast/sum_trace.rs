@@ -248,3 +248,136 @@ where
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::link::fill_rayleigh;
+    use crate::plant::StateMatrix;
+    use nalgebra::U8;
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, StandardNormal};
+
+    struct Case {
+        channels: Vec<ChannelMatrix<U8, U8>>,
+        priors: Vec<Prior>,
+        noise: Vec<f64>,
+        needs: Vec<f64>,
+        fired: Vec<bool>,
+    }
+
+    fn case(seed: u64, n: usize) -> Case {
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
+        let mut channels = Vec::new();
+        let mut priors = Vec::new();
+        for _ in 0..n {
+            let mut h = ChannelMatrix::<U8, U8>::zeros();
+            fill_rayleigh(&mut rng, &mut h);
+            channels.push(h);
+            let a = StateMatrix::from_fn(|_, _| StandardNormal.sample(&mut rng));
+            priors.push(Prior::new(
+                a * a.transpose() * 0.1 + StateMatrix::identity() * 1e-3,
+            ));
+        }
+        Case {
+            channels,
+            priors,
+            noise: vec![0.1; n],
+            needs: vec![1.0; n],
+            fired: vec![true; n],
+        }
+    }
+
+    fn audience(c: &Case) -> Audience<'_, U8, U8> {
+        Audience {
+            channels: &c.channels,
+            priors: &c.priors,
+            noise: &c.noise,
+            needs: &c.needs,
+            fired: &c.fired,
+        }
+    }
+
+    /// `‖g‖·√P / objective` with `g` the gradient projected onto the sphere's tangent space
+    /// here, from the (separately tested) gradient of each follower's trace.
+    fn stationarity(a: &Audience<'_, U8, U8>, f: &PrecoderMatrix<U8>, power: f64) -> f64 {
+        let mut g = PrecoderMatrix::<U8>::zeros();
+        let mut value = 0.0;
+        for i in 0..a.len() {
+            value += posterior_trace_gradient(&a.channels[i], f, &a.priors[i], a.noise[i], &mut g)
+                .unwrap();
+        }
+        let radial: f64 = g
+            .iter()
+            .zip(f.iter())
+            .map(|(x, y)| (x.conj() * y).re)
+            .sum::<f64>()
+            / f.norm_squared();
+        let tangent = g - f * C64::new(radial, 0.0);
+        tangent.norm() * power.sqrt() / value
+    }
+
+    /// The stopping rule: the method stops at the first iterate whose sphere gradient meets
+    /// the tolerance (one step fewer does not), and never takes more steps than its limit.
+    #[test]
+    fn stops_at_the_first_iterate_within_tolerance_and_within_its_limit() {
+        let power = 1.0 / 3.0;
+        for seed in 0..6 {
+            let c = case(seed, 2 + (seed as usize % 2));
+            let a = audience(&c);
+            let loose = SumTrace {
+                max_iterations: 2000,
+                tolerance: 5e-2,
+            };
+            let mut f = PrecoderMatrix::<U8>::zeros();
+            let (value, report) = loose.minimise(&a, power, &mut f).unwrap();
+            let k = report.iterations;
+            assert!(k > 0 && k < 2000, "seed {seed}: {k} steps");
+            assert!((f.norm_squared() - power).abs() <= 1e-12 * power);
+            assert!(
+                stationarity(&a, &f, power) <= loose.tolerance,
+                "seed {seed}"
+            );
+            assert!(value <= objective(&a, &f).unwrap() * (1.0 + 1e-14));
+            let fewer = SumTrace {
+                max_iterations: k - 1,
+                ..loose
+            };
+            let mut g = PrecoderMatrix::<U8>::zeros();
+            let (_, short) = fewer.minimise(&a, power, &mut g).unwrap();
+            assert_eq!(short.iterations, k - 1, "seed {seed}: the limit is a limit");
+            assert!(
+                stationarity(&a, &g, power) > loose.tolerance,
+                "seed {seed}: it ran past a point that met the tolerance"
+            );
+        }
+    }
+
+    /// Bad inputs are errors, not a precoder.
+    #[test]
+    fn invalid_power_or_empty_audience_is_an_error() {
+        let c = case(9, 2);
+        let a = audience(&c);
+        let mut f = PrecoderMatrix::<U8>::zeros();
+        for power in [f64::NAN, -1.0, f64::INFINITY] {
+            assert_eq!(
+                SumTrace::default().minimise(&a, power, &mut f).unwrap_err(),
+                PrecodingError::InvalidInput,
+                "{power}"
+            );
+        }
+        let empty = Audience::<U8, U8> {
+            channels: &[],
+            priors: &[],
+            noise: &[],
+            needs: &[],
+            fired: &[],
+        };
+        assert!(SumTrace::default().minimise(&empty, 1.0, &mut f).is_err());
+        // Zero power: nothing to send, nothing learnt.
+        let (value, report) = SumTrace::default().minimise(&a, 0.0, &mut f).unwrap();
+        assert_eq!(report.iterations, 0);
+        let prior_trace: f64 = c.priors.iter().map(|p| p.covariance().trace()).sum();
+        assert!((value - prior_trace).abs() <= 1e-12 * prior_trace);
+    }
+}
