@@ -353,6 +353,70 @@ mod tests {
         }
     }
 
+    /// Every accepted step decreases the objective: the values after 0, 1, 2, … steps never
+    /// rise, and the first is the best single-follower F*'s.
+    #[test]
+    fn every_step_decreases_the_objective() {
+        let power = 1.0 / 3.0;
+        for seed in 10..16 {
+            let c = case(seed, 3);
+            let a = audience(&c);
+            let start = (0..a.len())
+                .map(|i| {
+                    let mut f = PrecoderMatrix::<U8>::zeros();
+                    LyapunovDrift
+                        .precode(&a.channels[i], &a.priors[i], a.noise[i], power, &mut f)
+                        .unwrap();
+                    objective(&a, &f).unwrap()
+                })
+                .fold(f64::INFINITY, f64::min);
+            let mut last = f64::INFINITY;
+            for k in 0..30 {
+                let mut f = PrecoderMatrix::<U8>::zeros();
+                let method = SumTrace {
+                    max_iterations: k,
+                    tolerance: 1e-9,
+                };
+                let (value, _) = method.minimise(&a, power, &mut f).unwrap();
+                if k == 0 {
+                    assert!((value - start).abs() <= 1e-12 * start, "seed {seed}");
+                }
+                assert!(value <= last, "seed {seed}, step {k}: {value} > {last}");
+                last = value;
+            }
+            assert!(last < start, "seed {seed}: no progress");
+        }
+    }
+
+    /// As a single follower's precoder: its powers are F's column norms and sum to the
+    /// budget, its streams those with power, its information the dense `Re(GᴴG)/σ²`.
+    #[test]
+    fn as_a_single_followers_precoder_it_reports_what_it_sent() {
+        let c = case(21, 1);
+        let mut f = PrecoderMatrix::<U8>::zeros();
+        let allocation = Precoder::<U8, U8>::precode(
+            &mut SumTrace::default(),
+            &c.channels[0],
+            &c.priors[0],
+            0.1,
+            0.5,
+            &mut f,
+        )
+        .unwrap();
+        let total: f64 = allocation.powers.iter().sum();
+        assert!((total - 0.5).abs() <= 1e-12);
+        for k in 0..STATE_DIM {
+            assert!((allocation.powers[k] - f.column(k).norm_squared()).abs() <= 1e-15);
+        }
+        let nonzero = (0..STATE_DIM).filter(|&k| f.column(k).norm() > 0.0).count();
+        assert_eq!(allocation.active_streams, nonzero);
+        assert!(nonzero > 0);
+        let InformationMatrix::Full(j) = allocation.information else {
+            panic!("dense information")
+        };
+        assert!((j - information_of(&c.channels[0], &f, 0.1)).norm() <= 1e-12 * j.norm());
+    }
+
     /// Bad inputs are errors, not a precoder.
     #[test]
     fn invalid_power_or_empty_audience_is_an_error() {
