@@ -178,7 +178,8 @@ impl SumTrace {
                 let scale = (radius2 / candidate.norm_squared()).sqrt();
                 candidate *= C64::new(scale, 0.0);
                 let trial = objective(audience, &candidate)?;
-                if trial <= value - ARMIJO * step * g2 {
+                // Armijo's condition, as the decrease it demands.
+                if value - trial >= ARMIJO * step * g2 {
                     accepted = Some(trial);
                     break;
                 }
