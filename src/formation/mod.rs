@@ -198,6 +198,7 @@ mod tests {
         )
         .unwrap();
         assert_eq!(f.len(), 2);
+        assert!(!f.is_empty());
         let m = &f.models()[1];
         assert_eq!(m.params().formation_offset[index::S_Y], -2.5);
         assert_eq!(m.params().formation_offset[index::S_X], -2.0);
@@ -243,5 +244,9 @@ mod tests {
             "formation.follower[1].offset"
         );
         assert!(offset_from(&[1.0, 2.0, 3.0]).is_none());
+        assert_eq!(
+            offset_from(&[0.0, 0.0, 0.0, 0.0, 2.5, 0.0, 0.0, 0.0]),
+            offset_from(&[0.0, 2.5])
+        );
     }
 }

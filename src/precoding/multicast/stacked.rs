@@ -111,6 +111,20 @@ mod tests {
         // Columns are determined up to a phase: compare F Fᴴ.
         let gram = |m: &PrecoderMatrix<U8>| m * m.adjoint();
         assert!((gram(&f) - gram(&reference)).norm() < 1e-10);
+        // A noise that is not positive and finite is refused.
+        for bad in [0.0, -1.0, f64::INFINITY, f64::NAN] {
+            let noisy = [bad, 0.4, 0.9];
+            let a = Audience {
+                noise: &noisy,
+                ..audience
+            };
+            assert!(
+                StackedWaterFilling::new(24, U8)
+                    .precode(&a, 1.0, &mut f)
+                    .is_err(),
+                "{bad}"
+            );
+        }
         // A stack of the wrong height is refused.
         assert_eq!(
             StackedWaterFilling::new(16, U8)

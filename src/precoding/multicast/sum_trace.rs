@@ -381,6 +381,7 @@ mod tests {
                 let (value, _) = method.minimise(&a, power, &mut f).unwrap();
                 if k == 0 {
                     assert!((value - start).abs() <= 1e-12 * start, "seed {seed}");
+                    assert!((f.norm_squared() - power).abs() <= 1e-12 * power);
                 }
                 assert!(value <= last, "seed {seed}, step {k}: {value} > {last}");
                 last = value;
@@ -416,6 +417,22 @@ mod tests {
             panic!("dense information")
         };
         assert!((j - information_of(&c.channels[0], &f, 0.1)).norm() <= 1e-12 * j.norm());
+    }
+
+    /// Ties in need go to the first follower, as documented.
+    #[test]
+    fn the_first_of_equally_needy_followers_is_served() {
+        let c = case(30, 2);
+        let a = audience(&c);
+        assert_eq!(a.neediest(), 0);
+        let needs = [1.0, 2.0];
+        let fired = [true, false];
+        let b = Audience {
+            needs: &needs,
+            fired: &fired,
+            ..a
+        };
+        assert_eq!(b.neediest(), 0, "only the firing follower counts");
     }
 
     /// Bad inputs are errors, not a precoder.
