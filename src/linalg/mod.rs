@@ -793,15 +793,19 @@ impl SparseMatrix {
         blocks: &DiagonalBlocks,
     ) {
         let whole = DiagonalBlocks::whole();
-        let mut ut = StateMatrix::zeros();
         // Each block size is its own unrolled loop; blocks of unequal sizes take the whole.
         macro_rules! passes {
             ($size:literal, $blocks:expr) => {{
+                let mut ut = StateMatrix::zeros();
                 self.combine_columns::<$size, true>(s, $blocks, &mut ut);
                 self.combine_columns::<$size, false>(&ut, $blocks, s);
             }};
         }
         let blocks = match blocks.uniform_size() {
+            Some(4) if STATE_DIM == 8 => {
+                self.congruence_of_two_blocks(s, n_add);
+                return;
+            }
             Some(4) => {
                 passes!(4, blocks);
                 blocks
@@ -822,6 +826,47 @@ impl SparseMatrix {
                 let value = out[j * STATE_DIM + r] + noise[j * STATE_DIM + r];
                 out[j * STATE_DIM + r] = value;
                 out[r * STATE_DIM + j] = value;
+            }
+        }
+    }
+}
+
+impl SparseMatrix {
+    /// [`symmetric_congruence_in_place`](Self::symmetric_congruence_in_place) for the UAV's
+    /// two axes, blocks of four states: each block of `M` dense in registers, `U = S Mᵀ` whole
+    /// and `M U` only on and below the diagonal. The prediction of every slot is this
+    /// product, and the general passes spend most of their time indexing the non-zeros.
+    /// Each sum runs over the block's columns in increasing order, as the sparse passes' do;
+    /// the zeros they skip add exact zeros here, so the values are the same bit for bit
+    /// (tested against the whole-matrix passes).
+    #[inline(always)]
+    fn congruence_of_two_blocks(&self, s: &mut StateMatrix, n_add: &StateMatrix) {
+        for lo in [0, 4] {
+            let m: [[f64; 4]; 4] =
+                std::array::from_fn(|r| std::array::from_fn(|c| self.dense[(lo + r, lo + c)]));
+            let sb: [[f64; 4]; 4] =
+                std::array::from_fn(|r| std::array::from_fn(|c| s[(lo + r, lo + c)]));
+            // u[r][k] = (S Mᵀ)[k, r] = Σⱼ M[r, j] S[k, j].
+            let u: [[f64; 4]; 4] = std::array::from_fn(|r| {
+                std::array::from_fn(|k| {
+                    let mut acc = 0.0;
+                    for j in 0..4 {
+                        acc += m[r][j] * sb[k][j];
+                    }
+                    acc
+                })
+            });
+            // (M U)[j, r] = Σₖ M[j, k] U[k, r], on and below the diagonal only.
+            for j in 0..4 {
+                for r in j..4 {
+                    let mut acc = 0.0;
+                    for k in 0..4 {
+                        acc += m[j][k] * u[r][k];
+                    }
+                    let value = acc + n_add[(lo + r, lo + j)];
+                    s[(lo + r, lo + j)] = value;
+                    s[(lo + j, lo + r)] = value;
+                }
             }
         }
     }
