@@ -650,6 +650,9 @@ pub struct SparseMatrix {
     row_start: [u8; STATE_DIM + 1],
     /// The matrix itself, for products where the dense loop is faster than the sparse one.
     dense: StateMatrix,
+    /// Whether every non-zero is on the diagonal (the noise roots, the formation selector):
+    /// the product is then one multiplication per state.
+    diagonal: bool,
 }
 
 impl SparseMatrix {
@@ -684,6 +687,7 @@ impl SparseMatrix {
             by_row,
             row_start,
             dense: *m,
+            diagonal: entries[..len].iter().all(|&(i, j, _)| i == j),
         }
     }
 
@@ -709,7 +713,21 @@ impl SparseMatrix {
     /// increasing column order, the zeros changing nothing, so both give the same values.
     pub fn mul_vector(&self, x: &StateVector) -> StateVector {
         if self.len > 2 * STATE_DIM {
-            return self.dense * x;
+            // Column by column as nalgebra's product, unrolled over fixed arrays.
+            let mut y = [0.0; STATE_DIM];
+            for (column, &xj) in self.dense.as_slice().chunks_exact(STATE_DIM).zip(x.iter()) {
+                for (yi, &m) in y.iter_mut().zip(column) {
+                    *yi += m * xj;
+                }
+            }
+            return StateVector::from(y);
+        }
+        if self.diagonal {
+            // The sparse sum of a row's one term, 0 + mᵢᵢxᵢ, and 0 for an empty row.
+            return StateVector::from_fn(|i, _| {
+                let m = self.dense[(i, i)];
+                if m == 0.0 { 0.0 } else { 0.0 + m * x[i] }
+            });
         }
         StateVector::from_fn(|i, _| {
             let mut sum = 0.0;
@@ -1370,6 +1388,26 @@ mod tests {
             );
         }
         assert_eq!(SparseMatrix::new(&model.a).non_zeros(), 20);
+        // A diagonal with zeros (the formation selector's form): the dense product's values,
+        // and an exact zero for an empty row whatever the state holds there.
+        let selector = model.sparse.formation_selector;
+        let d = StateMatrix::from_diagonal(&StateVector::from_fn(|i, _| {
+            if i % 3 == 1 { 0.0 } else { next() - 0.5 }
+        }));
+        for _ in 0..50 {
+            let x = StateVector::from_fn(|_, _| next() - 0.5);
+            assert_eq!(SparseMatrix::new(&d).mul_vector(&x), d * x);
+            let mut wild = x;
+            wild[1] = f64::INFINITY;
+            wild[4] = f64::NAN;
+            let y = SparseMatrix::new(&d).mul_vector(&wild);
+            assert_eq!((y[1], y[4]), (0.0, 0.0));
+            assert_eq!(y[0], d[(0, 0)] * wild[0]);
+            assert_eq!(
+                selector.mul_vector(&x),
+                model.params().formation_selector * x
+            );
+        }
         // The sparse path itself (a diagonal and a bidiagonal) against the dense product.
         for m in [
             model.observed_weight,
