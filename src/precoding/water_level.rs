@@ -18,7 +18,23 @@
 pub fn water_fill(gains: &[f64], floors: &[f64], power: f64, powers: &mut [f64]) -> f64 {
     assert!(gains.len() == floors.len() && powers.len() == gains.len());
     let usable = |i: usize| gains[i] > 0.0 && gains[i].is_finite() && floors[i].is_finite();
-    let threshold = |i: usize| floors[i] / gains[i];
+    // The thresholds of up to `CACHED` streams (every single-follower precoder's) are
+    // divided out once rather than once per candidate set: the same quotients.
+    const CACHED: usize = 64;
+    let n = gains.len();
+    let mut cached = [f64::NAN; CACHED];
+    if n <= CACHED {
+        for (i, t) in cached.iter_mut().enumerate().take(n) {
+            *t = floors[i] / gains[i];
+        }
+    }
+    let threshold = |i: usize| {
+        if n <= CACHED {
+            cached[i]
+        } else {
+            floors[i] / gains[i]
+        }
+    };
     powers.fill(0.0);
     if power.is_nan() || power <= 0.0 {
         return 0.0;
@@ -85,6 +101,44 @@ mod tests {
                 close(&p, expected, 1e-12),
                 "{noise:?} {total}: {p:?} vs {expected:?}"
             );
+        }
+    }
+
+    /// The KKT conditions (`pᵢ = [νaᵢ − bᵢ]⁺`, `Σpᵢ = P`) on random problems of sizes on
+    /// both sides of the cached thresholds, and a problem's level does not depend on which
+    /// side it is solved on (the same streams padded with unusable ones beyond 64).
+    #[test]
+    fn water_filling_meets_its_kkt_conditions_at_every_size() {
+        let mut s = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for n in [1, 5, 8, 64, 65, 200] {
+            for _ in 0..20 {
+                let gains: Vec<f64> = (0..n).map(|_| 0.1 + next()).collect();
+                let floors: Vec<f64> = (0..n).map(|_| 3.0 * next()).collect();
+                let power = 0.1 + 5.0 * next();
+                let mut p = vec![0.0; n];
+                let nu = water_fill(&gains, &floors, power, &mut p);
+                let total: f64 = p.iter().sum();
+                assert!((total - power).abs() <= 1e-12 * power, "n = {n}");
+                for i in 0..n {
+                    let kkt = (nu * gains[i] - floors[i]).max(0.0);
+                    assert!((p[i] - kkt).abs() <= 1e-12 * power, "n = {n}, stream {i}");
+                }
+                if n <= 8 {
+                    let mut padded_gains = gains.clone();
+                    let mut padded_floors = floors.clone();
+                    padded_gains.resize(100, 0.0);
+                    padded_floors.resize(100, 1.0);
+                    let mut q = vec![0.0; 100];
+                    assert_eq!(water_fill(&padded_gains, &padded_floors, power, &mut q), nu);
+                    assert_eq!(&q[..n], &p[..]);
+                }
+            }
         }
     }
 
