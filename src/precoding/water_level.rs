@@ -18,46 +18,46 @@
 pub fn water_fill(gains: &[f64], floors: &[f64], power: f64, powers: &mut [f64]) -> f64 {
     assert!(gains.len() == floors.len() && powers.len() == gains.len());
     let usable = |i: usize| gains[i] > 0.0 && gains[i].is_finite() && floors[i].is_finite();
-    // The thresholds of up to `CACHED` streams (every single-follower precoder's) are
-    // divided out once rather than once per candidate set: the same quotients.
-    const CACHED: usize = 64;
-    let n = gains.len();
-    let mut cached = [f64::NAN; CACHED];
-    if n <= CACHED {
-        for (i, t) in cached.iter_mut().enumerate().take(n) {
-            *t = floors[i] / gains[i];
-        }
-    }
-    let threshold = |i: usize| {
-        if n <= CACHED {
-            cached[i]
-        } else {
-            floors[i] / gains[i]
-        }
-    };
     powers.fill(0.0);
     if power.is_nan() || power <= 0.0 {
         return 0.0;
     }
-    let mut level = None;
-    for i in (0..gains.len()).filter(|&i| usable(i)) {
-        let t = threshold(i);
-        let (mut sum_a, mut sum_b, mut next) = (0.0, 0.0, f64::INFINITY);
-        for j in (0..gains.len()).filter(|&j| usable(j)) {
-            let tj = threshold(j);
-            if tj <= t {
-                sum_a += gains[j];
-                sum_b += floors[j];
-            } else {
-                next = next.min(tj);
-            }
+    // Each threshold tᵢ = bᵢ/aᵢ, NaN marking an unusable stream, is divided out once for up
+    // to `CACHED` streams (every single-follower precoder's), and the candidate sets are
+    // summed without branches (an inactive stream adds an exact zero; `min` passes over a
+    // NaN): the same sums in the same order as summing the active streams alone.
+    const CACHED: usize = 64;
+    let n = gains.len();
+    let divided = |i: usize| {
+        if usable(i) {
+            floors[i] / gains[i]
+        } else {
+            f64::NAN
         }
-        let nu = (power + sum_b) / sum_a;
-        if nu > t && nu <= next {
-            level = Some(nu);
-            break;
+    };
+    let mut cached = [f64::NAN; CACHED];
+    if n <= CACHED {
+        for (i, t) in cached.iter_mut().enumerate().take(n) {
+            *t = divided(i);
         }
     }
+    let threshold = |i: usize| if n <= CACHED { cached[i] } else { divided(i) };
+    let level = (0..n).find_map(|i| {
+        let t = threshold(i);
+        if t.is_nan() {
+            return None;
+        }
+        let (mut sum_a, mut sum_b, mut next) = (0.0, 0.0, f64::INFINITY);
+        for j in 0..n {
+            let tj = threshold(j);
+            let active = tj <= t;
+            sum_a += if active { gains[j] } else { 0.0 };
+            sum_b += if active { floors[j] } else { 0.0 };
+            next = next.min(if active { f64::INFINITY } else { tj });
+        }
+        let nu = (power + sum_b) / sum_a;
+        (nu > t && nu <= next).then_some(nu)
+    });
     let Some(nu) = level else { return 0.0 };
     for (i, p) in powers.iter_mut().enumerate() {
         if usable(i) {
