@@ -958,10 +958,16 @@ impl DiagonalBlocks {
 
     /// Whether every entry of `m` outside the blocks is exactly zero.
     pub fn respected_by(&self, m: &StateMatrix) -> bool {
-        (0..STATE_DIM).all(|j| {
+        // Every entry is looked at, without an early exit, so that the test vectorises: it
+        // runs twice in every update.
+        let mut outside = false;
+        for (j, column) in m.as_slice().chunks_exact(STATE_DIM).enumerate() {
             let (lo, hi) = self.ranges[j];
-            (0..lo).chain(hi..STATE_DIM).all(|i| m[(i, j)] == 0.0)
-        })
+            for (i, &x) in column.iter().enumerate() {
+                outside |= (i < lo || i >= hi) & (x != 0.0);
+            }
+        }
+        !outside
     }
 
     /// `m` with its entries outside the blocks set to zero, when every one of them is below
