@@ -19,6 +19,7 @@ use eventmimo::plant::{StateMatrix, StateVector};
 use eventmimo::precoding::{Precoder, channel_modes};
 use eventmimo::scenario::Scenario;
 use eventmimo::simulation::{LinkParams, PrecoderKind, Scheme, SimConfig, TriggerPolicy, simulate};
+use eventmimo::streams::{Purpose, RealizationSeed, Streams};
 use nalgebra::U8;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -344,6 +345,22 @@ mod random_numbers {
                         .sample(&mut rng)
                 })
                 .sum::<f64>()
+        });
+    }
+
+    /// One slot's generator from its key stream (a few per transmitting slot) and its first
+    /// draw: the ChaCha8 block at the slot's position, then one xoshiro256++ step.
+    #[divan::bench]
+    fn stream_at(b: Bencher) {
+        let streams = Streams::new(RealizationSeed {
+            seed: 5,
+            point: 1,
+            realization: 2,
+        });
+        let mut slot = 0u64;
+        b.bench_local(|| {
+            slot += 1;
+            streams.at(Purpose::Channel, black_box(slot)).next_u64()
         });
     }
 

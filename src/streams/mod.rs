@@ -12,10 +12,12 @@
 //! node of a time-correlated process), seeds a xoshiro256++ generator that draws the numbers
 //! at a third of ChaCha's cost per normal (Blackman & Vigna 2021). Positioning by slot is what
 //! lets two schemes of a realization see the same channel in a slot where both transmit, and
-//! a slot without a transmission draw nothing.
+//! a slot without a transmission draw nothing. The 256 bits are computed one ChaCha8 block at
+//! a time (module `chacha`), the same bits as rand_chacha's `ChaCha8Rng` there.
+
+mod chacha;
 
 use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
@@ -117,43 +119,46 @@ impl Streams {
         self.seed
     }
 
-    fn key_stream(&self, purpose: Purpose) -> ChaCha8Rng {
+    /// The ChaCha key of the realization: (seed, point, realization) as little-endian
+    /// bytes, the last 64 bits zero.
+    fn key(&self) -> [u8; 32] {
         let mut key = [0u8; 32];
         key[..8].copy_from_slice(&self.seed.seed.to_le_bytes());
         key[8..16].copy_from_slice(&self.seed.point.to_le_bytes());
         key[16..24].copy_from_slice(&self.seed.realization.to_le_bytes());
-        let mut rng = ChaCha8Rng::from_seed(key);
-        rng.set_stream(purpose.code() | u64::from(self.index) << 32);
-        rng
+        key
+    }
+
+    /// The ChaCha stream of `purpose`: its code, and the index in the high word.
+    fn stream(&self, purpose: Purpose) -> u64 {
+        purpose.code() | u64::from(self.index) << 32
     }
 
     /// The generator of `purpose` at `position` (a slot, or a node of a process): the same
     /// numbers whenever it is asked for, whatever was drawn before.
     pub fn at(&self, purpose: Purpose, position: u64) -> Xoshiro256PlusPlus {
-        let mut key = self.key_stream(purpose);
-        key.set_word_pos(u128::from(position) * WORDS_PER_POSITION);
-        drawing_generator(&mut key)
+        self.drawing_generator(purpose, u128::from(position) * WORDS_PER_POSITION)
     }
 
     /// The generator of `purpose` from its start, for numbers drawn in sequence.
     pub fn sequential(&self, purpose: Purpose) -> Xoshiro256PlusPlus {
-        drawing_generator(&mut self.key_stream(purpose))
+        self.drawing_generator(purpose, 0)
     }
-}
 
-/// The generator that draws a stream's numbers, seeded with 256 bits of its ChaCha key
-/// stream (at the current position): the keys stay ChaCha's, collision-free by
-/// construction, and the bulk of the numbers comes cheaply.
-fn drawing_generator(key_stream: &mut ChaCha8Rng) -> Xoshiro256PlusPlus {
-    let mut seed = [0u8; 32];
-    rand::Rng::fill_bytes(key_stream, &mut seed);
-    Xoshiro256PlusPlus::from_seed(seed)
+    /// The generator that draws a stream's numbers, seeded with the 256 bits of its ChaCha
+    /// key stream at word `word_pos`: the keys stay ChaCha's, collision-free by
+    /// construction, and the bulk of the numbers comes cheaply.
+    fn drawing_generator(&self, purpose: Purpose, word_pos: u128) -> Xoshiro256PlusPlus {
+        let seed = chacha::key_stream_bytes(&self.key(), self.stream(purpose), word_pos);
+        Xoshiro256PlusPlus::from_seed(seed)
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::RngExt;
+    use rand::{Rng, RngExt};
+    use rand_chacha::ChaCha8Rng;
 
     /// Positions, purposes, indices and each part of the key give other numbers; the same
     /// ones give the same numbers, in any order of asking.
@@ -192,5 +197,79 @@ mod tests {
             first(s.sequential(Purpose::PlantNoise)),
             first(s.at(Purpose::PlantNoise, 0))
         );
+    }
+
+    /// The generator seeded as before the one-block key stream: rand_chacha's `ChaCha8Rng`,
+    /// set to the stream and word position, filling the 32 seed bytes.
+    fn rand_chacha_generator(
+        seed: RealizationSeed,
+        index: u32,
+        purpose: Purpose,
+        position: u64,
+    ) -> Xoshiro256PlusPlus {
+        let mut key = [0u8; 32];
+        key[..8].copy_from_slice(&seed.seed.to_le_bytes());
+        key[8..16].copy_from_slice(&seed.point.to_le_bytes());
+        key[16..24].copy_from_slice(&seed.realization.to_le_bytes());
+        let mut chacha = ChaCha8Rng::from_seed(key);
+        chacha.set_stream(purpose.code() | u64::from(index) << 32);
+        chacha.set_word_pos(u128::from(position) * WORDS_PER_POSITION);
+        let mut bytes = [0u8; 32];
+        chacha.fill_bytes(&mut bytes);
+        Xoshiro256PlusPlus::from_seed(bytes)
+    }
+
+    /// `at` and `sequential` seed the generators rand_chacha's key stream seeded, for every
+    /// purpose, indices, keys and positions up to the last (whose block counter wraps).
+    #[test]
+    fn generators_are_those_rand_chacha_seeded() {
+        let purposes = [
+            Purpose::PlantNoise,
+            Purpose::Channel,
+            Purpose::ReceiverNoise,
+            Purpose::LeaderInput,
+            Purpose::LosAngles,
+            Purpose::ChannelProcess,
+            Purpose::CsiError,
+            Purpose::Erasure,
+            Purpose::ErasureProcess,
+            Purpose::ChannelSpectrum,
+            Purpose::Custom(0),
+            Purpose::Custom(u16::MAX),
+        ];
+        let seeds = [
+            RealizationSeed::from(0),
+            RealizationSeed {
+                seed: 2024,
+                point: 3,
+                realization: 49,
+            },
+            RealizationSeed {
+                seed: u64::MAX,
+                point: u64::MAX,
+                realization: u64::MAX,
+            },
+        ];
+        let positions = [0, 1, 2, 599, 1 << 20, 1 << 48, (1 << 48) + 1, u64::MAX];
+        let draws = |mut g: Xoshiro256PlusPlus| [g.next_u64(), g.next_u64(), g.next_u64()];
+        for seed in seeds {
+            for index in [0, 1, 7, u32::MAX] {
+                let streams = Streams::new(seed).indexed(index);
+                for purpose in purposes {
+                    assert_eq!(
+                        draws(streams.sequential(purpose)),
+                        draws(rand_chacha_generator(seed, index, purpose, 0)),
+                        "{seed:?}, index {index}, {purpose:?}, sequential"
+                    );
+                    for position in positions {
+                        assert_eq!(
+                            draws(streams.at(purpose, position)),
+                            draws(rand_chacha_generator(seed, index, purpose, position)),
+                            "{seed:?}, index {index}, {purpose:?}, position {position}"
+                        );
+                    }
+                }
+            }
+        }
     }
 }
