@@ -12,7 +12,8 @@ use eventmimo::estimation::{Information, KalmanFilter, Prior, PriorModes};
 use eventmimo::experiments::{Experiment, run_point};
 use eventmimo::linalg::{hermitian_tridiagonal, tridiagonal_eigen};
 use eventmimo::link::{
-    ChannelMatrix, PrecoderMatrix, Sampling, fill_rayleigh, squared_singular_values,
+    ChannelMatrix, ChannelModel, PrecoderMatrix, Sampling, SpectralRayleigh, fill_rayleigh,
+    squared_singular_values,
 };
 use eventmimo::model::Model;
 use eventmimo::plant::{StateMatrix, StateVector};
@@ -241,6 +242,28 @@ mod transmission_parts {
     fn prior_eigenmodes(b: Bencher) {
         let (_, filter, _) = parts();
         b.bench(|| PriorModes::new(black_box(filter.covariance())).unwrap());
+    }
+
+    /// A spectral draw and the prior's eigenmodes, one after the other or side by side
+    /// (`ChannelModel::draw_beside`): what a transmitting slot of the proposed scheme spends
+    /// on its three latency-bound eigenvalue iterations (issue 14).
+    #[divan::bench(args = ["one_after_the_other", "side_by_side"])]
+    fn spectrum_and_prior_eigenmodes(b: Bencher, how: &str) {
+        let (_, filter, _) = parts();
+        let streams = Streams::new(RealizationSeed::from(3));
+        let mut model = SpectralRayleigh::new(U8);
+        let mut h = ChannelMatrix::<U8, U8>::zeros();
+        let mut slot = 0;
+        b.bench_local(|| {
+            slot += 1;
+            let prior = Prior::new(*black_box(filter.covariance()));
+            if how == "side_by_side" {
+                model.draw_beside(slot, &streams, &mut h, &prior);
+            } else {
+                model.draw(slot, &streams, &mut h);
+            }
+            prior.modes().unwrap().values[0] + h[(0, 0)].re
+        });
     }
 
     const PRECODERS: [PrecoderKind; 5] = [

@@ -21,8 +21,10 @@
 //! dense solvers would first re-reduce `T` (already tridiagonal) and rotate rows.
 
 mod root_free;
+mod side_by_side;
 
-pub use root_free::tridiagonal_eigenvalues;
+pub use root_free::{RootFreeIteration, tridiagonal_eigenvalues};
+pub use side_by_side::{Companion, tridiagonal_eigen_pair, tridiagonal_eigen_pair_beside};
 
 use crate::link::C64;
 use crate::plant::{STATE_DIM, StateMatrix, StateVector};
@@ -336,32 +338,6 @@ where
         while lane.rotate() {}
     }
     Ok(lane.total)
-}
-
-/// Two independent tridiagonal eigenproblems, [`tridiagonal_eigen`] on each, solved side by
-/// side: each step of the loop makes one rotation of each, so that the two chains of
-/// dependent rotations (the iteration's cost: it is latency-bound) overlap instead of
-/// following one another. Each result is [`tridiagonal_eigen`]'s, bit for bit. The
-/// covariance's two axis blocks are such a pair (issue 14).
-pub fn tridiagonal_eigen_pair<R1: Dim, C1: Dim, R2: Dim, C2: Dim>(
-    first: (&mut [f64], &mut [f64], &mut OMatrix<f64, R1, C1>),
-    second: (&mut [f64], &mut [f64], &mut OMatrix<f64, R2, C2>),
-) -> Result<(), NoConvergence>
-where
-    DefaultAllocator: Allocator<R1, C1> + Allocator<R2, C2>,
-{
-    let mut a = QlLane::new(first.0, first.1, first.2);
-    let mut b = QlLane::new(second.0, second.1, second.2);
-    let (mut in_a, mut in_b) = (a.next_sweep()?, b.next_sweep()?);
-    while in_a || in_b {
-        if in_a && !a.rotate() {
-            in_a = a.next_sweep()?;
-        }
-        if in_b && !b.rotate() {
-            in_b = b.next_sweep()?;
-        }
-    }
-    Ok(())
 }
 
 /// The implicit QL iteration of [`tridiagonal_eigen`] as a state machine: [`Self::next_sweep`]

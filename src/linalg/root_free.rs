@@ -19,7 +19,7 @@
 //! while `1/r` is, and each step waits on one addition, one division and one product
 //! (dsterf's has two divisions and four products in its chain).
 
-use super::{MAX_SWEEPS, NoConvergence, symmetric_2x2};
+use super::{Companion, MAX_SWEEPS, NoConvergence, symmetric_2x2};
 
 /// The eigenvalues (unsorted, into `d`) of the symmetric tridiagonal matrix with diagonal `d`
 /// and squared off-diagonal `e2` (`e2[i] = eᵢ²` couples `i` and `i + 1`, all `≥ 0`;
@@ -43,10 +43,29 @@ const UNSCALED: (f64, f64) = (1e-100, 1e100);
 /// included), for the tests.
 #[inline(always)]
 fn root_free_ql(d: &mut [f64], e2: &mut [f64]) -> Result<usize, NoConvergence> {
+    let Some(factor) = into_range(d, e2)? else {
+        return Ok(0);
+    };
+    let mut lane = RootFreeLane::new(d, e2);
+    let mut sweeping = lane.next_sweep()?;
+    while sweeping {
+        while lane.step() {}
+        sweeping = lane.next_sweep()?;
+    }
+    let total = lane.total;
+    out_of_range(d, factor);
+    Ok(total)
+}
+
+/// Checks the input and brings a matrix whose norm is far from 1 near it by an exact power of
+/// two (see [`tridiagonal_eigenvalues`]): `Some(factor)` applied, 1 if none, or `None` when
+/// there is nothing to iterate (an empty or a zero matrix, whose eigenvalues are `d`).
+#[inline(always)]
+fn into_range(d: &mut [f64], e2: &mut [f64]) -> Result<Option<f64>, NoConvergence> {
     let n = d.len();
     assert!(e2.len() == n, "d and e2 must have the same length");
     if n == 0 {
-        return Ok(0);
+        return Ok(None);
     }
     if !(e2[..n - 1].iter().all(|&x| x >= 0.0 && x.is_finite()) && super::all_finite(d)) {
         return Err(NoConvergence);
@@ -57,34 +76,161 @@ fn root_free_ql(d: &mut [f64], e2: &mut [f64]) -> Result<usize, NoConvergence> {
         .chain(e2[..n - 1].iter().copied())
         .fold(0.0, f64::max);
     if norm2 == 0.0 {
-        return Ok(0);
+        return Ok(None);
     }
-    if !(UNSCALED.0..=UNSCALED.1).contains(&norm2) {
-        // ‖T‖ → about 1 by 2ᵏ: exact, and undone on the eigenvalues.
-        let norm = d
-            .iter()
-            .map(|x| x.abs())
-            .chain(e2[..n - 1].iter().map(|x| x.sqrt()))
-            .fold(0.0, f64::max);
-        let k = -(norm.log2().round() as i32);
-        let factor = 2f64.powi(k);
-        d.iter_mut().for_each(|x| *x *= factor);
-        e2.iter_mut().for_each(|x| *x = *x * factor * factor);
-        let sweeps = root_free_ql(d, e2)?;
+    if (UNSCALED.0..=UNSCALED.1).contains(&norm2) {
+        return Ok(Some(1.0));
+    }
+    // ‖T‖ → about 1 by 2ᵏ: exact, and undone on the eigenvalues.
+    let norm = d
+        .iter()
+        .map(|x| x.abs())
+        .chain(e2[..n - 1].iter().map(|x| x.sqrt()))
+        .fold(0.0, f64::max);
+    let k = -(norm.log2().round() as i32);
+    let factor = 2f64.powi(k);
+    d.iter_mut().for_each(|x| *x *= factor);
+    e2.iter_mut().for_each(|x| *x = *x * factor * factor);
+    Ok(Some(factor))
+}
+
+/// Undoes [`into_range`]'s scaling on the eigenvalues.
+#[inline(always)]
+fn out_of_range(d: &mut [f64], factor: f64) {
+    if factor != 1.0 {
         d.iter_mut().for_each(|x| *x /= factor);
-        return Ok(sweeps);
     }
-    e2[n - 1] = 0.0;
-    // Large entries at the bottom, where QL deflates last (see `tridiagonal_eigen`).
-    if d[n - 1].abs() < d[0].abs() {
-        d.reverse();
-        e2[..n - 1].reverse();
+}
+
+/// The eigenvalue iteration of [`tridiagonal_eigenvalues`], started on `d` and `e2` and
+/// stepped by [`Companion::step`] beside another latency-bound iteration (a prior's
+/// eigenproblems: [`super::tridiagonal_eigen_pair_beside`]), so that their chains overlap
+/// (issue 14). It keeps its own outcome: [`Self::finish`] runs what is left and gives the
+/// eigenvalues' [`tridiagonal_eigenvalues`] result, bit for bit.
+pub struct RootFreeIteration<'a> {
+    lane: Option<RootFreeLane<'a>>,
+    factor: f64,
+    outcome: Result<(), NoConvergence>,
+    sweeping: bool,
+}
+
+impl<'a> RootFreeIteration<'a> {
+    /// The iteration on the tridiagonal with diagonal `d` and squared off-diagonal `e2`, as
+    /// [`tridiagonal_eigenvalues`] takes them; nothing is computed until it is stepped.
+    pub fn new(d: &'a mut [f64], e2: &'a mut [f64]) -> Self {
+        match into_range(d, e2) {
+            Ok(Some(factor)) => Self {
+                lane: Some(RootFreeLane::new(d, e2)),
+                factor,
+                outcome: Ok(()),
+                sweeping: false,
+            },
+            Ok(None) => Self::done(Ok(())),
+            Err(e) => Self::done(Err(e)),
+        }
     }
-    const EPS2: f64 = f64::EPSILON * f64::EPSILON;
-    let mut total = 0;
-    for l in 0..n {
-        let mut sweeps = 0;
-        loop {
+
+    fn done(outcome: Result<(), NoConvergence>) -> Self {
+        Self {
+            lane: None,
+            factor: 1.0,
+            outcome,
+            sweeping: false,
+        }
+    }
+
+    /// Runs the iteration to its end; the eigenvalues are then in `d`, unsorted.
+    pub fn finish(mut self) -> Result<(), NoConvergence> {
+        while self.step() {}
+        self.outcome
+    }
+}
+
+impl Companion for RootFreeIteration<'_> {
+    #[inline(always)]
+    fn step(&mut self) -> bool {
+        let Some(lane) = &mut self.lane else {
+            return false;
+        };
+        if self.sweeping && lane.step() {
+            return true;
+        }
+        match lane.next_sweep() {
+            Ok(true) => {
+                self.sweeping = true;
+                true
+            }
+            Ok(false) => {
+                out_of_range(lane.d, self.factor);
+                self.lane = None;
+                false
+            }
+            Err(e) => {
+                self.outcome = Err(e);
+                self.lane = None;
+                false
+            }
+        }
+    }
+}
+
+/// The root-free QL iteration (module docs) as a state machine: [`Self::next_sweep`]
+/// deflates, finishes 2×2 blocks in closed form and sets up the next sweep's Wilkinson
+/// shift; [`Self::step`] makes one step of it, from the bottom of the block up.
+struct RootFreeLane<'a> {
+    d: &'a mut [f64],
+    e2: &'a mut [f64],
+    /// The eigenvalue being found, and the sweeps spent on it.
+    l: usize,
+    sweeps: usize,
+    total: usize,
+    /// The sweep in progress: the block `l..=m`, the next step's index plus one, and the
+    /// iteration's running quantities.
+    m: usize,
+    i: usize,
+    shift: f64,
+    c: f64,
+    s: f64,
+    gamma: f64,
+    p: f64,
+}
+
+impl<'a> RootFreeLane<'a> {
+    /// The lane on an input [`into_range`] accepted.
+    #[inline(always)]
+    fn new(d: &'a mut [f64], e2: &'a mut [f64]) -> Self {
+        let n = d.len();
+        e2[n - 1] = 0.0;
+        // Large entries at the bottom, where QL deflates last (see `tridiagonal_eigen`).
+        if d[n - 1].abs() < d[0].abs() {
+            d.reverse();
+            e2[..n - 1].reverse();
+        }
+        Self {
+            d,
+            e2,
+            l: 0,
+            sweeps: 0,
+            total: 0,
+            m: 0,
+            i: 0,
+            shift: 0.0,
+            c: 0.0,
+            s: 0.0,
+            gamma: 0.0,
+            p: 0.0,
+        }
+    }
+
+    /// Deflates what has converged and sets up the next sweep: `Ok(true)` with a sweep to
+    /// step, `Ok(false)` once every eigenvalue is found.
+    #[inline(always)]
+    fn next_sweep(&mut self) -> Result<bool, NoConvergence> {
+        const EPS2: f64 = f64::EPSILON * f64::EPSILON;
+        let (d, e2) = (&mut *self.d, &mut *self.e2);
+        let n = d.len();
+        while self.l < n {
+            let l = self.l;
             let mut m = l;
             while m + 1 < n {
                 let scale = d[m].abs() + d[m + 1].abs();
@@ -94,11 +240,13 @@ fn root_free_ql(d: &mut [f64], e2: &mut [f64]) -> Result<usize, NoConvergence> {
                 m += 1;
             }
             if m == l {
-                break;
+                self.l += 1;
+                self.sweeps = 0;
+                continue;
             }
-            sweeps += 1;
-            total += 1;
-            if sweeps > MAX_SWEEPS || !d[l].is_finite() || !e2[l].is_finite() {
+            self.sweeps += 1;
+            self.total += 1;
+            if self.sweeps > MAX_SWEEPS || !d[l].is_finite() || !e2[l].is_finite() {
                 return Err(NoConvergence);
             }
             if m == l + 1 {
@@ -113,43 +261,57 @@ fn root_free_ql(d: &mut [f64], e2: &mut [f64]) -> Result<usize, NoConvergence> {
             // one square root and one division (dsterf's form calls hypot, a slow libm call;
             // in range, δ² + e² cannot overflow).
             let delta = 0.5 * (d[l + 1] - d[l]);
-            let shift = d[l] - e2[l] / (delta + (delta * delta + e2[l]).sqrt().copysign(delta));
-            let (mut c, mut s) = (1.0, 0.0);
-            let mut gamma = d[m] - shift;
-            let mut p = gamma * gamma;
-            for i in (l..m).rev() {
-                // e2[i] > 0 inside an unreduced block, so r > 0.
-                let bb = e2[i];
-                let r = p + bb;
-                if i != m - 1 {
-                    e2[i + 1] = s * r;
-                }
-                let (old_c, old_gamma, alpha) = (c, gamma, d[i]);
-                if p >= f64::MIN_POSITIVE {
-                    let (inverse_r, inverse_p) = (1.0 / r, 1.0 / p);
-                    let x = p * (alpha - shift) - bb * old_gamma;
-                    c = p * inverse_r;
-                    s = bb * inverse_r;
-                    gamma = x * inverse_r;
-                    // γ²/c = x²/(r·p′) = γ·(x/p′), formed without x², which would overflow.
-                    p = gamma * (x * inverse_p);
-                } else {
-                    c = p / r;
-                    s = bb / r;
-                    gamma = c * (alpha - shift) - s * old_gamma;
-                    p = if c != 0.0 {
-                        gamma * gamma / c
-                    } else {
-                        old_c * bb
-                    };
-                }
-                d[i + 1] = old_gamma + (alpha - gamma);
-            }
-            e2[l] = s * p;
-            d[l] = shift + gamma;
+            self.shift = d[l] - e2[l] / (delta + (delta * delta + e2[l]).sqrt().copysign(delta));
+            (self.c, self.s) = (1.0, 0.0);
+            self.gamma = d[m] - self.shift;
+            self.p = self.gamma * self.gamma;
+            self.m = m;
+            self.i = m;
+            return Ok(true);
         }
+        Ok(false)
     }
-    Ok(total)
+
+    /// One step of the sweep in progress; `false` once the sweep is done.
+    #[inline(always)]
+    fn step(&mut self) -> bool {
+        let (d, e2) = (&mut *self.d, &mut *self.e2);
+        let (l, m, shift) = (self.l, self.m, self.shift);
+        self.i -= 1;
+        let i = self.i;
+        // e2[i] > 0 inside an unreduced block, so r > 0.
+        let (bb, p) = (e2[i], self.p);
+        let r = p + bb;
+        if i != m - 1 {
+            e2[i + 1] = self.s * r;
+        }
+        let (old_c, old_gamma, alpha) = (self.c, self.gamma, d[i]);
+        if p >= f64::MIN_POSITIVE {
+            let (inverse_r, inverse_p) = (1.0 / r, 1.0 / p);
+            let x = p * (alpha - shift) - bb * old_gamma;
+            self.c = p * inverse_r;
+            self.s = bb * inverse_r;
+            self.gamma = x * inverse_r;
+            // γ²/c = x²/(r·p′) = γ·(x/p′), formed without x², which would overflow.
+            self.p = self.gamma * (x * inverse_p);
+        } else {
+            self.c = p / r;
+            self.s = bb / r;
+            self.gamma = self.c * (alpha - shift) - self.s * old_gamma;
+            self.p = if self.c != 0.0 {
+                self.gamma * self.gamma / self.c
+            } else {
+                old_c * bb
+            };
+        }
+        d[i + 1] = old_gamma + (alpha - self.gamma);
+        if i > l {
+            return true;
+        }
+        e2[l] = self.s * self.p;
+        d[l] = shift + self.gamma;
+        false
+    }
 }
 
 #[cfg(test)]

@@ -25,7 +25,8 @@
 //! [`Sampling::check`] and the slot loop enforce.
 
 use super::{ChannelMatrix, ChannelModel, ChannelParams};
-use crate::linalg::{NoConvergence, tridiagonal_eigenvalues};
+use crate::estimation::Prior;
+use crate::linalg::{NoConvergence, RootFreeIteration, tridiagonal_eigenvalues};
 use crate::streams::{Purpose, Streams};
 use nalgebra::allocator::Allocator;
 use nalgebra::{Complex, DefaultAllocator, Dim, OVector, U1};
@@ -90,8 +91,23 @@ pub fn squared_singular_values<R: Rng + ?Sized>(
     values: &mut [f64],
     scratch: &mut [f64],
 ) -> Result<(), NoConvergence> {
+    let n = bidiagonal_gram(rng, nf, nl, values, scratch);
+    tridiagonal_eigenvalues(&mut values[..n], &mut scratch[..n])?;
+    descending(&mut values[..n]);
+    Ok(())
+}
+
+/// The Gamma variates of the bidiagonal (module docs) as the tridiagonal `BᵀB`: its
+/// diagonal into `d` and squared off-diagonal into `e2`, the first `n = min(nf, nl)` entries
+/// of each; returns `n`.
+fn bidiagonal_gram<R: Rng + ?Sized>(
+    rng: &mut R,
+    nf: usize,
+    nl: usize,
+    d: &mut [f64],
+    e2: &mut [f64],
+) -> usize {
     let (m, n) = (nf.max(nl), nf.min(nl));
-    let (d, e2) = (&mut values[..n], &mut scratch[..n]);
     let mut previous = 0.0;
     for i in 0..n {
         // B_ii² ~ Gamma(m − i), B_{i,i+1}² ~ Gamma(n − 1 − i) (0-based i).
@@ -105,12 +121,15 @@ pub fn squared_singular_values<R: Rng + ?Sized>(
         e2[i] = q * epsilon;
         previous = epsilon;
     }
-    tridiagonal_eigenvalues(d, e2)?;
-    d.sort_unstable_by(|a, b| b.total_cmp(a));
-    for v in d.iter_mut() {
+    n
+}
+
+/// The eigenvalues as squared singular values: descending, rounding below zero clamped.
+fn descending(values: &mut [f64]) {
+    values.sort_unstable_by(|a, b| b.total_cmp(a));
+    for v in values.iter_mut() {
         *v = v.max(0.0);
     }
-    Ok(())
 }
 
 /// One `Gamma(shape, 1)` variate, shape a positive integer.
@@ -153,13 +172,49 @@ where
     /// Writes `diag(Π)`; if the eigenvalue iteration fails (it cannot on positive finite
     /// variates), a NaN channel, which every precoder refuses: an error, not a silent draw.
     fn draw(&mut self, slot: u64, streams: &Streams, h: &mut ChannelMatrix<NF, NL>) {
+        self.draw_with(slot, streams, h, |iteration| iteration.finish());
+    }
+
+    /// [`draw`](Self::draw) with the eigenvalue iteration stepped beside the prior's
+    /// eigenproblems ([`Prior::decompose_beside`]): both are latency-bound, and together they
+    /// take little more than the longer one. The same channel, bit for bit.
+    fn draw_beside(
+        &mut self,
+        slot: u64,
+        streams: &Streams,
+        h: &mut ChannelMatrix<NF, NL>,
+        prior: &Prior,
+    ) {
+        self.draw_with(slot, streams, h, |mut iteration| {
+            prior.decompose_beside(&mut iteration);
+            iteration.finish()
+        });
+    }
+}
+
+impl<NL: Dim> SpectralRayleigh<NL>
+where
+    DefaultAllocator: Allocator<NL>,
+{
+    /// The slot's draw, its eigenvalue iteration run by `solve`.
+    fn draw_with<NF: Dim>(
+        &mut self,
+        slot: u64,
+        streams: &Streams,
+        h: &mut ChannelMatrix<NF, NL>,
+        solve: impl FnOnce(RootFreeIteration<'_>) -> Result<(), NoConvergence>,
+    ) where
+        DefaultAllocator: Allocator<NF, NL>,
+    {
         let (nf, nl) = h.shape();
         let zero = Complex::new(0.0, 0.0);
         h.fill(zero);
         let mut rng = streams.at(Purpose::ChannelSpectrum, slot);
         let (values, scratch) = (self.values.as_mut_slice(), self.scratch.as_mut_slice());
-        let drawn = squared_singular_values(&mut rng, nf, nl, values, scratch);
-        for i in 0..nf.min(nl) {
+        let n = bidiagonal_gram(&mut rng, nf, nl, values, scratch);
+        let drawn = solve(RootFreeIteration::new(&mut values[..n], &mut scratch[..n]));
+        descending(&mut values[..n]);
+        for i in 0..n {
             h[(i, i)] = match drawn {
                 Ok(()) => Complex::new(values[i].sqrt(), 0.0),
                 Err(NoConvergence) => Complex::new(f64::NAN, 0.0),
@@ -205,6 +260,48 @@ mod tests {
             assert_eq!(h, expected(nf, nl, 5), "{nf}×{nl}");
             assert!(h[(0, 0)].re > 0.0);
         }
+    }
+
+    /// Drawn beside a prior's decomposition, a slot's channel is the one drawn alone, bit for
+    /// bit, and the prior's modes are [`PriorModes::new`]'s; a prior that cannot be
+    /// decomposed keeps its error for the precoder, and the channel is still drawn.
+    #[test]
+    fn a_draw_beside_the_prior_is_the_draw_alone() {
+        use crate::estimation::{EstimationError, PriorModes};
+        use crate::plant::StateMatrix;
+        let streams = Streams::new(RealizationSeed::from(8));
+        let mut next = {
+            let mut s = 0x2545_f491_4f6c_dd1d_u64;
+            move || {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                (s >> 11) as f64 / (1u64 << 53) as f64
+            }
+        };
+        let mut model = SpectralRayleigh::new(U8);
+        let mut alone = ChannelMatrix::<U8, U8>::zeros();
+        let mut beside = alone;
+        for slot in 0..50 {
+            // A covariance of the UAV's two axis blocks, as the filter keeps it.
+            let l = StateMatrix::from_fn(|i, j| if (i < 4) == (j < 4) { next() } else { 0.0 });
+            let covariance = l * l.transpose();
+            let prior = Prior::new(covariance);
+            model.draw(slot, &streams, &mut alone);
+            model.draw_beside(slot, &streams, &mut beside, &prior);
+            assert_eq!(alone, beside, "slot {slot}");
+            assert_eq!(
+                *prior.modes().unwrap(),
+                PriorModes::new(&covariance).unwrap()
+            );
+        }
+        let mut broken = StateMatrix::identity();
+        broken[(2, 2)] = f64::NAN;
+        let prior = Prior::new(broken);
+        model.draw_beside(7, &streams, &mut beside, &prior);
+        model.draw(7, &streams, &mut alone);
+        assert_eq!(alone, beside);
+        assert_eq!(prior.modes(), Err(EstimationError::NonFinite));
     }
 
     /// The refusals name the conflicting field; the neutral link and erasures are accepted.

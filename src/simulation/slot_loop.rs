@@ -253,7 +253,14 @@ where
             .map_err(|source| SimError::Trigger { slot, source })?;
         if transmitted {
             let mut receiver_rng = streams.at(Purpose::ReceiverNoise, slot);
-            channel.draw(csi.true_slot(slot), &streams, &mut h);
+            // The prior's decompositions are computed once, and only if the precoder or the
+            // update asks for them; beside the channel's draw if the precoder will.
+            let prior = filter.prior();
+            if precoder.uses_prior_modes() {
+                channel.draw_beside(csi.true_slot(slot), &streams, &mut h, &prior);
+            } else {
+                channel.draw(csi.true_slot(slot), &streams, &mut h);
+            }
             // The leader precodes for what it knows of the channel (SPEC 10).
             let known = if csi.perfect() {
                 &h
@@ -261,9 +268,6 @@ where
                 csi.estimate(slot, channel, &streams, &h, &mut estimate);
                 &estimate
             };
-            // The prior's decompositions are computed once, and only if the precoder or the
-            // update asks for them.
-            let prior = filter.prior();
             let allocation = precoder
                 .precode(known, &prior, effective_noise, budget, &mut f)
                 .map_err(|source| SimError::Precoding { slot, source })?;
