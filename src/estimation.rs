@@ -577,6 +577,47 @@ mod tests {
     use approx::assert_relative_eq;
     use nalgebra::{DMatrix, SMatrix};
 
+    /// Uncoupled groups of 1, 4 and 3 states (the second, not the first, of half the
+    /// states): the modes are still the covariance's, against nalgebra's dense symmetric
+    /// eigensolver and the reconstruction `S Λ Sᵀ = Σ`; only two blocks of four take the
+    /// side-by-side path.
+    #[test]
+    fn groups_of_one_four_and_three_are_decomposed() {
+        let mut next = lcg(21);
+        let full = random_spd(&mut next, 1.0);
+        let group = |i: usize| match i {
+            0 => 0,
+            1..=4 => 1,
+            _ => 2,
+        };
+        let sigma = StateMatrix::from_fn(|i, j| {
+            if group(i) == group(j) {
+                full[(i, j)]
+            } else {
+                0.0
+            }
+        });
+        let groups = uncoupled_groups(&sigma);
+        assert_eq!((groups[0].len, groups[1].len, groups[2].len), (1, 4, 3));
+        let modes = PriorModes::new(&sigma).unwrap();
+        let mut truth: Vec<f64> = sigma
+            .symmetric_eigen()
+            .eigenvalues
+            .iter()
+            .copied()
+            .collect();
+        truth.sort_by(|a, b| b.total_cmp(a));
+        for (value, expected) in modes.values.iter().zip(&truth) {
+            assert_relative_eq!(*value, *expected, epsilon = 1e-13, max_relative = 1e-12);
+        }
+        assert_relative_eq!(
+            modes.root() * modes.root().transpose(),
+            sigma,
+            epsilon = 1e-13,
+            max_relative = 1e-12
+        );
+    }
+
     fn lcg(seed: u64) -> impl FnMut() -> f64 {
         let mut s = seed.wrapping_mul(0x9E3779B97F4A7C15) | 1;
         move || {
