@@ -45,3 +45,6 @@ pub mod scenario;
 pub mod simulation;
 pub mod streams;
 pub mod trigger;
+
+#[cfg(test)]
+mod test_support;

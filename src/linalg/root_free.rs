@@ -320,16 +320,7 @@ mod tests {
     use crate::linalg::tridiagonal_eigen;
     use nalgebra::DMatrix;
 
-    /// Uniform numbers in [0, 1) from a xorshift generator seeded with `seed`.
-    fn uniform(seed: u64) -> impl FnMut() -> f64 {
-        let mut s = seed;
-        move || {
-            s ^= s << 13;
-            s ^= s >> 7;
-            s ^= s << 17;
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        }
-    }
+    use crate::test_support::uniform;
 
     fn sorted(mut v: Vec<f64>) -> Vec<f64> {
         v.sort_by(f64::total_cmp);

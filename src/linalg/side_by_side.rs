@@ -82,16 +82,7 @@ mod tests {
     use super::*;
     use nalgebra::SMatrix;
 
-    /// Uniform numbers in [0, 1) from a xorshift generator seeded with `seed`.
-    fn uniform(seed: u64) -> impl FnMut() -> f64 {
-        let mut s = seed;
-        move || {
-            s ^= s << 13;
-            s ^= s >> 7;
-            s ^= s << 17;
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        }
-    }
+    use crate::test_support::uniform;
 
     /// Side by side, each of the three problems gets what it gets alone, bit for bit: the
     /// pair's eigenpairs, and the companion's eigenvalues, whether the companion is the

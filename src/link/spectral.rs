@@ -270,15 +270,7 @@ mod tests {
         use crate::estimation::{EstimationError, PriorModes};
         use crate::plant::StateMatrix;
         let streams = Streams::new(RealizationSeed::from(8));
-        let mut next = {
-            let mut s = 0x2545_f491_4f6c_dd1d_u64;
-            move || {
-                s ^= s << 13;
-                s ^= s >> 7;
-                s ^= s << 17;
-                (s >> 11) as f64 / (1u64 << 53) as f64
-            }
-        };
+        let mut next = crate::test_support::uniform(0x2545_f491_4f6c_dd1d);
         let mut model = SpectralRayleigh::new(U8);
         let mut alone = ChannelMatrix::<U8, U8>::zeros();
         let mut beside = alone;

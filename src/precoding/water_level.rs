@@ -109,13 +109,7 @@ mod tests {
     /// side it is solved on (the same streams padded with unusable ones beyond 64).
     #[test]
     fn water_filling_meets_its_kkt_conditions_at_every_size() {
-        let mut s = 0x9e37_79b9_7f4a_7c15_u64;
-        let mut next = move || {
-            s ^= s << 13;
-            s ^= s >> 7;
-            s ^= s << 17;
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = crate::test_support::uniform(0x9e37_79b9_7f4a_7c15);
         for n in [1, 5, 8, 64, 65, 200] {
             for _ in 0..20 {
                 let gains: Vec<f64> = (0..n).map(|_| 0.1 + next()).collect();
