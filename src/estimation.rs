@@ -417,14 +417,14 @@ impl KalmanFilter {
         // J), so T Tᵀ has no entry between blocks.
         let structured = respects
             && (!matches!(observation.matrix, InformationMatrix::Full(_)) || projected.is_some());
-        let blocks = if structured {
-            self.blocks
+        if structured {
+            // Zero between the blocks by construction: they still hold.
+            self.covariance = root_product(&posterior_root, &self.blocks);
         } else {
-            DiagonalBlocks::whole()
-        };
-        self.covariance = root_product(&posterior_root, &blocks);
-        if !self.blocks.respected_by(&self.covariance) {
-            self.blocks = DiagonalBlocks::whole();
+            self.covariance = root_product(&posterior_root, &DiagonalBlocks::whole());
+            if !self.blocks.respected_by(&self.covariance) {
+                self.blocks = DiagonalBlocks::whole();
+            }
         }
         Ok(())
     }
@@ -474,20 +474,23 @@ struct Group {
 /// The connected components of the graph "state i and j covary" (`Σᵢⱼ ≠ 0`), each listed
 /// in increasing state order, in order of their first state; unused entries have `len = 0`.
 fn uncoupled_groups(covariance: &StateMatrix) -> [Group; STATE_DIM] {
-    let mut label: [usize; STATE_DIM] = core::array::from_fn(|i| i);
-    fn root(label: &mut [usize; STATE_DIM], mut i: usize) -> usize {
-        while label[i] != i {
-            label[i] = label[label[i]];
-            i = label[i];
-        }
-        i
-    }
+    // Row i's neighbours (and i itself) as bits, then Warshall's transitive closure on bit
+    // rows: after step k, i reaches j through states < k + 1; the graph is symmetric, so
+    // each row ends as its whole component. Branch-free: it runs in every transmitting slot.
+    const _: () = assert!(STATE_DIM <= 8);
+    let entries = covariance.as_slice();
+    let mut reach: [u8; STATE_DIM] = core::array::from_fn(|i| 1 << i);
     for j in 0..STATE_DIM {
-        for i in (j + 1)..STATE_DIM {
-            if covariance[(i, j)] != 0.0 || covariance[(j, i)] != 0.0 {
-                let (a, b) = (root(&mut label, i), root(&mut label, j));
-                label[a.max(b)] = a.min(b);
-            }
+        for i in j + 1..STATE_DIM {
+            let covary = (entries[j * STATE_DIM + i] != 0.0) | (entries[i * STATE_DIM + j] != 0.0);
+            reach[i] |= u8::from(covary) << j;
+            reach[j] |= u8::from(covary) << i;
+        }
+    }
+    for k in 0..STATE_DIM {
+        let via = reach[k];
+        for bits in reach.iter_mut() {
+            *bits |= via & 0u8.wrapping_sub((*bits >> k) & 1);
         }
     }
     let mut groups = [Group {
@@ -495,16 +498,16 @@ fn uncoupled_groups(covariance: &StateMatrix) -> [Group; STATE_DIM] {
         len: 0,
     }; STATE_DIM];
     let mut count = 0;
-    let mut group_of_root = [usize::MAX; STATE_DIM];
-    for i in 0..STATE_DIM {
-        let r = root(&mut label, i);
-        if group_of_root[r] == usize::MAX {
-            group_of_root[r] = count;
+    for (i, &members) in reach.iter().enumerate() {
+        // A component is listed once, at its first state.
+        if members.trailing_zeros() as usize == i {
+            let group = &mut groups[count];
+            for state in (0..STATE_DIM).filter(|&j| members >> j & 1 == 1) {
+                group.states[group.len] = state;
+                group.len += 1;
+            }
             count += 1;
         }
-        let g = &mut groups[group_of_root[r]];
-        g.states[g.len] = i;
-        g.len += 1;
     }
     groups
 }
@@ -616,6 +619,78 @@ mod tests {
             epsilon = 1e-13,
             max_relative = 1e-12
         );
+    }
+
+    /// The groups are the connected components of "Σᵢⱼ ≠ 0 or Σⱼᵢ ≠ 0", as a depth-first
+    /// search finds them: random sparsity patterns (interleaved groups, one-sided entries,
+    /// NaN, −0), a chain that needs seven hops, and the extremes (diagonal, full).
+    #[test]
+    fn uncoupled_groups_are_the_connected_components() {
+        let components = |m: &StateMatrix| {
+            let mut seen = [false; STATE_DIM];
+            let mut out: Vec<Vec<usize>> = Vec::new();
+            for first in 0..STATE_DIM {
+                if seen[first] {
+                    continue;
+                }
+                let (mut stack, mut members) = (vec![first], Vec::new());
+                seen[first] = true;
+                while let Some(i) = stack.pop() {
+                    members.push(i);
+                    for j in 0..STATE_DIM {
+                        let linked = m[(i, j)] != 0.0 || m[(j, i)] != 0.0;
+                        if linked && !seen[j] {
+                            seen[j] = true;
+                            stack.push(j);
+                        }
+                    }
+                }
+                members.sort();
+                out.push(members);
+            }
+            out
+        };
+        let listed = |m: &StateMatrix| {
+            uncoupled_groups(m)
+                .iter()
+                .take_while(|g| g.len > 0)
+                .map(|g| g.states[..g.len].to_vec())
+                .collect::<Vec<_>>()
+        };
+        let mut next = crate::test_support::uniform(17);
+        let mut cases = vec![
+            StateMatrix::identity(),
+            StateMatrix::from_element(1.0),
+            StateMatrix::zeros(),
+        ];
+        // 0 – 7 – 1 – 6 – 2 – 5 – 3 – 4, each link on one side of the diagonal only.
+        let mut chain = StateMatrix::identity();
+        let path = [0, 7, 1, 6, 2, 5, 3, 4];
+        for w in path.windows(2) {
+            chain[(w[0], w[1])] = 0.5;
+        }
+        cases.push(chain);
+        for _ in 0..400 {
+            let density = next() * 0.3;
+            cases.push(StateMatrix::from_fn(|i, j| {
+                let u = next();
+                if i == j {
+                    1.0
+                } else if u < density * 0.1 {
+                    f64::NAN
+                } else if u < density {
+                    u - 0.5
+                } else if u < density + 0.05 {
+                    -0.0
+                } else {
+                    0.0
+                }
+            }));
+        }
+        for (k, m) in cases.iter().enumerate() {
+            assert_eq!(listed(m), components(m), "case {k}: {m}");
+        }
+        assert_eq!(listed(&cases[3]), vec![(0..STATE_DIM).collect::<Vec<_>>()]);
     }
 
     fn lcg(seed: u64) -> impl FnMut() -> f64 {

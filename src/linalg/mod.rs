@@ -875,18 +875,38 @@ pub fn symmetric_part(m: &StateMatrix) -> StateMatrix {
 /// A partition of the states into contiguous diagonal blocks with no coupling between them:
 /// the two axes of the UAV, which neither the dynamics, the noise nor the paper's updates
 /// couple. Products that respect the blocks skip the zeros between them.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Clone, PartialEq, Eq)]
 pub struct DiagonalBlocks {
     /// `(start, end)` of the block holding state i.
     ranges: [(usize, usize); STATE_DIM],
+    /// For each entry of a column-major matrix, all bits but the sign if it lies outside the
+    /// blocks, none inside: [`respected_by`](Self::respected_by) is then one AND and one OR
+    /// per entry, which vectorises on any x86-64 (it runs twice in every update).
+    outside: [u64; STATE_DIM * STATE_DIM],
+}
+
+impl std::fmt::Debug for DiagonalBlocks {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("DiagonalBlocks")
+            .field("ranges", &self.ranges)
+            .finish()
+    }
 }
 
 impl DiagonalBlocks {
     /// One block of all states: the partition every matrix respects.
     pub fn whole() -> Self {
-        Self {
-            ranges: [(0, STATE_DIM); STATE_DIM],
-        }
+        Self::from_ranges([(0, STATE_DIM); STATE_DIM])
+    }
+
+    /// The partition with `ranges[i]` the block of state i, and its mask.
+    fn from_ranges(ranges: [(usize, usize); STATE_DIM]) -> Self {
+        let outside = core::array::from_fn(|k| {
+            let (i, j) = (k % STATE_DIM, k / STATE_DIM);
+            let (lo, hi) = ranges[j];
+            if i < lo || i >= hi { !0 >> 1 } else { 0 }
+        });
+        Self { ranges, outside }
     }
 
     /// The finest contiguous partition that every matrix in `matrices` respects: a cut
@@ -908,7 +928,7 @@ impl DiagonalBlocks {
                 start = c;
             }
         }
-        Self { ranges }
+        Self::from_ranges(ranges)
     }
 
     /// `(start, end)` of the block holding state i.
@@ -934,16 +954,14 @@ impl DiagonalBlocks {
 
     /// Whether every entry of `m` outside the blocks is exactly zero.
     pub fn respected_by(&self, m: &StateMatrix) -> bool {
-        // Every entry is looked at, without an early exit, so that the test vectorises: it
-        // runs twice in every update.
-        let mut outside = false;
-        for (j, column) in m.as_slice().chunks_exact(STATE_DIM).enumerate() {
-            let (lo, hi) = self.ranges[j];
-            for (i, &x) in column.iter().enumerate() {
-                outside |= (i < lo || i >= hi) & (x != 0.0);
-            }
-        }
-        !outside
+        // x ≠ 0 (NaN included, −0 not) exactly when its bits but the sign are not all zero;
+        // every entry is looked at, without an early exit, so that the test vectorises.
+        let outside = m
+            .as_slice()
+            .iter()
+            .zip(&self.outside)
+            .fold(0, |any, (x, mask)| any | (x.to_bits() & mask));
+        outside == 0
     }
 
     /// `m` with its entries outside the blocks set to zero, when every one of them is below
@@ -1449,6 +1467,47 @@ mod tests {
             sparse_m.symmetric_congruence(&s, &s, &uneven),
             sparse_m.symmetric_congruence(&s, &s, &DiagonalBlocks::whole())
         );
+    }
+
+    /// `respected_by` is "every entry outside the blocks is `== 0.0`", entry by entry: one
+    /// value at each position, of every kind (−0, the smallest subnormal, −1, 2, ∞, NaN), on the
+    /// paper's two blocks, an uneven partition and the whole.
+    #[test]
+    fn respected_by_looks_at_every_entry_outside_the_blocks() {
+        let mut m = StateMatrix::identity();
+        m[(0, 2)] = 1.0;
+        m[(3, 7)] = 1.0;
+        let model = crate::model::Model::paper();
+        let partitions = [
+            DiagonalBlocks::of(&[&model.a]),
+            DiagonalBlocks::of(&[&m]),
+            DiagonalBlocks::whole(),
+        ];
+        let kinds = [-0.0, f64::from_bits(1), -1.0, 2.0, f64::INFINITY, f64::NAN];
+        for blocks in &partitions {
+            // Inside values of every kind never matter.
+            let inside = StateMatrix::from_fn(|i, j| {
+                if blocks.range(i) == blocks.range(j) {
+                    kinds[(i + j) % kinds.len()]
+                } else {
+                    0.0
+                }
+            });
+            assert!(blocks.respected_by(&inside), "{blocks:?}");
+            for (i, j) in (0..STATE_DIM).flat_map(|i| (0..STATE_DIM).map(move |j| (i, j))) {
+                for &x in &kinds {
+                    let mut probe = inside;
+                    probe[(i, j)] = x;
+                    let within = blocks.range(i) == blocks.range(j);
+                    let expected = within || x == 0.0;
+                    assert_eq!(
+                        blocks.respected_by(&probe),
+                        expected,
+                        "{blocks:?} ({i},{j}) = {x}"
+                    );
+                }
+            }
+        }
     }
 
     /// `A = Q T Qᵀ` with `Q` orthogonal and `T` tridiagonal for the real reduction, on

@@ -169,10 +169,14 @@ where
     DefaultAllocator: Allocator<NF, NL>,
 {
     let rows = h.nrows();
+    // A part is ≠ 0 (NaN included, −0 not) exactly when its bits but the sign are not all
+    // zero: one OR per part, which vectorises.
     let nonzero = |entries: &[C64]| {
         entries
             .iter()
-            .fold(false, |any, z| any | (z.re != 0.0) | (z.im != 0.0))
+            .fold(0u64, |any, z| any | z.re.to_bits() | z.im.to_bits())
+            << 1
+            != 0
     };
     // Column by column, each as the two runs around its diagonal entry, without an early
     // exit inside a run (so that it vectorises); a dense draw stops after the first column.
@@ -339,6 +343,31 @@ mod tests {
         assert!((power / count - 1.0).abs() < 5.0 * se);
         assert!((mean / count).norm() < 5.0 * se);
         assert!((pseudo / count).norm() < 5.0 * se);
+    }
+
+    /// `is_diagonal` is "every entry off the diagonal is `== 0` in both parts", entry by
+    /// entry: one value of every kind (−0, the smallest subnormal, 2, ∞, NaN) in either part at
+    /// each position, square, tall and wide, with any diagonal.
+    #[test]
+    fn is_diagonal_looks_at_every_entry_off_the_diagonal() {
+        let kinds = [-0.0, f64::from_bits(1), 2.0, f64::INFINITY, f64::NAN];
+        for (nf, nl) in [(8, 8), (5, 3), (3, 5), (1, 4)] {
+            let base: ChannelMatrix<Dyn, Dyn> =
+                OMatrix::from_fn_generic(Dyn(nf), Dyn(nl), |r, c| {
+                    C64::new(if r == c { f64::NAN } else { 0.0 }, -0.0)
+                });
+            assert!(is_diagonal(&base), "{nf}×{nl}");
+            for (r, c) in (0..nf).flat_map(|r| (0..nl).map(move |c| (r, c))) {
+                for &x in &kinds {
+                    for z in [C64::new(x, 0.0), C64::new(0.0, x)] {
+                        let mut h = base.clone();
+                        h[(r, c)] = z;
+                        let expected = r == c || x == 0.0;
+                        assert_eq!(is_diagonal(&h), expected, "{nf}×{nl} ({r},{c}) = {z}");
+                    }
+                }
+            }
+        }
     }
 
     /// The matrix-vector path (`y = H(Fx) + z`, `i = Re(FᴴHᴴy)`) equals the reference through
