@@ -212,7 +212,7 @@ pub fn transmit<NF, NL, R>(
         *p = row.iter().zip(state.iter()).map(|(fi, x)| fi * *x).sum();
     }
     if is_diagonal(h) {
-        received.fill(C64::new(0.0, 0.0));
+        received.as_mut_slice().fill(C64::new(0.0, 0.0));
         for i in 0..h.nrows().min(h.ncols()) {
             received[i] = h[(i, i)] * precoded[i];
         }
@@ -243,7 +243,7 @@ where
     DefaultAllocator: Allocator<NF, NL> + Allocator<NL, StateDim> + Allocator<NL> + Allocator<NF>,
 {
     if is_diagonal(h) {
-        back.fill(C64::new(0.0, 0.0));
+        back.as_mut_slice().fill(C64::new(0.0, 0.0));
         for i in 0..h.nrows().min(h.ncols()) {
             back[i] = h[(i, i)].conj() * received[i];
         }

@@ -91,7 +91,7 @@ pub fn squared_singular_values<R: Rng + ?Sized>(
     values: &mut [f64],
     scratch: &mut [f64],
 ) -> Result<(), NoConvergence> {
-    let n = bidiagonal_gram(rng, nf, nl, values, scratch);
+    let n = bidiagonal_gram(rng, &GammaShapes::new(), nf, nl, values, scratch);
     tridiagonal_eigenvalues(&mut values[..n], &mut scratch[..n])?;
     descending(&mut values[..n]);
     Ok(())
@@ -102,6 +102,7 @@ pub fn squared_singular_values<R: Rng + ?Sized>(
 /// of each; returns `n`.
 fn bidiagonal_gram<R: Rng + ?Sized>(
     rng: &mut R,
+    gammas: &GammaShapes,
     nf: usize,
     nl: usize,
     d: &mut [f64],
@@ -111,9 +112,9 @@ fn bidiagonal_gram<R: Rng + ?Sized>(
     let mut previous = 0.0;
     for i in 0..n {
         // B_ii² ~ Gamma(m − i), B_{i,i+1}² ~ Gamma(n − 1 − i) (0-based i).
-        let q = gamma(rng, m - i);
+        let q = gammas.sample(rng, m - i);
         let epsilon = if i + 1 < n {
-            gamma(rng, n - 1 - i)
+            gammas.sample(rng, n - 1 - i)
         } else {
             0.0
         };
@@ -126,17 +127,48 @@ fn bidiagonal_gram<R: Rng + ?Sized>(
 
 /// The eigenvalues as squared singular values: descending, rounding below zero clamped.
 fn descending(values: &mut [f64]) {
-    values.sort_unstable_by(|a, b| b.total_cmp(a));
+    // Insertion sort under the total order: a handful of values, nearly in order already,
+    // where the library sort's set-up costs more than the sorting.
+    for i in 1..values.len() {
+        let mut j = i;
+        while j > 0 && values[j - 1].total_cmp(&values[j]).is_lt() {
+            values.swap(j - 1, j);
+            j -= 1;
+        }
+    }
     for v in values.iter_mut() {
         *v = v.max(0.0);
     }
 }
 
-/// One `Gamma(shape, 1)` variate, shape a positive integer.
-fn gamma<R: Rng + ?Sized>(rng: &mut R, shape: usize) -> f64 {
-    Gamma::new(shape as f64, 1.0)
-        .expect("a positive integer shape")
-        .sample(rng)
+/// The shapes up to which [`GammaShapes`] keeps its distributions: all that the paper's 8×8
+/// arrays need.
+const TABULATED_SHAPES: usize = 8;
+
+/// `Gamma(k, 1)` for `k = 1…TABULATED_SHAPES`, each built once: Marsaglia–Tsang's constants
+/// (`d = k − 1/3`, `c = 1/√(9d)`) cost a square root and a division, more than a third of a
+/// variate, and a slot draws `2n − 1` of them. A larger shape is built where it is drawn. The
+/// same distributions, so the same variates bit for bit.
+#[derive(Debug, Clone)]
+struct GammaShapes([Gamma<f64>; TABULATED_SHAPES]);
+
+impl GammaShapes {
+    fn new() -> Self {
+        Self(core::array::from_fn(|k| gamma_of_shape(k + 1)))
+    }
+
+    /// One `Gamma(shape, 1)` variate, shape a positive integer.
+    fn sample<R: Rng + ?Sized>(&self, rng: &mut R, shape: usize) -> f64 {
+        match self.0.get(shape.wrapping_sub(1)) {
+            Some(gamma) => gamma.sample(rng),
+            None => gamma_of_shape(shape).sample(rng),
+        }
+    }
+}
+
+/// `Gamma(shape, 1)`, shape a positive integer.
+fn gamma_of_shape(shape: usize) -> Gamma<f64> {
+    Gamma::new(shape as f64, 1.0).expect("a positive integer shape")
 }
 
 /// The spectrally sampled i.i.d. Rayleigh channel (module docs): `H = diag(π₁, …, π_r)`,
@@ -150,6 +182,7 @@ where
 {
     values: OVector<f64, NL>,
     scratch: OVector<f64, NL>,
+    gammas: GammaShapes,
 }
 
 impl<NL: Dim> SpectralRayleigh<NL>
@@ -161,6 +194,7 @@ where
         Self {
             values: OVector::zeros_generic(nl, U1),
             scratch: OVector::zeros_generic(nl, U1),
+            gammas: GammaShapes::new(),
         }
     }
 }
@@ -208,10 +242,10 @@ where
     {
         let (nf, nl) = h.shape();
         let zero = Complex::new(0.0, 0.0);
-        h.fill(zero);
+        h.as_mut_slice().fill(zero);
         let mut rng = streams.at(Purpose::ChannelSpectrum, slot);
         let (values, scratch) = (self.values.as_mut_slice(), self.scratch.as_mut_slice());
-        let n = bidiagonal_gram(&mut rng, nf, nl, values, scratch);
+        let n = bidiagonal_gram(&mut rng, &self.gammas, nf, nl, values, scratch);
         let drawn = solve(RootFreeIteration::new(&mut values[..n], &mut scratch[..n]));
         descending(&mut values[..n]);
         for i in 0..n {
@@ -231,6 +265,32 @@ mod tests {
 
     /// A slot's channel is `diag(√Π)` of that slot's keyed spectrum, whatever was drawn
     /// before, with zeros off the diagonal, for the paper's arrays and for tall and wide ones.
+    /// The kept distributions are rand_distr's `Gamma(k, 1)`: the same variates bit for bit
+    /// as one built for the draw, for every tabulated shape and beyond the table, where the
+    /// draw builds its own; and the sort is descending under the total order, rounding below
+    /// zero clamped.
+    #[test]
+    fn kept_gamma_shapes_draw_what_fresh_ones_do() {
+        use rand::SeedableRng;
+        let shapes = GammaShapes::new();
+        for shape in 1..=3 * TABULATED_SHAPES {
+            let mut kept = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(shape as u64);
+            let mut fresh = kept.clone();
+            let expected = Gamma::new(shape as f64, 1.0).unwrap();
+            for _ in 0..50 {
+                let value = shapes.sample(&mut kept, shape);
+                assert_eq!(
+                    value.to_bits(),
+                    expected.sample(&mut fresh).to_bits(),
+                    "{shape}"
+                );
+            }
+        }
+        let mut values = [0.5, -1e-17, 3.0, 0.5, 7.0, -0.0, 2.0];
+        descending(&mut values);
+        assert_eq!(values, [7.0, 3.0, 2.0, 0.5, 0.5, 0.0, 0.0]);
+    }
+
     #[test]
     fn a_slot_draws_the_keyed_spectrum_on_the_diagonal() {
         let streams = Streams::new(RealizationSeed {

@@ -204,7 +204,7 @@ pub(crate) fn write_aligned<NL: Dim>(
 {
     if let Some(axes) = modes.axes() {
         // vᵢ = e_k: F's row k is √pᵢ sᵢᵀ.
-        f.fill(C64::new(0.0, 0.0));
+        f.as_mut_slice().fill(C64::new(0.0, 0.0));
         for (i, &p) in powers[..modes.streams].iter().enumerate() {
             if p > 0.0 {
                 for col in 0..STATE_DIM {
@@ -216,7 +216,7 @@ pub(crate) fn write_aligned<NL: Dim>(
     }
     let mut vectors = f.clone_owned();
     modes.write_vectors(|i| powers[i] > 0.0, &mut vectors);
-    f.fill(C64::new(0.0, 0.0));
+    f.as_mut_slice().fill(C64::new(0.0, 0.0));
     for (i, &p) in powers[..modes.streams].iter().enumerate() {
         if p > 0.0 {
             // F += √pᵢ vᵢ sᵢᵀ.

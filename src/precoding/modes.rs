@@ -54,7 +54,7 @@ where
     where
         DefaultAllocator: nalgebra::allocator::Allocator<NL, crate::link::StateDim>,
     {
-        out.fill(C64::new(0.0, 0.0));
+        out.as_mut_slice().fill(C64::new(0.0, 0.0));
         let mut target = [0usize; STATE_DIM];
         let mut count = 0;
         for i in (0..self.streams).filter(|&i| wanted(i)) {

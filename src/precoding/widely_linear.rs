@@ -73,7 +73,7 @@ where
         };
         if let Some(axes) = modes.axes() {
             // v_m = e_a: F's row a is Σ_k √p_k φ_k s_kᵀ over the two streams of mode m.
-            f.fill(C64::new(0.0, 0.0));
+            f.as_mut_slice().fill(C64::new(0.0, 0.0));
             for (k, &p) in powers[..streams].iter().enumerate() {
                 if p > 0.0 {
                     for col in 0..STATE_DIM {
@@ -96,7 +96,7 @@ where
             },
             &mut vectors,
         );
-        f.fill(C64::new(0.0, 0.0));
+        f.as_mut_slice().fill(C64::new(0.0, 0.0));
         for (k, &p) in powers[..streams].iter().enumerate() {
             if p > 0.0 {
                 // F += √p_k φ_k v_m s_kᵀ, φ_k = 1 or j.
