@@ -786,7 +786,7 @@ impl SparseMatrix {
         n_add: &StateMatrix,
         blocks: &DiagonalBlocks,
     ) {
-        let whole = DiagonalBlocks::whole();
+        let whole;
         // Each block size is its own unrolled loop; blocks of unequal sizes take the whole.
         macro_rules! passes {
             ($size:literal, $blocks:expr) => {{
@@ -809,6 +809,7 @@ impl SparseMatrix {
                 blocks
             }
             _ => {
+                whole = DiagonalBlocks::whole();
                 passes!(8, &whole);
                 &whole
             }
