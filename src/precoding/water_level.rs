@@ -59,6 +59,15 @@ pub fn water_fill(gains: &[f64], floors: &[f64], power: f64, powers: &mut [f64])
         (nu > t && nu <= next).then_some(nu)
     });
     let Some(nu) = level else { return 0.0 };
+    // A usable stream is one whose threshold is a number (a finite floor over a finite
+    // positive gain is never NaN).
+    let usable = |i: usize| {
+        if n <= CACHED {
+            !cached[i].is_nan()
+        } else {
+            usable(i)
+        }
+    };
     for (i, p) in powers.iter_mut().enumerate() {
         if usable(i) {
             *p = (nu * gains[i] - floors[i]).max(0.0);
