@@ -2,7 +2,8 @@
 //! reductions to tridiagonal form (Hermitian for the channel, real for the covariance
 //! blocks), the eigenproblem of a real symmetric tridiagonal matrix, the second half of
 //! every eigendecomposition here, its eigenvalues alone without square roots
-//! ([`tridiagonal_eigenvalues`], for spectral sampling), and products with the model's
+//! ([`tridiagonal_eigenvalues`]; for spectral sampling's small orders all at once,
+//! [`SpectrumIteration`]), and products with the model's
 //! sparse, block-diagonal matrices.
 //!
 //! ```text
@@ -20,9 +21,11 @@
 //! plane rotations, applied to columns of `Z`, which nalgebra stores contiguously. The
 //! dense solvers would first re-reduce `T` (already tridiagonal) and rotate rows.
 
+mod aberth;
 mod root_free;
 mod side_by_side;
 
+pub use aberth::SpectrumIteration;
 pub use root_free::{RootFreeIteration, tridiagonal_eigenvalues};
 pub use side_by_side::{Companion, tridiagonal_eigen_pair, tridiagonal_eigen_pair_beside};
 

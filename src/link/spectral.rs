@@ -16,9 +16,12 @@
 //! (the `β = 2` Laguerre model of Dumitriu & Edelman, "Matrix models for beta ensembles",
 //! J. Math. Phys. 43, 2002; χ²₂ₖ/2 = Gamma(k, 1) for unit-variance complex entries).
 //!
-//! It costs `2n − 1` Gamma variates and one root-free tridiagonal eigenvalue problem
-//! ([`crate::linalg::tridiagonal_eigenvalues`]) instead of `2N_FN_L` normals, a Gram matrix,
-//! its Householder reduction and a QL iteration with vectors; and `diag(Π)` makes the
+//! It costs `2n − 1` Gamma variates and one tridiagonal eigenvalue problem,
+//! [`crate::linalg::SpectrumIteration`] (for `2 ≤ n ≤ 8` every eigenvalue at once by the
+//! Aberth iteration, certified by Sturm counts; otherwise, or if the certificate fails, the
+//! root-free QL of [`crate::linalg::tridiagonal_eigenvalues`]), instead of `2N_FN_L`
+//! normals, a Gram matrix, its Householder reduction and a QL iteration with vectors; and
+//! `diag(Π)` makes the
 //! precoders' channel modes trivial ([`crate::precoding::channel_modes`] notices a diagonal
 //! channel). It holds only where the argument does — i.i.d. Rayleigh fading, perfect CSI at
 //! the leader, one follower, a precoder that uses `H` only through its SVD — which
@@ -26,7 +29,7 @@
 
 use super::{ChannelMatrix, ChannelModel, ChannelParams};
 use crate::estimation::Prior;
-use crate::linalg::{NoConvergence, RootFreeIteration, tridiagonal_eigenvalues};
+use crate::linalg::{NoConvergence, SpectrumIteration};
 use crate::streams::{Purpose, Streams};
 use nalgebra::allocator::Allocator;
 use nalgebra::{Complex, DefaultAllocator, Dim, OVector, U1};
@@ -92,7 +95,7 @@ pub fn squared_singular_values<R: Rng + ?Sized>(
     scratch: &mut [f64],
 ) -> Result<(), NoConvergence> {
     let n = bidiagonal_gram(rng, &GammaShapes::new(), nf, nl, values, scratch);
-    tridiagonal_eigenvalues(&mut values[..n], &mut scratch[..n])?;
+    SpectrumIteration::new(&mut values[..n], &mut scratch[..n]).finish()?;
     descending(&mut values[..n]);
     Ok(())
 }
@@ -236,7 +239,7 @@ where
         slot: u64,
         streams: &Streams,
         h: &mut ChannelMatrix<NF, NL>,
-        solve: impl FnOnce(RootFreeIteration<'_>) -> Result<(), NoConvergence>,
+        solve: impl FnOnce(SpectrumIteration<'_>) -> Result<(), NoConvergence>,
     ) where
         DefaultAllocator: Allocator<NF, NL>,
     {
@@ -246,7 +249,7 @@ where
         let mut rng = streams.at(Purpose::ChannelSpectrum, slot);
         let (values, scratch) = (self.values.as_mut_slice(), self.scratch.as_mut_slice());
         let n = bidiagonal_gram(&mut rng, &self.gammas, nf, nl, values, scratch);
-        let drawn = solve(RootFreeIteration::new(&mut values[..n], &mut scratch[..n]));
+        let drawn = solve(SpectrumIteration::new(&mut values[..n], &mut scratch[..n]));
         descending(&mut values[..n]);
         for i in 0..n {
             h[(i, i)] = match drawn {

@@ -1,0 +1,632 @@
+//! The eigenvalues of a small symmetric tridiagonal (2 ≤ n ≤ 8) all at once, one per lane:
+//! the Aberth–Ehrlich iteration on the characteristic polynomial, evaluated at every lane in
+//! lockstep by the three-term recurrence, then certified by Sturm counts of the same
+//! recurrence (issue 14: a spectral draw's eigenvalues, latency-bound in the root-free QL).
+//!
+//! ```text
+//! p₀ = 1, p₁ = d₀ − x, p_k = (d_{k−1} − x) p_{k−1} − e²_{k−2} p_{k−2}         p_n = det(T − x)
+//! Aberth:  x_j ← x_j − p/(p′ − p S_j),  S_j = Σ_{k≠j} 1/(x_j − x_k)
+//! certificate:  #{λ < x_j − τ} = j,  #{λ ≤ x_j + τ} = j + 1,  x_{j+1} − x_j > 2τ   (x sorted)
+//! ```
+//!
+//! The lanes are independent until the sum `S_j`, so a round costs about one root-free sweep
+//! step's latency per entry while it works on all eigenvalues; convergence is cubic. The
+//! stopping test is a prediction; the certificate, not the prediction, makes the result:
+//! if every interval `[x_j − τ, x_j + τ]` holds exactly one eigenvalue, then `|λ_j − x_j| ≤ τ`
+//! (`τ` a few `εG`, `G` the Gershgorin bound), up to the Sturm count's own rounding, which
+//! is backward stable (the count of a matrix within a few `εG` of `T`). Anything else — a
+//! rejected certificate, no convergence within [`MAX_ROUNDS`], a coupling at deflation
+//! level, a non-finite or extreme input, or `n` outside `2..=8` — is left to the root-free
+//! QL ([`RootFreeIteration`]), whose result (and error) it then is.
+
+use super::{Companion, NoConvergence, RootFreeIteration};
+
+/// Lanes: the largest order iterated here.
+const LANES: usize = 8;
+/// Rounds before the iteration gives up and the root-free QL takes over.
+const MAX_ROUNDS: u32 = 16;
+/// The certificate's half-width `τ`, in units of `εG`.
+const TAU: f64 = 8.0;
+/// A lane has converged when its predicted error is below `τ/TARGET`.
+const TARGET: f64 = 8.0;
+/// Gershgorin bounds outside which the input goes to the root-free QL.
+const EXTREME: (f64, f64) = (1e-290, 1e290);
+
+/// A spectral draw's eigenvalue iteration (issue 14): the Aberth lanes of the module docs
+/// for `2 ≤ n ≤ 8`, the root-free QL ([`RootFreeIteration`]) otherwise or after a rejected
+/// certificate. Stepped by [`Companion::step`] (one Aberth round, the certificate, or one
+/// root-free step) beside a prior's eigenproblems, or run by [`Self::finish`]; either way
+/// the same eigenvalues, bit for bit, into `d` (unsorted), and `e2` is scratch.
+pub struct SpectrumIteration<'a>(Stage<'a>);
+
+enum Stage<'a> {
+    Lanes(Lanes<'a>),
+    RootFree(RootFreeIteration<'a>),
+    Certified,
+}
+
+impl<'a> SpectrumIteration<'a> {
+    /// The iteration on the tridiagonal with diagonal `d` and squared off-diagonal `e2`, as
+    /// [`super::tridiagonal_eigenvalues`] takes them; only the set-up is computed here.
+    pub fn new(d: &'a mut [f64], e2: &'a mut [f64]) -> Self {
+        match Lanes::new(d, e2) {
+            Ok(lanes) => Self(Stage::Lanes(lanes)),
+            Err((d, e2)) => Self(Stage::RootFree(RootFreeIteration::new(d, e2))),
+        }
+    }
+
+    /// Runs the iteration to its end; the eigenvalues are then in `d`, unsorted.
+    pub fn finish(mut self) -> Result<(), NoConvergence> {
+        while self.step() {}
+        match self.0 {
+            Stage::RootFree(iteration) => iteration.finish(),
+            _ => Ok(()),
+        }
+    }
+}
+
+impl Companion for SpectrumIteration<'_> {
+    fn step(&mut self) -> bool {
+        let lanes = match &mut self.0 {
+            Stage::Lanes(lanes) => lanes,
+            Stage::RootFree(iteration) => return iteration.step(),
+            Stage::Certified => return false,
+        };
+        match lanes.advance() {
+            Advance::Going => true,
+            Advance::Certified => {
+                self.0 = Stage::Certified;
+                false
+            }
+            Advance::Rejected => {
+                let Stage::Lanes(lanes) = std::mem::replace(&mut self.0, Stage::Certified) else {
+                    unreachable!("the lanes were just advanced")
+                };
+                self.0 = Stage::RootFree(RootFreeIteration::new(lanes.d, lanes.e2));
+                true
+            }
+        }
+    }
+}
+
+/// What a step of the lanes did.
+enum Advance {
+    Going,
+    Certified,
+    Rejected,
+}
+
+/// The Aberth lanes on `T` scaled by a power of two to `G ∈ [1, 2)` (exact, so counts and
+/// values scale back exactly); `d` and `e2` stay untouched until the certificate, so that
+/// the root-free QL can start from them.
+struct Lanes<'a> {
+    d: &'a mut [f64],
+    e2: &'a mut [f64],
+    scaled_d: [f64; LANES],
+    scaled_e2: [f64; LANES],
+    x: [f64; LANES],
+    /// The Gershgorin interval, `τ`, and `2ᵏ` of the scaling (all scaled).
+    bounds: (f64, f64),
+    tau: f64,
+    scale: f64,
+    rounds: u32,
+    converged: bool,
+}
+
+type Refused<'a> = (&'a mut [f64], &'a mut [f64]);
+
+impl<'a> Lanes<'a> {
+    /// The lanes, or the input back for the root-free QL (module docs).
+    fn new(d: &'a mut [f64], e2: &'a mut [f64]) -> Result<Self, Refused<'a>> {
+        let n = d.len();
+        assert!(e2.len() == n, "d and e2 must have the same length");
+        if !(2..=LANES).contains(&n) {
+            return Err((d, e2));
+        }
+        let (mut lo, mut hi, mut g) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64);
+        let mut min_e2 = f64::INFINITY;
+        for i in 0..n {
+            let below = if i > 0 { e2[i - 1].sqrt() } else { 0.0 };
+            let above = if i + 1 < n { e2[i].sqrt() } else { 0.0 };
+            // NaN (from d or a negative e²) makes the radius NaN, which fails every test below.
+            let radius = below + above;
+            lo = lo.min(d[i] - radius);
+            hi = hi.max(d[i] + radius);
+            g = g.max(d[i].abs() + radius);
+            if i + 1 < n {
+                min_e2 = min_e2.min(e2[i]);
+            }
+            if radius.is_nan() || d[i].is_nan() {
+                return Err((d, e2));
+            }
+        }
+        // A coupling at deflation level (or zero): the decoupled blocks' eigenvalues may
+        // coincide, which the lanes cannot separate; QL deflates.
+        if !(EXTREME.0..=EXTREME.1).contains(&g) || min_e2 <= (f64::EPSILON * g).powi(2) {
+            return Err((d, e2));
+        }
+        // 2^−⌊log₂G⌋, exact: the recurrence's |p_k| ≤ (2G)^k then stays far from overflow.
+        let scale = f64::from_bits(((1023 - ((g.to_bits() >> 52) as i64 - 1023)) as u64) << 52);
+        let mut scaled_d = [0.0; LANES];
+        let mut scaled_e2 = [0.0; LANES];
+        for i in 0..n {
+            scaled_d[i] = d[i] * scale;
+            scaled_e2[i] = if i + 1 < n {
+                e2[i] * scale * scale
+            } else {
+                0.0
+            };
+        }
+        let (lo, hi, g) = (lo * scale, hi * scale, g * scale);
+        // Chebyshev points of the arcsine law with the spectrum's mean μ and variance s²
+        // (tr T/n, tr T²/n − μ²), or of the Gershgorin interval if they leave it.
+        let inv_n = 1.0 / n as f64;
+        let mu = scaled_d.iter().sum::<f64>() * inv_n;
+        let m2 = (scaled_d.iter().map(|x| x * x).sum::<f64>()
+            + 2.0 * scaled_e2.iter().sum::<f64>())
+            * inv_n;
+        let half_width = (2.0 * (m2 - mu * mu)).max(0.0).sqrt();
+        let (mut centre, mut half) = (mu, half_width);
+        if !(mu - half_width > lo && mu + half_width < hi) {
+            (centre, half) = (0.5 * (lo + hi), 0.5 * (hi - lo));
+        }
+        let x = std::array::from_fn(|j| {
+            let t = (std::f64::consts::PI * (j as f64 + 0.5) / n as f64).cos();
+            if j < n { centre - half * t } else { 0.0 }
+        });
+        Ok(Self {
+            d,
+            e2,
+            scaled_d,
+            scaled_e2,
+            x,
+            bounds: (lo, hi),
+            tau: TAU * f64::EPSILON * g,
+            scale,
+            rounds: 0,
+            converged: false,
+        })
+    }
+
+    /// One round, or the certificate once the rounds have converged.
+    fn advance(&mut self) -> Advance {
+        match self.d.len() {
+            2 => self.advance_n::<2>(),
+            3 => self.advance_n::<3>(),
+            4 => self.advance_n::<4>(),
+            5 => self.advance_n::<5>(),
+            6 => self.advance_n::<6>(),
+            7 => self.advance_n::<7>(),
+            8 => self.advance_n::<8>(),
+            _ => unreachable!("Lanes::new takes 2 ≤ n ≤ 8"),
+        }
+    }
+
+    #[inline(always)]
+    fn advance_n<const N: usize>(&mut self) -> Advance {
+        let d: &[f64; N] = self.scaled_d.first_chunk().expect("N ≤ LANES");
+        let e2: &[f64; N] = self.scaled_e2.first_chunk().expect("N ≤ LANES");
+        let x: [f64; N] = *self.x.first_chunk().expect("N ≤ LANES");
+        if self.converged {
+            let Some(values) = certify(d, e2, x, self.tau) else {
+                return Advance::Rejected;
+            };
+            for (out, value) in self.d.iter_mut().zip(values) {
+                *out = value / self.scale;
+            }
+            return Advance::Certified;
+        }
+        self.rounds += 1;
+        let Some((mut y, converged)) = aberth_round(d, e2, x, self.tau / TARGET) else {
+            return Advance::Rejected;
+        };
+        // Real lanes can cycle about a pair of roots they share; they keep their order and the
+        // interval while they cannot.
+        if !y.windows(2).all(|w| w[0] < w[1])
+            || y.iter().any(|&v| !(v > self.bounds.0 && v < self.bounds.1))
+        {
+            y = redistribute(d, e2, y, self.bounds);
+        }
+        self.x[..N].copy_from_slice(&y);
+        self.converged = converged;
+        if !converged && self.rounds >= MAX_ROUNDS {
+            return Advance::Rejected;
+        }
+        Advance::Going
+    }
+}
+
+/// One Aberth round from `x`: the new values and whether every lane's predicted error is
+/// below `target`; `None` if a step is not finite.
+#[inline(always)]
+fn aberth_round<const N: usize>(
+    d: &[f64; N],
+    e2: &[f64; N],
+    x: [f64; N],
+    target: f64,
+) -> Option<([f64; N], bool)> {
+    let (p, dp) = characteristic(d, e2, &x);
+    // Δ = p/(p′ − p S) = p f/(p′ f − p f′), f = ∏_{k≠j}(x_j − x_k), f′ = f S: one division
+    // a lane. f and f′ by forward-mode differentiation of the product, factor by factor.
+    let (mut f, mut df) = ([1.0; N], [0.0; N]);
+    for k in 0..N {
+        let a: [f64; N] = std::array::from_fn(|j| if j == k { 1.0 } else { x[j] - x[k] });
+        df = std::array::from_fn(|j| df[j] * a[j] + if j == k { 0.0 } else { f[j] });
+        f = std::array::from_fn(|j| f[j] * a[j]);
+    }
+    let delta: [f64; N] = std::array::from_fn(|j| p[j] * f[j] / (dp[j] * f[j] - p[j] * df[j]));
+    if !delta.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let largest = delta.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    // The error after the step is about Δ_j² Σ_k Δ_k/(x_j − x_k)², at most
+    // Δ_j² max|Δ| (N − 1)/gap_j², gap_j the distance from x_j to the nearest other lane.
+    let converged = (0..N).all(|j| {
+        let gap2 = (0..N)
+            .filter(|&k| k != j)
+            .map(|k| (x[j] - x[k]).powi(2))
+            .fold(f64::INFINITY, f64::min);
+        let predicted = delta[j] * delta[j] * largest * (N - 1) as f64;
+        delta[j].abs() <= target || predicted <= target * gap2
+    });
+    Some((std::array::from_fn(|j| x[j] - delta[j]), converged))
+}
+
+/// Lanes that went astray (out of order or out of the Gershgorin interval `(lo, hi)`)
+/// reassigned by Sturm counts at their sorted values: lane `j` stays where it lies between
+/// eigenvalues `j − 1` and `j + 1`, and otherwise moves into the interval between lanes that
+/// holds eigenvalue `j`, at the fraction of it that the eigenvalue's rank there gives.
+#[cold]
+#[inline(never)]
+fn redistribute<const N: usize>(
+    d: &[f64; N],
+    e2: &[f64; N],
+    mut x: [f64; N],
+    (lo, hi): (f64, f64),
+) -> [f64; N] {
+    for v in x.iter_mut() {
+        *v = v.clamp(lo, hi);
+    }
+    x.sort_unstable_by(f64::total_cmp);
+    let below = sturm_counts(d, e2, &x);
+    let mut y = x;
+    for (j, value) in y.iter_mut().enumerate() {
+        let j = j as u64;
+        if below[j as usize] == j || below[j as usize] == j + 1 {
+            continue;
+        }
+        let m = below.iter().position(|&c| c > j).unwrap_or(N);
+        let (a, from) = if m == 0 {
+            (lo, 0)
+        } else {
+            (x[m - 1], below[m - 1])
+        };
+        let (b, to) = if m == N {
+            (hi, N as u64)
+        } else {
+            (x[m], below[m])
+        };
+        let (roots, rank) = (to.saturating_sub(from).max(1), j.saturating_sub(from));
+        *value = a + (b - a) * ((rank as f64 + 0.5) / roots as f64).min(1.0);
+    }
+    y
+}
+
+/// `p_N(x)` and `p_N′(x)` at every lane's `x` (module docs).
+#[inline(always)]
+fn characteristic<const N: usize>(
+    d: &[f64; N],
+    e2: &[f64; N],
+    x: &[f64; N],
+) -> ([f64; N], [f64; N]) {
+    let (mut p0, mut dp0) = ([1.0; N], [0.0; N]);
+    let (mut p1, mut dp1): ([f64; N], _) = (std::array::from_fn(|j| d[0] - x[j]), [-1.0; N]);
+    for k in 1..N {
+        let (dk, ek) = (d[k], e2[k - 1]);
+        let t: [f64; N] = std::array::from_fn(|j| dk - x[j]);
+        let p2 = std::array::from_fn(|j| t[j] * p1[j] - ek * p0[j]);
+        let dp2 = std::array::from_fn(|j| t[j] * dp1[j] - (p1[j] + ek * dp0[j]));
+        (p0, p1, dp0, dp1) = (p1, p2, dp1, dp2);
+    }
+    (p1, dp1)
+}
+
+/// The certificate (module docs): `x` sorted if every `[x_j − τ, x_j + τ]` holds exactly
+/// one eigenvalue of `T` and the intervals are disjoint, otherwise `None`.
+#[inline(always)]
+fn certify<const N: usize>(
+    d: &[f64; N],
+    e2: &[f64; N],
+    mut x: [f64; N],
+    tau: f64,
+) -> Option<[f64; N]> {
+    x.sort_unstable_by(f64::total_cmp);
+    let below = sturm_counts(d, e2, &x.map(|v| v - tau));
+    let above = sturm_counts(d, e2, &x.map(|v| v + tau));
+    let separated = x.windows(2).all(|w| w[1] - w[0] > 2.0 * tau);
+    let one_each = (0..N).all(|j| below[j] == j as u64 && above[j] == j as u64 + 1);
+    (separated && one_each).then_some(x)
+}
+
+/// The number of eigenvalues below each lane's `x`: the sign changes of the recurrence
+/// `p₀, …, p_N` (couplings `e²` > 0). A zero `p_k` with `k < N` counts one change whatever
+/// the sign of its zero, as `p_{k−1}` and `p_{k+1} = −e² p_{k−1}` have opposite signs.
+#[inline(always)]
+fn sturm_counts<const N: usize>(d: &[f64; N], e2: &[f64; N], x: &[f64; N]) -> [u64; N] {
+    let (mut p0, mut p1): ([f64; N], [f64; N]) = ([1.0; N], std::array::from_fn(|j| d[0] - x[j]));
+    let mut count = p1.map(|p| p.to_bits() >> 63);
+    for k in 1..N {
+        let (dk, ek) = (d[k], e2[k - 1]);
+        let p2: [f64; N] = std::array::from_fn(|j| (dk - x[j]) * p1[j] - ek * p0[j]);
+        count = std::array::from_fn(|j| count[j] + ((p2[j].to_bits() ^ p1[j].to_bits()) >> 63));
+        (p0, p1) = (p1, p2);
+    }
+    count
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::linalg::{tridiagonal_eigen_pair_beside, tridiagonal_eigenvalues};
+    use nalgebra::SMatrix;
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Gamma};
+    use rand_xoshiro::Xoshiro256PlusPlus;
+
+    /// The agreement bound with the root-free QL, in units of `εG`: the certificate's `τ`
+    /// (8) plus the QL's own `O(εG)` error and the Sturm count's rounding.
+    const AGREEMENT: f64 = 16.0;
+
+    /// The Dumitriu–Edelman tridiagonal of an `m × n` Wishart matrix (`m ≥ n`), from its
+    /// bidiagonal's squares `q` (diagonal) and `ε` (superdiagonal), `d = q + ε₋₁`, `e² = qε`.
+    fn wishart(rng: &mut Xoshiro256PlusPlus, m: usize, n: usize) -> (Vec<f64>, Vec<f64>) {
+        let mut gamma = |k: usize| Gamma::new(k as f64, 1.0).unwrap().sample(rng);
+        let q: Vec<f64> = (0..n).map(|i| gamma(m - i)).collect();
+        let eps: Vec<f64> = (0..n)
+            .map(|i| if i + 1 < n { gamma(n - 1 - i) } else { 0.0 })
+            .collect();
+        bidiagonal_gram(&q, &eps)
+    }
+
+    fn bidiagonal_gram(q: &[f64], eps: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let d = (0..q.len()).map(|i| q[i] + if i > 0 { eps[i - 1] } else { 0.0 });
+        (d.collect(), q.iter().zip(eps).map(|(a, b)| a * b).collect())
+    }
+
+    /// Gershgorin's bound on ‖T‖.
+    fn gershgorin(d: &[f64], e2: &[f64]) -> f64 {
+        let e = |i: usize| if i < d.len() - 1 { e2[i].sqrt() } else { 0.0 };
+        (0..d.len())
+            .map(|i| d[i].abs() + e(i) + if i > 0 { e(i - 1) } else { 0.0 })
+            .fold(0.0, f64::max)
+    }
+
+    fn sorted(mut v: Vec<f64>) -> Vec<f64> {
+        v.sort_by(f64::total_cmp);
+        v
+    }
+
+    /// The iteration run to its end: its result, its eigenvalues sorted, and whether the
+    /// lanes' certificate (not the root-free QL) gave them.
+    fn solve(d: &[f64], e2: &[f64]) -> (Result<(), NoConvergence>, Vec<f64>, bool) {
+        let (mut d, mut e2) = (d.to_vec(), e2.to_vec());
+        let mut iteration = SpectrumIteration::new(&mut d, &mut e2);
+        while iteration.step() {}
+        let certified = matches!(iteration.0, Stage::Certified);
+        (iteration.finish(), sorted(d), certified)
+    }
+
+    /// [`solve`] against the root-free QL: the same result, and eigenvalues within
+    /// `AGREEMENT·εG`; returns whether the lanes were certified.
+    fn agrees(d: &[f64], e2: &[f64], what: &str) -> bool {
+        let (result, values, certified) = solve(d, e2);
+        let (mut reference, mut scratch) = (d.to_vec(), e2.to_vec());
+        assert_eq!(
+            result,
+            tridiagonal_eigenvalues(&mut reference, &mut scratch),
+            "{what}"
+        );
+        let bound = AGREEMENT * f64::EPSILON * gershgorin(d, e2);
+        for (a, b) in values
+            .iter()
+            .zip(&sorted(reference))
+            .filter(|_| result.is_ok())
+        {
+            assert!((a - b).abs() <= bound, "{what}: {a:e} vs {b:e}");
+        }
+        certified
+    }
+
+    /// Wishart draws of every order 2..=8 and several shapes `m ≥ n`: the root-free QL's
+    /// eigenvalues to `16εG` and the trace identity, nearly always certified.
+    #[test]
+    fn wishart_draws_agree_with_the_root_free_ql() {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(14);
+        let (mut draws, mut certified) = (0, 0);
+        for n in 2..=8 {
+            for m in [n, n + 1, 8.max(n), 12, 64] {
+                for case in 0..1000 {
+                    let (d, e2) = wishart(&mut rng, m, n);
+                    certified += usize::from(agrees(&d, &e2, &format!("{m}×{n} #{case}")));
+                    draws += 1;
+                    let (_, values, _) = solve(&d, &e2);
+                    let trace: f64 = d.iter().sum();
+                    let bound = 2.0 * AGREEMENT * f64::EPSILON * gershgorin(&d, &e2) * n as f64;
+                    assert!((values.iter().sum::<f64>() - trace).abs() <= bound);
+                }
+            }
+        }
+        println!("certified {certified} of {draws} Wishart draws");
+        assert!(certified * 1000 >= draws * 999, "{certified} of {draws}");
+    }
+
+    /// Inputs that break the lanes' assumptions (tiny couplings, grading, clusters, a zero
+    /// entry of the bidiagonal, extreme scales) still give the root-free QL's eigenvalues,
+    /// by the certificate or by the fallback; invalid ones give its error.
+    #[test]
+    fn adversarial_inputs_agree_with_the_root_free_ql() {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+        let (d, e2) = wishart(&mut rng, 8, 8);
+        for c in [1e-30, 1e-20, 1e-15, 1e-12, 1e-8] {
+            let tiny: Vec<f64> = e2
+                .iter()
+                .enumerate()
+                .map(|(i, x)| if i % 2 == 0 { x * c * c } else { *x })
+                .collect();
+            agrees(&d, &tiny, &format!("alternate couplings ×{c:e}"));
+            let mut one = e2.clone();
+            one[3] = c * c;
+            agrees(&d, &one, &format!("one coupling {c:e}"));
+        }
+        let (q, eps): (Vec<f64>, Vec<f64>) = (0..8)
+            .map(|i| {
+                (
+                    Gamma::new(8.0 - i as f64, 1.0).unwrap().sample(&mut rng),
+                    Gamma::new(7.5 - i as f64, 1.0).unwrap().sample(&mut rng),
+                )
+            })
+            .unzip();
+        let mut eps = eps;
+        eps[7] = 0.0;
+        for g in [0.5f64, 0.1, 0.01, 1e-4] {
+            let graded_q: Vec<f64> = (0..8).map(|i| q[i] * g.powi(2 * i as i32)).collect();
+            let graded_e: Vec<f64> = (0..8).map(|i| eps[i] * g.powi(2 * i as i32 + 1)).collect();
+            let (d, e2) = bidiagonal_gram(&graded_q, &graded_e);
+            agrees(&d, &e2, &format!("graded {g}"));
+            let (mut dr, mut er) = (d.clone(), e2[..7].to_vec());
+            dr.reverse();
+            er.reverse();
+            er.push(0.0);
+            agrees(&dr, &er, &format!("graded {g}, reversed"));
+        }
+        for at in [0, 3, 7] {
+            let mut zero_q = q.clone();
+            zero_q[at] = 0.0;
+            let (d, e2) = bidiagonal_gram(&zero_q, &eps);
+            agrees(&d, &e2, &format!("q_{at} = 0"));
+            let mut zero_eps = eps.clone();
+            zero_eps[at.min(6)] = 0.0;
+            let (d, e2) = bidiagonal_gram(&q, &zero_eps);
+            agrees(&d, &e2, &format!("ε_{at} = 0"));
+        }
+        for e in [1e-2, 1e-6, 1e-10, 1e-13, 1e-16, 1e-30] {
+            agrees(
+                &[1.0; 8],
+                &[e * e; 8],
+                &format!("tridiag(e, 1, e), e = {e:e}"),
+            );
+        }
+        for c in [1e-4, 1e-8, 1e-12] {
+            let d = [3.0, 1.0, 4.0, 1.5, 3.0, 1.0, 4.0, 1.5];
+            let e2 = [1.0, 0.5, 2.0, c * c, 1.0, 0.5, 2.0, 0.0];
+            agrees(&d, &e2, &format!("two equal blocks coupled by {c:e}"));
+        }
+        let wilkinson: Vec<f64> = (0..8).map(|i| (i as f64 - 3.5).abs()).collect();
+        assert!(agrees(&wilkinson, &[1.0; 8], "Wilkinson-like"));
+        for s in [1e-150, 1e-100, 1e-30, 1e30, 1e100, 1e150] {
+            let (ds, es): (Vec<f64>, Vec<f64>) =
+                d.iter().zip(&e2).map(|(a, b)| (a * s, b * s * s)).unzip();
+            agrees(&ds, &es, &format!("scaled by {s:e}"));
+        }
+        agrees(&[0.0; 8], &[0.0; 8], "zero");
+        for (i, junk) in [(2, f64::NAN), (1, -1.0), (4, f64::INFINITY)] {
+            let mut bad = e2.clone();
+            bad[i] = junk;
+            assert!(solve(&d, &bad).0.is_err(), "{junk}");
+            agrees(&d, &bad, &format!("e² = {junk}"));
+            let mut bad = d.clone();
+            bad[i] = junk;
+            agrees(&bad, &e2, &format!("d = {junk}"));
+        }
+        // The scratch entry e2[n − 1] is never read.
+        let mut scratch = e2.clone();
+        scratch[7] = f64::NAN;
+        assert_eq!(solve(&d, &scratch), solve(&d, &e2));
+        // tridiag(1, 2, 1): 2 + 2cos(kπ/9), a closed form.
+        let (_, values, certified) = solve(&[2.0; 8], &[1.0; 8]);
+        assert!(certified);
+        for (k, v) in values.iter().rev().enumerate() {
+            let exact = 2.0 + 2.0 * ((k + 1) as f64 * std::f64::consts::PI / 9.0).cos();
+            assert!(
+                (v - exact).abs() <= TAU * f64::EPSILON * 4.0,
+                "{v} vs {exact}"
+            );
+        }
+    }
+
+    /// A value planted 10τ off its eigenvalue after the rounds converged is rejected by the
+    /// certificate, and the fallback still gives the right eigenvalues.
+    #[test]
+    fn the_certificate_rejects_a_wrong_value_and_the_fallback_repairs_it() {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(9);
+        for (n, lane) in [(2, 0), (5, 4), (8, 3), (8, 7)] {
+            let (d, e2) = wishart(&mut rng, 8, n);
+            let (mut dd, mut ee) = (d.clone(), e2.clone());
+            let mut iteration = SpectrumIteration::new(&mut dd, &mut ee);
+            while matches!(&iteration.0, Stage::Lanes(lanes) if !lanes.converged) {
+                assert!(iteration.step());
+            }
+            let Stage::Lanes(lanes) = &mut iteration.0 else {
+                panic!("converged lanes")
+            };
+            let converged: [f64; 8] = lanes.x;
+            lanes.x[lane] += 10.0 * lanes.tau;
+            if n == 8 {
+                let (d, e2, tau) = (&lanes.scaled_d, &lanes.scaled_e2, lanes.tau);
+                assert!(certify(d, e2, converged, tau).is_some());
+                assert!(certify(d, e2, lanes.x, tau).is_none());
+            }
+            assert!(iteration.step(), "the fallback follows");
+            assert!(matches!(iteration.0, Stage::RootFree(_)), "n = {n}");
+            iteration.finish().unwrap();
+            let (mut reference, mut scratch) = (d.clone(), e2.clone());
+            tridiagonal_eigenvalues(&mut reference, &mut scratch).unwrap();
+            assert_eq!(
+                sorted(dd),
+                sorted(reference),
+                "n = {n}: the root-free QL's, bit for bit"
+            );
+        }
+    }
+
+    /// Stepped beside a prior's pair of 4×4 eigenproblems, every order gives the eigenvalues
+    /// of [`SpectrumIteration::finish`] alone, bit for bit, and the pair its own.
+    #[test]
+    fn stepped_beside_a_pair_it_gives_its_own_values_bit_for_bit() {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(21);
+        let mut uniform = Xoshiro256PlusPlus::seed_from_u64(22);
+        let mut next = || Gamma::new(1.0, 1.0).unwrap().sample(&mut uniform);
+        for case in 0..300 {
+            let n = 1 + case % 9;
+            let (d, e2) = wishart(&mut rng, 8.max(n), n);
+            let (mut alone_d, mut alone_e2) = (d.clone(), e2.clone());
+            SpectrumIteration::new(&mut alone_d, &mut alone_e2)
+                .finish()
+                .unwrap();
+            let pair: [([f64; 4], [f64; 4]); 2] = std::array::from_fn(|_| {
+                (
+                    std::array::from_fn(|_| next()),
+                    std::array::from_fn(|_| next() - 1.0),
+                )
+            });
+            let [(mut d1, mut e1), (mut d2, mut e2p)] = pair;
+            let (mut z1, mut z2) = (
+                SMatrix::<f64, 4, 4>::identity(),
+                SMatrix::<f64, 4, 4>::identity(),
+            );
+            let (mut dc, mut e2c) = (d.clone(), e2.clone());
+            let mut companion = SpectrumIteration::new(&mut dc, &mut e2c);
+            tridiagonal_eigen_pair_beside(
+                (&mut d1, &mut e1, &mut z1),
+                (&mut d2, &mut e2p, &mut z2),
+                &mut companion,
+            )
+            .unwrap();
+            companion.finish().unwrap();
+            assert_eq!(dc, alone_d, "case {case}");
+            let (mut a1, mut b1, mut y1) = (pair[0].0, pair[0].1, SMatrix::<f64, 4, 4>::identity());
+            crate::linalg::tridiagonal_eigen(&mut a1, &mut b1, &mut y1).unwrap();
+            assert_eq!((d1, z1), (a1, y1), "case {case}");
+        }
+    }
+}
