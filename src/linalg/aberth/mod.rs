@@ -10,8 +10,11 @@
 //! ```
 //!
 //! The lanes are independent until the sum `S_j`, so a round costs about one root-free sweep
-//! step's latency per entry while it works on all eigenvalues; convergence is cubic. The
-//! stopping test is a prediction; the certificate, not the prediction, makes the result:
+//! step's latency per entry while it works on all eigenvalues; convergence is cubic, so the
+//! rounds are mostly those that bring every lane near its own eigenvalue, and the start
+//! ([`start`]: for the paper's 8×8 fitted guesses, 3.6 rounds a draw; otherwise the arcsine
+//! law's quantiles) decides the cost. Neither the start nor the stopping test (a prediction
+//! of the next step's error) is trusted; the certificate, not they, makes the result:
 //! if every interval `[x_j − τ, x_j + τ]` holds exactly one eigenvalue, then `|λ_j − x_j| ≤ τ`
 //! (`τ` a few `εG`, `G` the Gershgorin bound), up to the Sturm count's own rounding, which
 //! is backward stable (the count of a matrix within a few `εG` of `T`). Anything else — a
@@ -20,6 +23,9 @@
 //! QL ([`RootFreeIteration`]), whose result (and error) it then is.
 
 use super::{Companion, NoConvergence, RootFreeIteration};
+
+mod guess8;
+mod start;
 
 /// Lanes: the largest order iterated here.
 const LANES: usize = 8;
@@ -140,13 +146,17 @@ impl<'a> Lanes<'a> {
                 return Err((d, e2));
             }
         }
-        // A coupling at deflation level (or zero): the decoupled blocks' eigenvalues may
-        // coincide, which the lanes cannot separate; QL deflates.
-        if !(EXTREME.0..=EXTREME.1).contains(&g) || min_e2 <= (f64::EPSILON * g).powi(2) {
+        if !(EXTREME.0..=EXTREME.1).contains(&g) {
             return Err((d, e2));
         }
         // 2^−⌊log₂G⌋, exact: the recurrence's |p_k| ≤ (2G)^k then stays far from overflow.
         let scale = f64::from_bits(((1023 - ((g.to_bits() >> 52) as i64 - 1023)) as u64) << 52);
+        // A coupling at deflation level (or zero): the decoupled blocks' eigenvalues may
+        // coincide, which the lanes cannot separate; QL deflates. Compared after scaling, where
+        // (εG)² cannot underflow.
+        if min_e2 * scale * scale <= (f64::EPSILON * g * scale).powi(2) {
+            return Err((d, e2));
+        }
         let mut scaled_d = [0.0; LANES];
         let mut scaled_e2 = [0.0; LANES];
         for i in 0..n {
@@ -158,22 +168,8 @@ impl<'a> Lanes<'a> {
             };
         }
         let (lo, hi, g) = (lo * scale, hi * scale, g * scale);
-        // Chebyshev points of the arcsine law with the spectrum's mean μ and variance s²
-        // (tr T/n, tr T²/n − μ²), or of the Gershgorin interval if they leave it.
-        let inv_n = 1.0 / n as f64;
-        let mu = scaled_d.iter().sum::<f64>() * inv_n;
-        let m2 = (scaled_d.iter().map(|x| x * x).sum::<f64>()
-            + 2.0 * scaled_e2.iter().sum::<f64>())
-            * inv_n;
-        let half_width = (2.0 * (m2 - mu * mu)).max(0.0).sqrt();
-        let (mut centre, mut half) = (mu, half_width);
-        if !(mu - half_width > lo && mu + half_width < hi) {
-            (centre, half) = (0.5 * (lo + hi), 0.5 * (hi - lo));
-        }
-        let x = std::array::from_fn(|j| {
-            let t = (std::f64::consts::PI * (j as f64 + 0.5) / n as f64).cos();
-            if j < n { centre - half * t } else { 0.0 }
-        });
+        let scaled_e: [f64; LANES] = std::array::from_fn(|i| scaled_e2[i].sqrt());
+        let x = start::starting_points(n, &scaled_d, &scaled_e2, &scaled_e, (lo, hi));
         Ok(Self {
             d,
             e2,
@@ -365,268 +361,4 @@ fn sturm_counts<const N: usize>(d: &[f64; N], e2: &[f64; N], x: &[f64; N]) -> [u
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::linalg::{tridiagonal_eigen_pair_beside, tridiagonal_eigenvalues};
-    use nalgebra::SMatrix;
-    use rand::SeedableRng;
-    use rand_distr::{Distribution, Gamma};
-    use rand_xoshiro::Xoshiro256PlusPlus;
-
-    /// The agreement bound with the root-free QL, in units of `εG`: the certificate's `τ`
-    /// (8) plus the QL's own `O(εG)` error and the Sturm count's rounding.
-    const AGREEMENT: f64 = 16.0;
-
-    /// The Dumitriu–Edelman tridiagonal of an `m × n` Wishart matrix (`m ≥ n`), from its
-    /// bidiagonal's squares `q` (diagonal) and `ε` (superdiagonal), `d = q + ε₋₁`, `e² = qε`.
-    fn wishart(rng: &mut Xoshiro256PlusPlus, m: usize, n: usize) -> (Vec<f64>, Vec<f64>) {
-        let mut gamma = |k: usize| Gamma::new(k as f64, 1.0).unwrap().sample(rng);
-        let q: Vec<f64> = (0..n).map(|i| gamma(m - i)).collect();
-        let eps: Vec<f64> = (0..n)
-            .map(|i| if i + 1 < n { gamma(n - 1 - i) } else { 0.0 })
-            .collect();
-        bidiagonal_gram(&q, &eps)
-    }
-
-    fn bidiagonal_gram(q: &[f64], eps: &[f64]) -> (Vec<f64>, Vec<f64>) {
-        let d = (0..q.len()).map(|i| q[i] + if i > 0 { eps[i - 1] } else { 0.0 });
-        (d.collect(), q.iter().zip(eps).map(|(a, b)| a * b).collect())
-    }
-
-    /// Gershgorin's bound on ‖T‖.
-    fn gershgorin(d: &[f64], e2: &[f64]) -> f64 {
-        let e = |i: usize| if i < d.len() - 1 { e2[i].sqrt() } else { 0.0 };
-        (0..d.len())
-            .map(|i| d[i].abs() + e(i) + if i > 0 { e(i - 1) } else { 0.0 })
-            .fold(0.0, f64::max)
-    }
-
-    fn sorted(mut v: Vec<f64>) -> Vec<f64> {
-        v.sort_by(f64::total_cmp);
-        v
-    }
-
-    /// The iteration run to its end: its result, its eigenvalues sorted, and whether the
-    /// lanes' certificate (not the root-free QL) gave them.
-    fn solve(d: &[f64], e2: &[f64]) -> (Result<(), NoConvergence>, Vec<f64>, bool) {
-        let (mut d, mut e2) = (d.to_vec(), e2.to_vec());
-        let mut iteration = SpectrumIteration::new(&mut d, &mut e2);
-        while iteration.step() {}
-        let certified = matches!(iteration.0, Stage::Certified);
-        (iteration.finish(), sorted(d), certified)
-    }
-
-    /// [`solve`] against the root-free QL: the same result, and eigenvalues within
-    /// `AGREEMENT·εG`; returns whether the lanes were certified.
-    fn agrees(d: &[f64], e2: &[f64], what: &str) -> bool {
-        let (result, values, certified) = solve(d, e2);
-        let (mut reference, mut scratch) = (d.to_vec(), e2.to_vec());
-        assert_eq!(
-            result,
-            tridiagonal_eigenvalues(&mut reference, &mut scratch),
-            "{what}"
-        );
-        let bound = AGREEMENT * f64::EPSILON * gershgorin(d, e2);
-        for (a, b) in values
-            .iter()
-            .zip(&sorted(reference))
-            .filter(|_| result.is_ok())
-        {
-            assert!((a - b).abs() <= bound, "{what}: {a:e} vs {b:e}");
-        }
-        certified
-    }
-
-    /// Wishart draws of every order 2..=8 and several shapes `m ≥ n`: the root-free QL's
-    /// eigenvalues to `16εG` and the trace identity, nearly always certified.
-    #[test]
-    fn wishart_draws_agree_with_the_root_free_ql() {
-        let mut rng = Xoshiro256PlusPlus::seed_from_u64(14);
-        let (mut draws, mut certified) = (0, 0);
-        for n in 2..=8 {
-            for m in [n, n + 1, 8.max(n), 12, 64] {
-                for case in 0..1000 {
-                    let (d, e2) = wishart(&mut rng, m, n);
-                    certified += usize::from(agrees(&d, &e2, &format!("{m}×{n} #{case}")));
-                    draws += 1;
-                    let (_, values, _) = solve(&d, &e2);
-                    let trace: f64 = d.iter().sum();
-                    let bound = 2.0 * AGREEMENT * f64::EPSILON * gershgorin(&d, &e2) * n as f64;
-                    assert!((values.iter().sum::<f64>() - trace).abs() <= bound);
-                }
-            }
-        }
-        println!("certified {certified} of {draws} Wishart draws");
-        assert!(certified * 1000 >= draws * 999, "{certified} of {draws}");
-    }
-
-    /// Inputs that break the lanes' assumptions (tiny couplings, grading, clusters, a zero
-    /// entry of the bidiagonal, extreme scales) still give the root-free QL's eigenvalues,
-    /// by the certificate or by the fallback; invalid ones give its error.
-    #[test]
-    fn adversarial_inputs_agree_with_the_root_free_ql() {
-        let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
-        let (d, e2) = wishart(&mut rng, 8, 8);
-        for c in [1e-30, 1e-20, 1e-15, 1e-12, 1e-8] {
-            let tiny: Vec<f64> = e2
-                .iter()
-                .enumerate()
-                .map(|(i, x)| if i % 2 == 0 { x * c * c } else { *x })
-                .collect();
-            agrees(&d, &tiny, &format!("alternate couplings ×{c:e}"));
-            let mut one = e2.clone();
-            one[3] = c * c;
-            agrees(&d, &one, &format!("one coupling {c:e}"));
-        }
-        let (q, eps): (Vec<f64>, Vec<f64>) = (0..8)
-            .map(|i| {
-                (
-                    Gamma::new(8.0 - i as f64, 1.0).unwrap().sample(&mut rng),
-                    Gamma::new(7.5 - i as f64, 1.0).unwrap().sample(&mut rng),
-                )
-            })
-            .unzip();
-        let mut eps = eps;
-        eps[7] = 0.0;
-        for g in [0.5f64, 0.1, 0.01, 1e-4] {
-            let graded_q: Vec<f64> = (0..8).map(|i| q[i] * g.powi(2 * i as i32)).collect();
-            let graded_e: Vec<f64> = (0..8).map(|i| eps[i] * g.powi(2 * i as i32 + 1)).collect();
-            let (d, e2) = bidiagonal_gram(&graded_q, &graded_e);
-            agrees(&d, &e2, &format!("graded {g}"));
-            let (mut dr, mut er) = (d.clone(), e2[..7].to_vec());
-            dr.reverse();
-            er.reverse();
-            er.push(0.0);
-            agrees(&dr, &er, &format!("graded {g}, reversed"));
-        }
-        for at in [0, 3, 7] {
-            let mut zero_q = q.clone();
-            zero_q[at] = 0.0;
-            let (d, e2) = bidiagonal_gram(&zero_q, &eps);
-            agrees(&d, &e2, &format!("q_{at} = 0"));
-            let mut zero_eps = eps.clone();
-            zero_eps[at.min(6)] = 0.0;
-            let (d, e2) = bidiagonal_gram(&q, &zero_eps);
-            agrees(&d, &e2, &format!("ε_{at} = 0"));
-        }
-        for e in [1e-2, 1e-6, 1e-10, 1e-13, 1e-16, 1e-30] {
-            agrees(
-                &[1.0; 8],
-                &[e * e; 8],
-                &format!("tridiag(e, 1, e), e = {e:e}"),
-            );
-        }
-        for c in [1e-4, 1e-8, 1e-12] {
-            let d = [3.0, 1.0, 4.0, 1.5, 3.0, 1.0, 4.0, 1.5];
-            let e2 = [1.0, 0.5, 2.0, c * c, 1.0, 0.5, 2.0, 0.0];
-            agrees(&d, &e2, &format!("two equal blocks coupled by {c:e}"));
-        }
-        let wilkinson: Vec<f64> = (0..8).map(|i| (i as f64 - 3.5).abs()).collect();
-        assert!(agrees(&wilkinson, &[1.0; 8], "Wilkinson-like"));
-        for s in [1e-150, 1e-100, 1e-30, 1e30, 1e100, 1e150] {
-            let (ds, es): (Vec<f64>, Vec<f64>) =
-                d.iter().zip(&e2).map(|(a, b)| (a * s, b * s * s)).unzip();
-            agrees(&ds, &es, &format!("scaled by {s:e}"));
-        }
-        agrees(&[0.0; 8], &[0.0; 8], "zero");
-        for (i, junk) in [(2, f64::NAN), (1, -1.0), (4, f64::INFINITY)] {
-            let mut bad = e2.clone();
-            bad[i] = junk;
-            assert!(solve(&d, &bad).0.is_err(), "{junk}");
-            agrees(&d, &bad, &format!("e² = {junk}"));
-            let mut bad = d.clone();
-            bad[i] = junk;
-            agrees(&bad, &e2, &format!("d = {junk}"));
-        }
-        // The scratch entry e2[n − 1] is never read.
-        let mut scratch = e2.clone();
-        scratch[7] = f64::NAN;
-        assert_eq!(solve(&d, &scratch), solve(&d, &e2));
-        // tridiag(1, 2, 1): 2 + 2cos(kπ/9), a closed form.
-        let (_, values, certified) = solve(&[2.0; 8], &[1.0; 8]);
-        assert!(certified);
-        for (k, v) in values.iter().rev().enumerate() {
-            let exact = 2.0 + 2.0 * ((k + 1) as f64 * std::f64::consts::PI / 9.0).cos();
-            assert!(
-                (v - exact).abs() <= TAU * f64::EPSILON * 4.0,
-                "{v} vs {exact}"
-            );
-        }
-    }
-
-    /// A value planted 10τ off its eigenvalue after the rounds converged is rejected by the
-    /// certificate, and the fallback still gives the right eigenvalues.
-    #[test]
-    fn the_certificate_rejects_a_wrong_value_and_the_fallback_repairs_it() {
-        let mut rng = Xoshiro256PlusPlus::seed_from_u64(9);
-        for (n, lane) in [(2, 0), (5, 4), (8, 3), (8, 7)] {
-            let (d, e2) = wishart(&mut rng, 8, n);
-            let (mut dd, mut ee) = (d.clone(), e2.clone());
-            let mut iteration = SpectrumIteration::new(&mut dd, &mut ee);
-            while matches!(&iteration.0, Stage::Lanes(lanes) if !lanes.converged) {
-                assert!(iteration.step());
-            }
-            let Stage::Lanes(lanes) = &mut iteration.0 else {
-                panic!("converged lanes")
-            };
-            let converged: [f64; 8] = lanes.x;
-            lanes.x[lane] += 10.0 * lanes.tau;
-            if n == 8 {
-                let (d, e2, tau) = (&lanes.scaled_d, &lanes.scaled_e2, lanes.tau);
-                assert!(certify(d, e2, converged, tau).is_some());
-                assert!(certify(d, e2, lanes.x, tau).is_none());
-            }
-            assert!(iteration.step(), "the fallback follows");
-            assert!(matches!(iteration.0, Stage::RootFree(_)), "n = {n}");
-            iteration.finish().unwrap();
-            let (mut reference, mut scratch) = (d.clone(), e2.clone());
-            tridiagonal_eigenvalues(&mut reference, &mut scratch).unwrap();
-            assert_eq!(
-                sorted(dd),
-                sorted(reference),
-                "n = {n}: the root-free QL's, bit for bit"
-            );
-        }
-    }
-
-    /// Stepped beside a prior's pair of 4×4 eigenproblems, every order gives the eigenvalues
-    /// of [`SpectrumIteration::finish`] alone, bit for bit, and the pair its own.
-    #[test]
-    fn stepped_beside_a_pair_it_gives_its_own_values_bit_for_bit() {
-        let mut rng = Xoshiro256PlusPlus::seed_from_u64(21);
-        let mut uniform = Xoshiro256PlusPlus::seed_from_u64(22);
-        let mut next = || Gamma::new(1.0, 1.0).unwrap().sample(&mut uniform);
-        for case in 0..300 {
-            let n = 1 + case % 9;
-            let (d, e2) = wishart(&mut rng, 8.max(n), n);
-            let (mut alone_d, mut alone_e2) = (d.clone(), e2.clone());
-            SpectrumIteration::new(&mut alone_d, &mut alone_e2)
-                .finish()
-                .unwrap();
-            let pair: [([f64; 4], [f64; 4]); 2] = std::array::from_fn(|_| {
-                (
-                    std::array::from_fn(|_| next()),
-                    std::array::from_fn(|_| next() - 1.0),
-                )
-            });
-            let [(mut d1, mut e1), (mut d2, mut e2p)] = pair;
-            let (mut z1, mut z2) = (
-                SMatrix::<f64, 4, 4>::identity(),
-                SMatrix::<f64, 4, 4>::identity(),
-            );
-            let (mut dc, mut e2c) = (d.clone(), e2.clone());
-            let mut companion = SpectrumIteration::new(&mut dc, &mut e2c);
-            tridiagonal_eigen_pair_beside(
-                (&mut d1, &mut e1, &mut z1),
-                (&mut d2, &mut e2p, &mut z2),
-                &mut companion,
-            )
-            .unwrap();
-            companion.finish().unwrap();
-            assert_eq!(dc, alone_d, "case {case}");
-            let (mut a1, mut b1, mut y1) = (pair[0].0, pair[0].1, SMatrix::<f64, 4, 4>::identity());
-            crate::linalg::tridiagonal_eigen(&mut a1, &mut b1, &mut y1).unwrap();
-            assert_eq!((d1, z1), (a1, y1), "case {case}");
-        }
-    }
-}
+mod tests;
