@@ -204,10 +204,10 @@ impl<'a> Lanes<'a> {
         let e2: &[f64; N] = self.scaled_e2.first_chunk().expect("N ≤ LANES");
         let x: [f64; N] = *self.x.first_chunk().expect("N ≤ LANES");
         if self.converged {
-            let Some(values) = certify(d, e2, x, self.tau) else {
+            if !certify(d, e2, x, self.tau) {
                 return Advance::Rejected;
-            };
-            for (out, value) in self.d.iter_mut().zip(values) {
+            }
+            for (out, value) in self.d.iter_mut().zip(x) {
                 *out = value / self.scale;
             }
             return Advance::Certified;
@@ -218,9 +218,9 @@ impl<'a> Lanes<'a> {
         };
         // Real lanes can cycle about a pair of roots they share; they keep their order and the
         // interval while they cannot.
-        if !y.windows(2).all(|w| w[0] < w[1])
-            || y.iter().any(|&v| !(v > self.bounds.0 && v < self.bounds.1))
-        {
+        let (lo, hi) = self.bounds;
+        let ordered = y.windows(2).fold(true, |ok, w| ok & (w[0] < w[1]));
+        if !(ordered & y.iter().fold(true, |ok, &v| ok & (v > lo) & (v < hi))) {
             y = redistribute(d, e2, y, self.bounds);
         }
         self.x[..N].copy_from_slice(&y);
@@ -251,12 +251,14 @@ fn aberth_round<const N: usize>(
         f = std::array::from_fn(|j| f[j] * a[j]);
     }
     let delta: [f64; N] = std::array::from_fn(|j| p[j] * f[j] / (dp[j] * f[j] - p[j] * df[j]));
-    if !delta.iter().all(|v| v.is_finite()) {
+    if !delta.iter().fold(true, |ok, v| ok & v.is_finite()) {
         return None;
     }
     let largest = delta.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     // The error after the step is about Δ_j² Σ_k Δ_k/(x_j − x_k)², at most
     // Δ_j² max|Δ| (N − 1)/gap_j², gap_j the distance from x_j to the nearest other lane.
+    // Lane by lane with an early exit: in all but the last rounds the first lane already
+    // fails, and the gaps are not computed.
     let converged = (0..N).all(|j| {
         let gap2 = (0..N)
             .filter(|&k| k != j)
@@ -327,21 +329,20 @@ fn characteristic<const N: usize>(
     (p1, dp1)
 }
 
-/// The certificate (module docs): `x` sorted if every `[x_j − τ, x_j + τ]` holds exactly
-/// one eigenvalue of `T` and the intervals are disjoint, otherwise `None`.
+/// The certificate (module docs): whether every `[x_j − τ, x_j + τ]` holds exactly one
+/// eigenvalue of `T` and the intervals are disjoint and ascending (then the `j`-th holds
+/// `λ_j`, so `|λ_j − x_j| ≤ τ`). No sort: lanes out of order are refused.
 #[inline(always)]
-fn certify<const N: usize>(
-    d: &[f64; N],
-    e2: &[f64; N],
-    mut x: [f64; N],
-    tau: f64,
-) -> Option<[f64; N]> {
-    x.sort_unstable_by(f64::total_cmp);
+fn certify<const N: usize>(d: &[f64; N], e2: &[f64; N], x: [f64; N], tau: f64) -> bool {
     let below = sturm_counts(d, e2, &x.map(|v| v - tau));
     let above = sturm_counts(d, e2, &x.map(|v| v + tau));
-    let separated = x.windows(2).all(|w| w[1] - w[0] > 2.0 * tau);
-    let one_each = (0..N).all(|j| below[j] == j as u64 && above[j] == j as u64 + 1);
-    (separated && one_each).then_some(x)
+    let separated = x
+        .windows(2)
+        .fold(true, |ok, w| ok & (w[1] - w[0] > 2.0 * tau));
+    let one_each = (0..N).fold(true, |ok, j| {
+        ok & (below[j] == j as u64) & (above[j] == j as u64 + 1)
+    });
+    separated & one_each
 }
 
 /// The number of eigenvalues below each lane's `x`: the sign changes of the recurrence

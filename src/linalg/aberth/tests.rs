@@ -205,8 +205,8 @@ fn the_certificate_rejects_a_wrong_value_and_the_fallback_repairs_it() {
         lanes.x[lane] += 10.0 * lanes.tau;
         if n == 8 {
             let (d, e2, tau) = (&lanes.scaled_d, &lanes.scaled_e2, lanes.tau);
-            assert!(certify(d, e2, converged, tau).is_some());
-            assert!(certify(d, e2, lanes.x, tau).is_none());
+            assert!(certify(d, e2, converged, tau));
+            assert!(!certify(d, e2, lanes.x, tau));
         }
         assert!(iteration.step(), "the fallback follows");
         assert!(matches!(iteration.0, Stage::RootFree(_)), "n = {n}");
