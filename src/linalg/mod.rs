@@ -3,7 +3,7 @@
 //! blocks), the eigenproblem of a real symmetric tridiagonal matrix, the second half of
 //! every eigendecomposition here, its eigenvalues alone without square roots
 //! ([`tridiagonal_eigenvalues`]; for spectral sampling's small orders all at once,
-//! [`SpectrumIteration`]), and products with the model's
+//! [`spectrum_eigenvalues`]), and products with the model's
 //! sparse, block-diagonal matrices.
 //!
 //! ```text
@@ -25,7 +25,7 @@ mod aberth;
 mod root_free;
 mod side_by_side;
 
-pub use aberth::SpectrumIteration;
+pub use aberth::spectrum_eigenvalues;
 pub use root_free::{RootFreeIteration, tridiagonal_eigenvalues};
 pub use side_by_side::{Companion, tridiagonal_eigen_pair, tridiagonal_eigen_pair_beside};
 

@@ -16,9 +16,8 @@ use nalgebra::{DefaultAllocator, Dim, OMatrix};
 const COMPANION_STEPS: usize = 4;
 
 /// An iteration that runs beside another one a step at a time, and keeps its own outcome
-/// (so that its failure is its own, not the other's): the spectral draw's eigenvalues
-/// ([`super::SpectrumIteration`], or [`super::RootFreeIteration`]) beside the prior's
-/// eigenproblems.
+/// (so that its failure is its own, not the other's): the root-free QL's eigenvalues
+/// ([`super::RootFreeIteration`]) beside the prior's eigenproblems.
 pub trait Companion {
     /// Makes one step; `false` once there is nothing left to do.
     fn step(&mut self) -> bool;

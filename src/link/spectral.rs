@@ -17,7 +17,7 @@
 //! J. Math. Phys. 43, 2002; χ²₂ₖ/2 = Gamma(k, 1) for unit-variance complex entries).
 //!
 //! It costs `2n − 1` Gamma variates and one tridiagonal eigenvalue problem,
-//! [`crate::linalg::SpectrumIteration`] (for `2 ≤ n ≤ 8` every eigenvalue at once by the
+//! [`crate::linalg::spectrum_eigenvalues`] (for `2 ≤ n ≤ 8` every eigenvalue at once by the
 //! Aberth iteration, certified by Sturm counts; otherwise, or if the certificate fails, the
 //! root-free QL of [`crate::linalg::tridiagonal_eigenvalues`]), instead of `2N_FN_L`
 //! normals, a Gram matrix, its Householder reduction and a QL iteration with vectors; and
@@ -28,8 +28,7 @@
 //! [`Sampling::check`] and the slot loop enforce.
 
 use super::{ChannelMatrix, ChannelModel, ChannelParams};
-use crate::estimation::Prior;
-use crate::linalg::{NoConvergence, SpectrumIteration};
+use crate::linalg::{NoConvergence, spectrum_eigenvalues};
 use crate::streams::{Purpose, Streams};
 use nalgebra::allocator::Allocator;
 use nalgebra::{Complex, DefaultAllocator, Dim, OVector, U1};
@@ -95,7 +94,7 @@ pub fn squared_singular_values<R: Rng + ?Sized>(
     scratch: &mut [f64],
 ) -> Result<(), NoConvergence> {
     let n = bidiagonal_gram(rng, &GammaShapes::new(), nf, nl, values, scratch);
-    SpectrumIteration::new(&mut values[..n], &mut scratch[..n]).finish()?;
+    spectrum_eigenvalues(&mut values[..n], &mut scratch[..n])?;
     descending(&mut values[..n]);
     Ok(())
 }
@@ -208,48 +207,16 @@ where
 {
     /// Writes `diag(Π)`; if the eigenvalue iteration fails (it cannot on positive finite
     /// variates), a NaN channel, which every precoder refuses: an error, not a silent draw.
+    /// [`draw_beside`](ChannelModel::draw_beside) is the default (the prior left alone): the
+    /// Aberth lanes measured no faster stepped beside the prior's eigenproblems.
     fn draw(&mut self, slot: u64, streams: &Streams, h: &mut ChannelMatrix<NF, NL>) {
-        self.draw_with(slot, streams, h, |iteration| iteration.finish());
-    }
-
-    /// [`draw`](Self::draw) with the eigenvalue iteration stepped beside the prior's
-    /// eigenproblems ([`Prior::decompose_beside`]): both are latency-bound, and together they
-    /// take little more than the longer one. The same channel, bit for bit.
-    fn draw_beside(
-        &mut self,
-        slot: u64,
-        streams: &Streams,
-        h: &mut ChannelMatrix<NF, NL>,
-        prior: &Prior,
-    ) {
-        self.draw_with(slot, streams, h, |mut iteration| {
-            prior.decompose_beside(&mut iteration);
-            iteration.finish()
-        });
-    }
-}
-
-impl<NL: Dim> SpectralRayleigh<NL>
-where
-    DefaultAllocator: Allocator<NL>,
-{
-    /// The slot's draw, its eigenvalue iteration run by `solve`.
-    fn draw_with<NF: Dim>(
-        &mut self,
-        slot: u64,
-        streams: &Streams,
-        h: &mut ChannelMatrix<NF, NL>,
-        solve: impl FnOnce(SpectrumIteration<'_>) -> Result<(), NoConvergence>,
-    ) where
-        DefaultAllocator: Allocator<NF, NL>,
-    {
         let (nf, nl) = h.shape();
         let zero = Complex::new(0.0, 0.0);
         h.as_mut_slice().fill(zero);
         let mut rng = streams.at(Purpose::ChannelSpectrum, slot);
         let (values, scratch) = (self.values.as_mut_slice(), self.scratch.as_mut_slice());
         let n = bidiagonal_gram(&mut rng, &self.gammas, nf, nl, values, scratch);
-        let drawn = solve(SpectrumIteration::new(&mut values[..n], &mut scratch[..n]));
+        let drawn = spectrum_eigenvalues(&mut values[..n], &mut scratch[..n]);
         descending(&mut values[..n]);
         for i in 0..n {
             h[(i, i)] = match drawn {
@@ -325,12 +292,13 @@ mod tests {
         }
     }
 
-    /// Drawn beside a prior's decomposition, a slot's channel is the one drawn alone, bit for
-    /// bit, and the prior's modes are [`PriorModes::new`]'s; a prior that cannot be
-    /// decomposed keeps its error for the precoder, and the channel is still drawn.
+    /// Drawn "beside" a prior (the slot loop's call when the precoder wants its modes; the
+    /// default now, which leaves the prior to be decomposed when asked), a slot's channel is
+    /// the one drawn alone, bit for bit, and the prior's modes are [`PriorModes::new`]'s; a
+    /// prior that cannot be decomposed keeps its error for the precoder.
     #[test]
     fn a_draw_beside_the_prior_is_the_draw_alone() {
-        use crate::estimation::{EstimationError, PriorModes};
+        use crate::estimation::{EstimationError, Prior, PriorModes};
         use crate::plant::StateMatrix;
         let streams = Streams::new(RealizationSeed::from(8));
         let mut next = crate::test_support::uniform(0x2545_f491_4f6c_dd1d);

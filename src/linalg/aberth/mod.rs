@@ -20,9 +20,9 @@
 //! is backward stable (the count of a matrix within a few `εG` of `T`). Anything else — a
 //! rejected certificate, no convergence within [`MAX_ROUNDS`], a coupling at deflation
 //! level, a non-finite or extreme input, or `n` outside `2..=8` — is left to the root-free
-//! QL ([`RootFreeIteration`]), whose result (and error) it then is.
+//! QL ([`tridiagonal_eigenvalues`]), whose result (and error) it then is.
 
-use super::{Companion, NoConvergence, RootFreeIteration};
+use super::{NoConvergence, tridiagonal_eigenvalues};
 
 mod guess8;
 mod start;
@@ -38,64 +38,28 @@ const TARGET: f64 = 8.0;
 /// Gershgorin bounds outside which the input goes to the root-free QL.
 const EXTREME: (f64, f64) = (1e-290, 1e290);
 
-/// A spectral draw's eigenvalue iteration (issue 14): the Aberth lanes of the module docs
-/// for `2 ≤ n ≤ 8`, the root-free QL ([`RootFreeIteration`]) otherwise or after a rejected
-/// certificate. Stepped by [`Companion::step`] (one Aberth round, the certificate, or one
-/// root-free step) beside a prior's eigenproblems, or run by [`Self::finish`]; either way
-/// the same eigenvalues, bit for bit, into `d` (unsorted), and `e2` is scratch.
-pub struct SpectrumIteration<'a>(Stage<'a>);
-
-enum Stage<'a> {
-    Lanes(Lanes<'a>),
-    RootFree(RootFreeIteration<'a>),
-    Certified,
-}
-
-impl<'a> SpectrumIteration<'a> {
-    /// The iteration on the tridiagonal with diagonal `d` and squared off-diagonal `e2`, as
-    /// [`super::tridiagonal_eigenvalues`] takes them; only the set-up is computed here.
-    pub fn new(d: &'a mut [f64], e2: &'a mut [f64]) -> Self {
-        match Lanes::new(d, e2) {
-            Ok(lanes) => Self(Stage::Lanes(lanes)),
-            Err((d, e2)) => Self(Stage::RootFree(RootFreeIteration::new(d, e2))),
+/// The eigenvalues (unsorted, into `d`) of the symmetric tridiagonal with diagonal `d` and
+/// squared off-diagonal `e2`, as [`tridiagonal_eigenvalues`] takes them (`e2` is scratch):
+/// for `2 ≤ n ≤ 8` the Aberth lanes of the module docs, certified by Sturm counts; for other
+/// orders, inputs the lanes refuse, or a rejected certificate, the root-free QL, whose
+/// result (and error) it then is. A spectral draw's eigenvalues (issue 14).
+///
+/// Run on its own, not stepped beside the prior's eigenproblems as the root-free QL was
+/// ([`super::Companion`]): a round is eight lanes' independent work, which leaves the core
+/// little idle time to lend, and beside the prior (a round per rotation of its pair, or
+/// four) the two measured the same as one after the other.
+pub fn spectrum_eigenvalues(d: &mut [f64], e2: &mut [f64]) -> Result<(), NoConvergence> {
+    match Lanes::new(d, e2) {
+        Ok(mut lanes) => {
+            let outcome = lanes.run();
+            lanes.conclude(outcome)
         }
-    }
-
-    /// Runs the iteration to its end; the eigenvalues are then in `d`, unsorted.
-    pub fn finish(mut self) -> Result<(), NoConvergence> {
-        while self.step() {}
-        match self.0 {
-            Stage::RootFree(iteration) => iteration.finish(),
-            _ => Ok(()),
-        }
-    }
-}
-
-impl Companion for SpectrumIteration<'_> {
-    fn step(&mut self) -> bool {
-        let lanes = match &mut self.0 {
-            Stage::Lanes(lanes) => lanes,
-            Stage::RootFree(iteration) => return iteration.step(),
-            Stage::Certified => return false,
-        };
-        match lanes.advance() {
-            Advance::Going => true,
-            Advance::Certified => {
-                self.0 = Stage::Certified;
-                false
-            }
-            Advance::Rejected => {
-                let Stage::Lanes(lanes) = std::mem::replace(&mut self.0, Stage::Certified) else {
-                    unreachable!("the lanes were just advanced")
-                };
-                self.0 = Stage::RootFree(RootFreeIteration::new(lanes.d, lanes.e2));
-                true
-            }
-        }
+        Err((d, e2)) => tridiagonal_eigenvalues(d, e2),
     }
 }
 
 /// What a step of the lanes did.
+#[derive(Debug, PartialEq)]
 enum Advance {
     Going,
     Certified,
@@ -182,6 +146,25 @@ impl<'a> Lanes<'a> {
             rounds: 0,
             converged: false,
         })
+    }
+
+    /// Rounds, then the certificate, until the lanes are certified or rejected.
+    fn run(&mut self) -> Advance {
+        loop {
+            match self.advance() {
+                Advance::Going => {}
+                outcome => return outcome,
+            }
+        }
+    }
+
+    /// The result after [`Self::run`]'s `outcome`: the certified values are already in `d`;
+    /// after a rejection the root-free QL's, on `d` and `e2` as they were given.
+    fn conclude(self, outcome: Advance) -> Result<(), NoConvergence> {
+        match outcome {
+            Advance::Certified => Ok(()),
+            _ => tridiagonal_eigenvalues(self.d, self.e2),
+        }
     }
 
     /// One round, or the certificate once the rounds have converged.

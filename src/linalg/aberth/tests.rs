@@ -1,6 +1,5 @@
 use super::*;
-use crate::linalg::{tridiagonal_eigen_pair_beside, tridiagonal_eigenvalues};
-use nalgebra::SMatrix;
+use crate::linalg::tridiagonal_eigenvalues;
 use rand::SeedableRng;
 use rand_distr::{Distribution, Gamma};
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -38,19 +37,25 @@ fn sorted(mut v: Vec<f64>) -> Vec<f64> {
     v
 }
 
-/// The iteration run to its end: its result, its eigenvalues sorted, and whether the
-/// lanes' certificate (not the root-free QL) gave them.
+/// [`spectrum_eigenvalues`]: its result, its eigenvalues sorted, and whether the lanes'
+/// certificate (not the root-free QL) gave them.
 fn solve(d: &[f64], e2: &[f64]) -> (Result<(), NoConvergence>, Vec<f64>, bool) {
     let (mut d, mut e2) = (d.to_vec(), e2.to_vec());
-    let mut iteration = SpectrumIteration::new(&mut d, &mut e2);
-    while iteration.step() {}
-    let certified = matches!(iteration.0, Stage::Certified);
-    (iteration.finish(), sorted(d), certified)
+    let certified = match Lanes::new(&mut d.clone(), &mut e2.clone()) {
+        Ok(mut lanes) => lanes.run() == Advance::Certified,
+        Err(_) => false,
+    };
+    (spectrum_eigenvalues(&mut d, &mut e2), sorted(d), certified)
 }
 
 /// [`solve`] against the root-free QL: the same result, and eigenvalues within
 /// `AGREEMENT·εG`; returns whether the lanes were certified.
 fn agrees(d: &[f64], e2: &[f64], what: &str) -> bool {
+    agreement(d, e2, what).0
+}
+
+/// [`agrees`], and the largest difference from the root-free QL in units of `εG`.
+fn agreement(d: &[f64], e2: &[f64], what: &str) -> (bool, f64) {
     let (result, values, certified) = solve(d, e2);
     let (mut reference, mut scratch) = (d.to_vec(), e2.to_vec());
     assert_eq!(
@@ -58,29 +63,36 @@ fn agrees(d: &[f64], e2: &[f64], what: &str) -> bool {
         tridiagonal_eigenvalues(&mut reference, &mut scratch),
         "{what}"
     );
-    let bound = AGREEMENT * f64::EPSILON * gershgorin(d, e2);
+    let unit = f64::EPSILON * gershgorin(d, e2);
+    let mut worst = 0.0f64;
     for (a, b) in values
         .iter()
         .zip(&sorted(reference))
         .filter(|_| result.is_ok())
     {
-        assert!((a - b).abs() <= bound, "{what}: {a:e} vs {b:e}");
+        assert!((a - b).abs() <= AGREEMENT * unit, "{what}: {a:e} vs {b:e}");
+        worst = worst.max((a - b).abs() / unit);
     }
-    certified
+    (certified, worst)
 }
 
-/// Wishart draws of every order 2..=8 and several shapes `m ≥ n`: the root-free QL's
-/// eigenvalues to `16εG` and the trace identity, nearly always certified.
+/// Wishart draws of every order 1..=8 and the shapes `m` of a spectral draw's bidiagonal
+/// (`m = max(N_F, N_L) ≥ n`): the root-free QL's eigenvalues to `16εG` and the trace
+/// identity, nearly always certified (order 1 is the root-free QL's own).
 #[test]
 fn wishart_draws_agree_with_the_root_free_ql() {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(14);
-    let (mut draws, mut certified) = (0, 0);
-    for n in 2..=8 {
-        for m in [n, n + 1, 8.max(n), 12, 64] {
+    let (mut draws, mut certified, mut worst) = (0, 0, 0.0f64);
+    for n in 1..=8 {
+        for m in [n, n + 1, 8, 12, 64] {
             for case in 0..1000 {
                 let (d, e2) = wishart(&mut rng, m, n);
-                certified += usize::from(agrees(&d, &e2, &format!("{m}×{n} #{case}")));
-                draws += 1;
+                let (lanes, error) = agreement(&d, &e2, &format!("{m}×{n} #{case}"));
+                worst = worst.max(error);
+                if n > 1 {
+                    certified += usize::from(lanes);
+                    draws += 1;
+                }
                 let (_, values, _) = solve(&d, &e2);
                 let trace: f64 = d.iter().sum();
                 let bound = 2.0 * AGREEMENT * f64::EPSILON * gershgorin(&d, &e2) * n as f64;
@@ -88,7 +100,7 @@ fn wishart_draws_agree_with_the_root_free_ql() {
             }
         }
     }
-    println!("certified {certified} of {draws} Wishart draws");
+    println!("certified {certified} of {draws} Wishart draws (n ≥ 2), worst {worst:.2} εG");
     assert!(certified * 1000 >= draws * 999, "{certified} of {draws}");
 }
 
@@ -187,20 +199,17 @@ fn adversarial_inputs_agree_with_the_root_free_ql() {
 }
 
 /// A value planted 10τ off its eigenvalue after the rounds converged is rejected by the
-/// certificate, and the fallback still gives the right eigenvalues.
+/// certificate, and the fallback gives the root-free QL's eigenvalues, bit for bit.
 #[test]
 fn the_certificate_rejects_a_wrong_value_and_the_fallback_repairs_it() {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(9);
     for (n, lane) in [(2, 0), (5, 4), (8, 3), (8, 7)] {
         let (d, e2) = wishart(&mut rng, 8, n);
         let (mut dd, mut ee) = (d.clone(), e2.clone());
-        let mut iteration = SpectrumIteration::new(&mut dd, &mut ee);
-        while matches!(&iteration.0, Stage::Lanes(lanes) if !lanes.converged) {
-            assert!(iteration.step());
+        let mut lanes = Lanes::new(&mut dd, &mut ee).expect("a Wishart draw");
+        while !lanes.converged {
+            assert_eq!(lanes.advance(), Advance::Going);
         }
-        let Stage::Lanes(lanes) = &mut iteration.0 else {
-            panic!("converged lanes")
-        };
         let converged: [f64; 8] = lanes.x;
         lanes.x[lane] += 10.0 * lanes.tau;
         if n == 8 {
@@ -208,57 +217,12 @@ fn the_certificate_rejects_a_wrong_value_and_the_fallback_repairs_it() {
             assert!(certify(d, e2, converged, tau));
             assert!(!certify(d, e2, lanes.x, tau));
         }
-        assert!(iteration.step(), "the fallback follows");
-        assert!(matches!(iteration.0, Stage::RootFree(_)), "n = {n}");
-        iteration.finish().unwrap();
+        let outcome = lanes.run();
+        assert_eq!(outcome, Advance::Rejected, "n = {n}");
+        lanes.conclude(outcome).unwrap();
         let (mut reference, mut scratch) = (d.clone(), e2.clone());
         tridiagonal_eigenvalues(&mut reference, &mut scratch).unwrap();
-        assert_eq!(
-            sorted(dd),
-            sorted(reference),
-            "n = {n}: the root-free QL's, bit for bit"
-        );
-    }
-}
-
-/// Stepped beside a prior's pair of 4×4 eigenproblems, every order gives the eigenvalues
-/// of [`SpectrumIteration::finish`] alone, bit for bit, and the pair its own.
-#[test]
-fn stepped_beside_a_pair_it_gives_its_own_values_bit_for_bit() {
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(21);
-    let mut uniform = Xoshiro256PlusPlus::seed_from_u64(22);
-    let mut next = || Gamma::new(1.0, 1.0).unwrap().sample(&mut uniform);
-    for case in 0..300 {
-        let n = 1 + case % 9;
-        let (d, e2) = wishart(&mut rng, 8.max(n), n);
-        let (mut alone_d, mut alone_e2) = (d.clone(), e2.clone());
-        SpectrumIteration::new(&mut alone_d, &mut alone_e2)
-            .finish()
-            .unwrap();
-        let pair: [([f64; 4], [f64; 4]); 2] = std::array::from_fn(|_| {
-            (
-                std::array::from_fn(|_| next()),
-                std::array::from_fn(|_| next() - 1.0),
-            )
-        });
-        let [(mut d1, mut e1), (mut d2, mut e2p)] = pair;
-        let (mut z1, mut z2) = (
-            SMatrix::<f64, 4, 4>::identity(),
-            SMatrix::<f64, 4, 4>::identity(),
-        );
-        let (mut dc, mut e2c) = (d.clone(), e2.clone());
-        let mut companion = SpectrumIteration::new(&mut dc, &mut e2c);
-        tridiagonal_eigen_pair_beside(
-            (&mut d1, &mut e1, &mut z1),
-            (&mut d2, &mut e2p, &mut z2),
-            &mut companion,
-        )
-        .unwrap();
-        companion.finish().unwrap();
-        assert_eq!(dc, alone_d, "case {case}");
-        let (mut a1, mut b1, mut y1) = (pair[0].0, pair[0].1, SMatrix::<f64, 4, 4>::identity());
-        crate::linalg::tridiagonal_eigen(&mut a1, &mut b1, &mut y1).unwrap();
-        assert_eq!((d1, z1), (a1, y1), "case {case}");
+        assert_eq!(dd, reference, "n = {n}: the root-free QL's, bit for bit");
     }
 }
 
@@ -273,14 +237,11 @@ fn paper_draws_take_few_rounds_and_rarely_fall_back() {
     let mut histogram = [0u32; MAX_ROUNDS as usize + 1];
     for _ in 0..draws {
         let (mut d, mut e2) = wishart(&mut rng, 8, 8);
-        let mut iteration = SpectrumIteration::new(&mut d, &mut e2);
-        let mut taken = 0;
-        while let Stage::Lanes(lanes) = &iteration.0 {
-            taken = lanes.rounds;
-            iteration.step();
-        }
-        fallbacks += usize::from(!matches!(iteration.0, Stage::Certified));
-        iteration.finish().unwrap();
+        let mut lanes = Lanes::new(&mut d, &mut e2).expect("a Wishart draw");
+        let outcome = lanes.run();
+        let taken = lanes.rounds;
+        fallbacks += usize::from(outcome != Advance::Certified);
+        lanes.conclude(outcome).unwrap();
         rounds += u64::from(taken);
         most = most.max(taken);
         histogram[taken as usize] += 1;
