@@ -198,8 +198,10 @@ fn adversarial_inputs_agree_with_the_root_free_ql() {
     }
 }
 
-/// A value planted 10τ off its eigenvalue after the rounds converged is rejected by the
-/// certificate, and the fallback gives the root-free QL's eigenvalues, bit for bit.
+/// A value planted 160ε off its eigenvalue after the rounds converged (at least 10τ: the
+/// lanes' matrix is scaled to `G < 2`; an absolute offset, so that a `τ` grown too large
+/// shows) is rejected by the certificate, and the fallback gives the root-free QL's
+/// eigenvalues, bit for bit.
 #[test]
 fn the_certificate_rejects_a_wrong_value_and_the_fallback_repairs_it() {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(9);
@@ -211,7 +213,7 @@ fn the_certificate_rejects_a_wrong_value_and_the_fallback_repairs_it() {
             assert_eq!(lanes.advance(), Advance::Going);
         }
         let converged: [f64; 8] = lanes.x;
-        lanes.x[lane] += 10.0 * lanes.tau;
+        lanes.x[lane] += 160.0 * f64::EPSILON;
         if n == 8 {
             let (d, e2, tau) = (&lanes.scaled_d, &lanes.scaled_e2, lanes.tau);
             assert!(certify(d, e2, converged, tau));
