@@ -93,22 +93,25 @@ impl<'a> Lanes<'a> {
         if !(2..=LANES).contains(&n) {
             return Err((d, e2));
         }
+        // Into fixed lanes first, zero beyond the order, so that the square roots and the
+        // scaling below are a few vector instructions; e2[n − 1] (scratch) is never read.
+        let (mut dd, mut ee2) = ([0.0; LANES], [0.0; LANES]);
+        dd[..n].copy_from_slice(d);
+        ee2[..n - 1].copy_from_slice(&e2[..n - 1]);
+        let e = ee2.map(f64::sqrt);
         let (mut lo, mut hi, mut g) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64);
-        let mut min_e2 = f64::INFINITY;
+        let mut bad = false;
         for i in 0..n {
-            let below = if i > 0 { e2[i - 1].sqrt() } else { 0.0 };
-            let above = if i + 1 < n { e2[i].sqrt() } else { 0.0 };
-            // NaN (from d or a negative e²) makes the radius NaN, which fails every test below.
-            let radius = below + above;
-            lo = lo.min(d[i] - radius);
-            hi = hi.max(d[i] + radius);
-            g = g.max(d[i].abs() + radius);
-            if i + 1 < n {
-                min_e2 = min_e2.min(e2[i]);
-            }
-            if radius.is_nan() || d[i].is_nan() {
-                return Err((d, e2));
-            }
+            // NaN (from d or a negative e²) makes the radius NaN; min and max would skip it.
+            let radius = e[i] + if i > 0 { e[i - 1] } else { 0.0 };
+            lo = lo.min(dd[i] - radius);
+            hi = hi.max(dd[i] + radius);
+            g = g.max(dd[i].abs() + radius);
+            bad |= radius.is_nan() | dd[i].is_nan();
+        }
+        let min_e2 = ee2[..n - 1].iter().fold(f64::INFINITY, |m, &v| m.min(v));
+        if bad {
+            return Err((d, e2));
         }
         if !(EXTREME.0..=EXTREME.1).contains(&g) {
             return Err((d, e2));
@@ -121,18 +124,11 @@ impl<'a> Lanes<'a> {
         if min_e2 * scale * scale <= (f64::EPSILON * g * scale).powi(2) {
             return Err((d, e2));
         }
-        let mut scaled_d = [0.0; LANES];
-        let mut scaled_e2 = [0.0; LANES];
-        for i in 0..n {
-            scaled_d[i] = d[i] * scale;
-            scaled_e2[i] = if i + 1 < n {
-                e2[i] * scale * scale
-            } else {
-                0.0
-            };
-        }
+        // Exact: a power of two, and √(e² 4ᵏ) = 2ᵏ √e² (the scaled e² are normal numbers).
+        let scaled_d = dd.map(|v| v * scale);
+        let scaled_e2 = ee2.map(|v| v * scale * scale);
+        let scaled_e = e.map(|v| v * scale);
         let (lo, hi, g) = (lo * scale, hi * scale, g * scale);
-        let scaled_e: [f64; LANES] = std::array::from_fn(|i| scaled_e2[i].sqrt());
         let x = start::starting_points(n, &scaled_d, &scaled_e2, &scaled_e, (lo, hi));
         Ok(Self {
             d,
