@@ -244,9 +244,12 @@ mod transmission_parts {
         b.bench(|| PriorModes::new(black_box(filter.covariance())).unwrap());
     }
 
-    /// A spectral draw and the prior's eigenmodes, one after the other or side by side
-    /// (`ChannelModel::draw_beside`): what a transmitting slot of the proposed scheme spends
-    /// on its three latency-bound eigenvalue iterations (issue 14).
+    /// A spectral draw and the prior's eigenmodes, one after the other or through
+    /// `ChannelModel::draw_beside` (the slot loop's call when the precoder wants the modes):
+    /// what a transmitting slot of the proposed scheme spends on its three eigenvalue
+    /// problems (issue 14). The spectral model no longer steps its draw beside the prior
+    /// (the Aberth lanes gained nothing so), so the two now run the same code; kept to show
+    /// it, and for a model that overrides `draw_beside`.
     #[divan::bench(args = ["one_after_the_other", "side_by_side"])]
     fn spectrum_and_prior_eigenmodes(b: Bencher, how: &str) {
         let (_, filter, _) = parts();

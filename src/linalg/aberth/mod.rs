@@ -6,7 +6,7 @@
 //! ```text
 //! p₀ = 1, p₁ = d₀ − x, p_k = (d_{k−1} − x) p_{k−1} − e²_{k−2} p_{k−2}         p_n = det(T − x)
 //! Aberth:  x_j ← x_j − p/(p′ − p S_j),  S_j = Σ_{k≠j} 1/(x_j − x_k)
-//! certificate:  #{λ < x_j − τ} = j,  #{λ ≤ x_j + τ} = j + 1,  x_{j+1} − x_j > 2τ   (x sorted)
+//! certificate:  #{λ < x_j − τ} = j,  #{λ < x_j + τ} = j + 1,  x_{j+1} − x_j > 2τ
 //! ```
 //!
 //! The lanes are independent until the sum `S_j`, so a round costs about one root-free sweep
@@ -15,8 +15,10 @@
 //! ([`start`]: for the paper's 8×8 fitted guesses, 3.6 rounds a draw; otherwise the arcsine
 //! law's quantiles) decides the cost. Neither the start nor the stopping test (a prediction
 //! of the next step's error) is trusted; the certificate, not they, makes the result:
-//! if every interval `[x_j − τ, x_j + τ]` holds exactly one eigenvalue, then `|λ_j − x_j| ≤ τ`
-//! (`τ` a few `εG`, `G` the Gershgorin bound), up to the Sturm count's own rounding, which
+//! the counts put `λ_j` (ascending) at or above `x_j − τ` and below `x_j + τ`, so
+//! `|λ_j − x_j| ≤ τ` (`τ` a few `εG`, `G` the Gershgorin bound; the disjointness, which
+//! also refuses lanes out of order, is a margin the bound does not need), up to the Sturm
+//! count's own rounding, which
 //! is backward stable (the count of a matrix within a few `εG` of `T`). Anything else — a
 //! rejected certificate, no convergence within [`MAX_ROUNDS`], a coupling at deflation
 //! level, a non-finite or extreme input, or `n` outside `2..=8` — is left to the root-free
@@ -40,9 +42,14 @@ const EXTREME: (f64, f64) = (1e-290, 1e290);
 
 /// The eigenvalues (unsorted, into `d`) of the symmetric tridiagonal with diagonal `d` and
 /// squared off-diagonal `e2`, as [`tridiagonal_eigenvalues`] takes them (`e2` is scratch):
-/// for `2 ≤ n ≤ 8` the Aberth lanes of the module docs, certified by Sturm counts; for other
-/// orders, inputs the lanes refuse, or a rejected certificate, the root-free QL, whose
-/// result (and error) it then is. A spectral draw's eigenvalues (issue 14).
+/// a spectral draw's eigenvalues (issue 14). For `2 ≤ n ≤ 8` all at once, one per lane, by
+/// the Aberth–Ehrlich iteration on `det(T − x)` (the three-term recurrence and its
+/// derivative), then certified by Sturm counts: each value is returned only if exactly the
+/// right number of eigenvalues lies below `x_j − τ` and below `x_j + τ`, `τ = 8εG` (`G`
+/// Gershgorin's bound on ‖T‖), so `|λ_j − x_j| ≤ 8εG` whatever the start and the stopping
+/// test did. Other orders, inputs the lanes refuse (non-finite, extreme, couplings at
+/// deflation level) and rejected certificates get the root-free QL, whose result (and
+/// error) it then is.
 ///
 /// Run on its own, not stepped beside the prior's eigenproblems as the root-free QL was
 /// ([`super::Companion`]): a round is eight lanes' independent work, which leaves the core
