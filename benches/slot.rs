@@ -244,14 +244,10 @@ mod transmission_parts {
         b.bench(|| PriorModes::new(black_box(filter.covariance())).unwrap());
     }
 
-    /// A spectral draw and the prior's eigenmodes, one after the other or through
-    /// `ChannelModel::draw_beside` (the slot loop's call when the precoder wants the modes):
-    /// what a transmitting slot of the proposed scheme spends on its three eigenvalue
-    /// problems (issue 14). The spectral model no longer steps its draw beside the prior
-    /// (the Aberth lanes gained nothing so), so the two now run the same code; kept to show
-    /// it, and for a model that overrides `draw_beside`.
-    #[divan::bench(args = ["one_after_the_other", "side_by_side"])]
-    fn spectrum_and_prior_eigenmodes(b: Bencher, how: &str) {
+    /// A spectral draw and the prior's eigenmodes: what a transmitting slot of the proposed
+    /// scheme spends on its three eigenvalue problems (issue 14).
+    #[divan::bench]
+    fn spectrum_and_prior_eigenmodes(b: Bencher) {
         let (_, filter, _) = parts();
         let streams = Streams::new(RealizationSeed::from(3));
         let mut model = SpectralRayleigh::new(U8);
@@ -260,11 +256,7 @@ mod transmission_parts {
         b.bench_local(|| {
             slot += 1;
             let prior = Prior::new(*black_box(filter.covariance()));
-            if how == "side_by_side" {
-                model.draw_beside(slot, &streams, &mut h, &prior);
-            } else {
-                model.draw(slot, &streams, &mut h);
-            }
+            model.draw(slot, &streams, &mut h);
             prior.modes().unwrap().values[0] + h[(0, 0)].re
         });
     }

@@ -29,8 +29,8 @@
 //! unit eigenvalues.
 
 use crate::linalg::{
-    Companion, DiagonalBlocks, SparseMatrix, all_finite, symmetric_part, symmetric_tridiagonal,
-    tridiagonal_eigen, tridiagonal_eigen_pair_beside,
+    DiagonalBlocks, SparseMatrix, all_finite, symmetric_part, symmetric_tridiagonal,
+    tridiagonal_eigen, tridiagonal_eigen_pair,
 };
 use crate::plant::{STATE_DIM, StateMatrix, StateVector};
 use nalgebra::SMatrix;
@@ -129,19 +129,6 @@ impl Prior {
         Ok(self.modes.get_or_init(|| modes))
     }
 
-    /// Computes the eigendecomposition (if not yet known) while stepping `companion` along
-    /// ([`PriorModes::new_beside`]): the slot loop draws a spectral channel so, when the
-    /// precoder will ask for the modes anyway (issue 14). A decomposition that fails is not
-    /// kept, so [`modes`](Self::modes) then gives its error as it would have. Whatever of
-    /// the companion is left, the caller finishes.
-    pub fn decompose_beside<T: Companion>(&self, companion: &mut T) {
-        if self.modes.get().is_none()
-            && let Ok(modes) = PriorModes::new_beside(&self.covariance, companion)
-        {
-            let _ = self.modes.set(modes);
-        }
-    }
-
     /// A square root `W` with `W Wᵀ = Σ`: `S Λ^{1/2}` if the eigenmodes are already known,
     /// otherwise the Cholesky factor, which is far cheaper; when `Σ` is not numerically
     /// positive definite the eigenmodes serve after all.
@@ -203,18 +190,6 @@ impl PriorModes {
     /// is smaller, so cheaper, and its eigenvectors stay inside it, so the groups stay
     /// uncoupled after an update in this basis.
     pub fn new(covariance: &StateMatrix) -> Result<Self, EstimationError> {
-        Self::new_beside(covariance, &mut ())
-    }
-
-    /// [`new`](Self::new), stepping `companion` along with the two axis blocks' iterations
-    /// when the covariance has them ([`tridiagonal_eigen_pair_beside`]), so that a third
-    /// latency-bound problem of the slot overlaps them (issue 14). The modes are
-    /// [`new`](Self::new)'s bit for bit; whatever of the companion is left, the caller
-    /// finishes.
-    pub fn new_beside<T: Companion>(
-        covariance: &StateMatrix,
-        companion: &mut T,
-    ) -> Result<Self, EstimationError> {
         if !all_finite(covariance.as_slice()) {
             return Err(EstimationError::NonFinite);
         }
@@ -226,7 +201,7 @@ impl PriorModes {
         // side, so that their latency-bound QL iterations overlap (issue 14).
         const HALF: usize = STATE_DIM / 2;
         if groups[0].len == HALF && groups[1].len == HALF {
-            block_pair_modes::<HALF, T>(covariance, &groups, &mut values, &mut vectors, companion)?;
+            block_pair_modes::<HALF>(covariance, &groups, &mut values, &mut vectors)?;
             filled = STATE_DIM;
         }
         let rest = if filled == STATE_DIM {
@@ -514,12 +489,11 @@ fn uncoupled_groups(covariance: &StateMatrix) -> [Group; STATE_DIM] {
 
 /// [`block_modes`] for the two `N`×`N` blocks of `groups`, their QL iterations side by side
 /// ([`tridiagonal_eigen_pair`]): the same numbers, bit for bit, in less time.
-fn block_pair_modes<const N: usize, T: Companion>(
+fn block_pair_modes<const N: usize>(
     covariance: &StateMatrix,
     groups: &[Group; STATE_DIM],
     values: &mut [f64; STATE_DIM],
     vectors: &mut StateMatrix,
-    companion: &mut T,
 ) -> Result<(), EstimationError> {
     let reduce = |states: &[usize], d: &mut [f64], e: &mut [f64]| {
         let block = SMatrix::<f64, N, N>::from_fn(|i, j| covariance[(states[i], states[j])]);
@@ -531,12 +505,8 @@ fn block_pair_modes<const N: usize, T: Companion>(
     let (e1, e2) = e.split_at_mut(N);
     let mut z1 = reduce(first, d1, e1);
     let mut z2 = reduce(second, &mut d2[..N], &mut e2[..N]);
-    tridiagonal_eigen_pair_beside(
-        (d1, e1, &mut z1),
-        (&mut d2[..N], &mut e2[..N], &mut z2),
-        companion,
-    )
-    .map_err(|_| EstimationError::NoConvergence)?;
+    tridiagonal_eigen_pair((d1, e1, &mut z1), (&mut d2[..N], &mut e2[..N], &mut z2))
+        .map_err(|_| EstimationError::NoConvergence)?;
     for (block, (states, z)) in [(first, &z1), (second, &z2)].into_iter().enumerate() {
         for k in 0..N {
             values[block * N + k] = d[block * N + k];

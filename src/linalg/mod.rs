@@ -26,8 +26,8 @@ mod root_free;
 mod side_by_side;
 
 pub use aberth::spectrum_eigenvalues;
-pub use root_free::{RootFreeIteration, tridiagonal_eigenvalues};
-pub use side_by_side::{Companion, tridiagonal_eigen_pair, tridiagonal_eigen_pair_beside};
+pub use root_free::tridiagonal_eigenvalues;
+pub use side_by_side::tridiagonal_eigen_pair;
 
 use crate::link::C64;
 use crate::plant::{STATE_DIM, StateMatrix, StateVector};

@@ -19,7 +19,7 @@
 //! while `1/r` is, and each step waits on one addition, one division and one product
 //! (dsterf's has two divisions and four products in its chain).
 
-use super::{Companion, MAX_SWEEPS, NoConvergence, symmetric_2x2};
+use super::{MAX_SWEEPS, NoConvergence, symmetric_2x2};
 
 /// The eigenvalues (unsorted, into `d`) of the symmetric tridiagonal matrix with diagonal `d`
 /// and squared off-diagonal `e2` (`e2[i] = eᵢ²` couples `i` and `i + 1`, all `≥ 0`;
@@ -99,78 +99,6 @@ fn into_range(d: &mut [f64], e2: &mut [f64]) -> Result<Option<f64>, NoConvergenc
 fn out_of_range(d: &mut [f64], factor: f64) {
     if factor != 1.0 {
         d.iter_mut().for_each(|x| *x /= factor);
-    }
-}
-
-/// The eigenvalue iteration of [`tridiagonal_eigenvalues`], started on `d` and `e2` and
-/// stepped by [`Companion::step`] beside another latency-bound iteration (a prior's
-/// eigenproblems: [`super::tridiagonal_eigen_pair_beside`]), so that their chains overlap
-/// (issue 14). It keeps its own outcome: [`Self::finish`] runs what is left and gives the
-/// eigenvalues' [`tridiagonal_eigenvalues`] result, bit for bit.
-pub struct RootFreeIteration<'a> {
-    lane: Option<RootFreeLane<'a>>,
-    factor: f64,
-    outcome: Result<(), NoConvergence>,
-    sweeping: bool,
-}
-
-impl<'a> RootFreeIteration<'a> {
-    /// The iteration on the tridiagonal with diagonal `d` and squared off-diagonal `e2`, as
-    /// [`tridiagonal_eigenvalues`] takes them; nothing is computed until it is stepped.
-    pub fn new(d: &'a mut [f64], e2: &'a mut [f64]) -> Self {
-        match into_range(d, e2) {
-            Ok(Some(factor)) => Self {
-                lane: Some(RootFreeLane::new(d, e2)),
-                factor,
-                outcome: Ok(()),
-                sweeping: false,
-            },
-            Ok(None) => Self::done(Ok(())),
-            Err(e) => Self::done(Err(e)),
-        }
-    }
-
-    fn done(outcome: Result<(), NoConvergence>) -> Self {
-        Self {
-            lane: None,
-            factor: 1.0,
-            outcome,
-            sweeping: false,
-        }
-    }
-
-    /// Runs the iteration to its end; the eigenvalues are then in `d`, unsorted.
-    pub fn finish(mut self) -> Result<(), NoConvergence> {
-        while self.step() {}
-        self.outcome
-    }
-}
-
-impl Companion for RootFreeIteration<'_> {
-    #[inline(always)]
-    fn step(&mut self) -> bool {
-        let Some(lane) = &mut self.lane else {
-            return false;
-        };
-        if self.sweeping && lane.step() {
-            return true;
-        }
-        match lane.next_sweep() {
-            Ok(true) => {
-                self.sweeping = true;
-                true
-            }
-            Ok(false) => {
-                out_of_range(lane.d, self.factor);
-                self.lane = None;
-                false
-            }
-            Err(e) => {
-                self.outcome = Err(e);
-                self.lane = None;
-                false
-            }
-        }
     }
 }
 

@@ -39,7 +39,7 @@ pub use params::{ChannelError, ChannelParams, Fading, FadingAllocator, Scattered
 pub use rician::{Rician, steering};
 pub use spectral::{Sampling, SpectralRayleigh, squared_singular_values};
 
-use crate::estimation::{Information, Prior};
+use crate::estimation::Information;
 use crate::plant::{STATE_DIM, StateMatrix, StateVector};
 use crate::streams::{Purpose, Streams};
 use nalgebra::allocator::Allocator;
@@ -103,21 +103,6 @@ where
 
     /// Writes the channel of slot `slot` into `h`.
     fn draw(&mut self, slot: u64, streams: &Streams, h: &mut ChannelMatrix<NF, NL>);
-
-    /// [`draw`](Self::draw), decomposing `prior` meanwhile where the draw's own work is a
-    /// latency-bound iteration that can overlap the prior's ([`Prior::decompose_beside`]):
-    /// the slot loop calls it when the precoder will ask for the prior's modes (issue 14).
-    /// The channel is [`draw`](Self::draw)'s, bit for bit. By default it draws and leaves
-    /// the prior alone.
-    fn draw_beside(
-        &mut self,
-        slot: u64,
-        streams: &Streams,
-        h: &mut ChannelMatrix<NF, NL>,
-        _prior: &Prior,
-    ) {
-        self.draw(slot, streams, h);
-    }
 }
 
 /// The paper's Rayleigh fading: i.i.d. `CN(0, 1)` entries, independent across slots, each

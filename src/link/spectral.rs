@@ -207,8 +207,6 @@ where
 {
     /// Writes `diag(Π)`; if the eigenvalue iteration fails (it cannot on positive finite
     /// variates), a NaN channel, which every precoder refuses: an error, not a silent draw.
-    /// [`draw_beside`](ChannelModel::draw_beside) is the default (the prior left alone): the
-    /// Aberth lanes measured no faster stepped beside the prior's eigenproblems.
     fn draw(&mut self, slot: u64, streams: &Streams, h: &mut ChannelMatrix<NF, NL>) {
         let (nf, nl) = h.shape();
         let zero = Complex::new(0.0, 0.0);
@@ -290,41 +288,6 @@ mod tests {
             assert_eq!(h, expected(nf, nl, 5), "{nf}×{nl}");
             assert!(h[(0, 0)].re > 0.0);
         }
-    }
-
-    /// Drawn "beside" a prior (the slot loop's call when the precoder wants its modes; the
-    /// default now, which leaves the prior to be decomposed when asked), a slot's channel is
-    /// the one drawn alone, bit for bit, and the prior's modes are [`PriorModes::new`]'s; a
-    /// prior that cannot be decomposed keeps its error for the precoder.
-    #[test]
-    fn a_draw_beside_the_prior_is_the_draw_alone() {
-        use crate::estimation::{EstimationError, Prior, PriorModes};
-        use crate::plant::StateMatrix;
-        let streams = Streams::new(RealizationSeed::from(8));
-        let mut next = crate::test_support::uniform(0x2545_f491_4f6c_dd1d);
-        let mut model = SpectralRayleigh::new(U8);
-        let mut alone = ChannelMatrix::<U8, U8>::zeros();
-        let mut beside = alone;
-        for slot in 0..50 {
-            // A covariance of the UAV's two axis blocks, as the filter keeps it.
-            let l = StateMatrix::from_fn(|i, j| if (i < 4) == (j < 4) { next() } else { 0.0 });
-            let covariance = l * l.transpose();
-            let prior = Prior::new(covariance);
-            model.draw(slot, &streams, &mut alone);
-            model.draw_beside(slot, &streams, &mut beside, &prior);
-            assert_eq!(alone, beside, "slot {slot}");
-            assert_eq!(
-                *prior.modes().unwrap(),
-                PriorModes::new(&covariance).unwrap()
-            );
-        }
-        let mut broken = StateMatrix::identity();
-        broken[(2, 2)] = f64::NAN;
-        let prior = Prior::new(broken);
-        model.draw_beside(7, &streams, &mut beside, &prior);
-        model.draw(7, &streams, &mut alone);
-        assert_eq!(alone, beside);
-        assert_eq!(prior.modes(), Err(EstimationError::NonFinite));
     }
 
     /// The refusals name the conflicting field; the neutral link and erasures are accepted.

@@ -57,11 +57,6 @@ where
     fn singular_value_form(&self) -> bool {
         true
     }
-
-    /// It transmits along the prior's eigenvectors.
-    fn uses_prior_modes(&self) -> bool {
-        true
-    }
 }
 
 /// The water-filling of (opt4) over `streams` paired modes: stream k has the squared gain

@@ -126,15 +126,6 @@ where
     fn singular_value_form(&self) -> bool {
         false
     }
-
-    /// Whether `precode` asks for the prior's eigenmodes ([`Prior::modes`]): the slot loop
-    /// then has them computed beside the channel's draw, where the two overlap
-    /// ([`crate::link::ChannelModel::draw_beside`], issue 14). A precoder that does not
-    /// would pay for them, and the update would take its square root from them rather than
-    /// from the cheaper Cholesky factor, so the default is `false`.
-    fn uses_prior_modes(&self) -> bool {
-        false
-    }
 }
 
 /// The information `J = Re(FᴴHᴴHF)/σ²` that precoder `F` delivers through channel `H` with

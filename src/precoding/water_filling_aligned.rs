@@ -51,9 +51,4 @@ where
     fn singular_value_form(&self) -> bool {
         true
     }
-
-    /// It transmits along the prior's eigenvectors.
-    fn uses_prior_modes(&self) -> bool {
-        true
-    }
 }

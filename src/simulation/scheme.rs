@@ -230,17 +230,4 @@ where
     fn singular_value_form(&self) -> bool {
         *self != PrecoderKind::SumTrace
     }
-
-    /// All but the water-filling, which needs the channel alone.
-    fn uses_prior_modes(&self) -> bool {
-        match self {
-            PrecoderKind::WaterFilling => false,
-            PrecoderKind::LyapunovDrift
-            | PrecoderKind::WidelyLinear
-            | PrecoderKind::EqualPower
-            | PrecoderKind::WaterFillingAligned
-            | PrecoderKind::Neediest
-            | PrecoderKind::SumTrace => true,
-        }
-    }
 }

@@ -254,13 +254,9 @@ where
         if transmitted {
             let mut receiver_rng = streams.at(Purpose::ReceiverNoise, slot);
             // The prior's decompositions are computed once, and only if the precoder or the
-            // update asks for them; beside the channel's draw if the precoder will.
+            // update asks for them.
             let prior = filter.prior();
-            if precoder.uses_prior_modes() {
-                channel.draw_beside(csi.true_slot(slot), &streams, &mut h, &prior);
-            } else {
-                channel.draw(csi.true_slot(slot), &streams, &mut h);
-            }
+            channel.draw(csi.true_slot(slot), &streams, &mut h);
             // The leader precodes for what it knows of the channel (SPEC 10).
             let known = if csi.perfect() {
                 &h

@@ -52,9 +52,9 @@ const EXTREME: (f64, f64) = (1e-290, 1e290);
 /// error) it then is.
 ///
 /// Run on its own, not stepped beside the prior's eigenproblems as the root-free QL was
-/// ([`super::Companion`]): a round is eight lanes' independent work, which leaves the core
-/// little idle time to lend, and beside the prior (a round per rotation of its pair, or
-/// four) the two measured the same as one after the other.
+/// before it: a round is eight lanes' independent work, which leaves the core little idle
+/// time to lend, and beside the prior (a round per rotation of its pair, or four) the two
+/// measured the same as one after the other.
 pub fn spectrum_eigenvalues(d: &mut [f64], e2: &mut [f64]) -> Result<(), NoConvergence> {
     match Lanes::new(d, e2) {
         Ok(mut lanes) => {
