@@ -344,13 +344,21 @@ mod tests {
             assert!(is_diagonal(&base), "{nf}×{nl}");
             for (r, c) in (0..nf).flat_map(|r| (0..nl).map(move |c| (r, c))) {
                 for &x in &kinds {
-                    for z in [C64::new(x, 0.0), C64::new(0.0, x)] {
+                    // Equal parts too: a test that combined the two by XOR would cancel them.
+                    for z in [C64::new(x, 0.0), C64::new(0.0, x), C64::new(x, x)] {
                         let mut h = base.clone();
                         h[(r, c)] = z;
                         let expected = r == c || x == 0.0;
                         assert_eq!(is_diagonal(&h), expected, "{nf}×{nl} ({r},{c}) = {z}");
                     }
                 }
+            }
+            // Two equal entries in one column, off the diagonal, are two non-zeros.
+            if nf >= 3 {
+                let mut h = base.clone();
+                h[(1, 0)] = C64::new(2.0, 0.0);
+                h[(2, 0)] = C64::new(2.0, 0.0);
+                assert!(!is_diagonal(&h), "{nf}×{nl}: a pair of equal entries");
             }
         }
     }

@@ -113,6 +113,33 @@ mod tests {
         }
     }
 
+    /// A stream whose gain is negative, −0 or infinite is unusable (documented): it gets no
+    /// power, and the level is the one stream's `ν = (P + b)/a`, on either side of the
+    /// 64-stream cache.
+    #[test]
+    fn streams_with_unusable_gains_get_nothing() {
+        for pad in [0, 70] {
+            for (bad, floor, level) in [
+                (-1.0, 0.5, 1.5),
+                (f64::INFINITY, 1.0, 2.0),
+                (-0.0, 1.0, 2.0),
+            ] {
+                let mut gains = vec![bad, 1.0];
+                let mut floors = vec![floor, floor];
+                gains.extend(std::iter::repeat_n(0.0, pad));
+                floors.extend(std::iter::repeat_n(1.0, pad));
+                let mut p = vec![0.0; gains.len()];
+                let nu = water_fill(&gains, &floors, 1.0, &mut p);
+                assert_eq!(
+                    (nu, p[0], p[1]),
+                    (level, 0.0, 1.0),
+                    "gain {bad}, {pad} padded"
+                );
+                assert!(p[2..].iter().all(|&x| x == 0.0));
+            }
+        }
+    }
+
     /// The KKT conditions (`pᵢ = [νaᵢ − bᵢ]⁺`, `Σpᵢ = P`) on random problems of sizes on
     /// both sides of the cached thresholds, and a problem's level does not depend on which
     /// side it is solved on (the same streams padded with unusable ones beyond 64).
