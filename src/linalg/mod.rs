@@ -632,6 +632,13 @@ pub struct SparseMatrix {
     /// Whether every non-zero is on the diagonal (the noise roots, the formation selector):
     /// the product is then one multiplication per state.
     diagonal: bool,
+    /// Whether every non-zero is on or above the diagonal (the UAV's `A`, a chain of
+    /// integrators per axis): the two-block congruence of every prediction then skips the
+    /// terms below it, a third of its products.
+    upper: bool,
+    /// Whether, in addition, no non-zero couples the first half of the states with the
+    /// second (the UAV's two axes): `A x` is then two 4×4 triangles, 20 products of 64.
+    upper_halves: bool,
 }
 
 impl SparseMatrix {
@@ -667,6 +674,11 @@ impl SparseMatrix {
             row_start,
             dense: *m,
             diagonal: entries[..len].iter().all(|&(i, j, _)| i == j),
+            upper: entries[..len].iter().all(|&(i, j, _)| i <= j),
+            upper_halves: entries[..len].iter().all(|&(i, j, _)| {
+                let half = STATE_DIM / 2;
+                i <= j && (usize::from(i) < half) == (usize::from(j) < half)
+            }),
         }
     }
 
@@ -691,6 +703,20 @@ impl SparseMatrix {
     /// (8 against 15 ns for the UAV's 20 non-zeros); it adds each row's terms in the same
     /// increasing column order, the zeros changing nothing, so both give the same values.
     pub fn mul_vector(&self, x: &StateVector) -> StateVector {
+        if self.upper_halves && self.len > 2 * STATE_DIM {
+            // The same column order restricted to the two triangles: the terms skipped are
+            // exact zeros, added first to sums that start at +0.
+            let (m, mut y) = (self.dense.as_slice(), [0.0; STATE_DIM]);
+            const HALF: usize = STATE_DIM / 2;
+            for lo in [0, HALF] {
+                for j in lo..lo + HALF {
+                    for i in lo..=j {
+                        y[i] += m[j * STATE_DIM + i] * x[j];
+                    }
+                }
+            }
+            return StateVector::from(y);
+        }
         if self.len > 2 * STATE_DIM {
             // Column by column as nalgebra's product, unrolled over fixed arrays.
             let mut y = [0.0; STATE_DIM];
@@ -800,7 +826,11 @@ impl SparseMatrix {
         }
         let blocks = match blocks.uniform_size() {
             Some(4) if STATE_DIM == 8 => {
-                self.congruence_of_two_blocks(s, n_add);
+                if self.upper {
+                    self.congruence_of_two_blocks::<true>(s, n_add);
+                } else {
+                    self.congruence_of_two_blocks::<false>(s, n_add);
+                }
                 return;
             }
             Some(4) => {
@@ -837,8 +867,17 @@ impl SparseMatrix {
     /// Each sum runs over the block's columns in increasing order, as the sparse passes' do;
     /// the zeros they skip add exact zeros here, so the values are the same bit for bit
     /// (tested against the whole-matrix passes).
+    ///
+    /// With `UPPER` (`M` has nothing below its diagonal) the sums start at the first column
+    /// that can be non-zero: `U[k, r]` at `j = r`, `(M U)[j, r]` at `k = j`. What they skip
+    /// are the same exact zeros, added first to a sum that starts at +0, so the bits do not
+    /// change either.
     #[inline(always)]
-    fn congruence_of_two_blocks(&self, s: &mut StateMatrix, n_add: &StateMatrix) {
+    fn congruence_of_two_blocks<const UPPER: bool>(
+        &self,
+        s: &mut StateMatrix,
+        n_add: &StateMatrix,
+    ) {
         for lo in [0, 4] {
             let m: [[f64; 4]; 4] =
                 std::array::from_fn(|r| std::array::from_fn(|c| self.dense[(lo + r, lo + c)]));
@@ -848,7 +887,7 @@ impl SparseMatrix {
             let u: [[f64; 4]; 4] = std::array::from_fn(|r| {
                 std::array::from_fn(|k| {
                     let mut acc = 0.0;
-                    for j in 0..4 {
+                    for j in if UPPER { r } else { 0 }..4 {
                         acc += m[r][j] * sb[k][j];
                     }
                     acc
@@ -858,7 +897,7 @@ impl SparseMatrix {
             for j in 0..4 {
                 for r in j..4 {
                     let mut acc = 0.0;
-                    for k in 0..4 {
+                    for k in if UPPER { j } else { 0 }..4 {
                         acc += m[j][k] * u[r][k];
                     }
                     let value = acc + n_add[(lo + r, lo + j)];
@@ -1421,6 +1460,57 @@ mod tests {
             assert!(sparse.non_zeros() <= 2 * STATE_DIM);
             let x = StateVector::from_fn(|_, _| next());
             assert_eq!(sparse.mul_vector(&x), m * x);
+        }
+    }
+
+    /// The triangular shortcuts (two upper triangles in `mul_vector`, the upper blocks in the
+    /// congruence) give the dense product's and the whole passes' bits, and only matrices of
+    /// their shape take them: one entry below the diagonal, or one coupling the halves
+    /// above it, and the full product is back (which a shortcut taken anyway would miss).
+    #[test]
+    fn triangular_shortcuts_are_exact_and_taken_only_when_they_hold() {
+        let mut next = lcg(41);
+        let blocks =
+            DiagonalBlocks::from_ranges(std::array::from_fn(
+                |i| {
+                    if i < 4 { (0, 4) } else { (4, 8) }
+                },
+            ));
+        for case in 0..300 {
+            let same_half = |i: usize, j: usize| (i < 4) == (j < 4);
+            let mut m = StateMatrix::from_fn(|i, j| {
+                // Some triangle entries are zero too, as in a model with fewer couplings.
+                if i <= j && same_half(i, j) && case % 5 != i % 5 {
+                    next()
+                } else {
+                    0.0
+                }
+            });
+            match case % 3 {
+                // Below the diagonal inside a block: the blocks hold, the triangles do not.
+                1 => {
+                    let (lo, row) = (4 * (case / 3 % 2), case % 4 + 1);
+                    m[(lo + row.min(3), lo + case / 7 % row.min(3))] = 0.5 + next();
+                }
+                // Above the diagonal, coupling the halves.
+                2 => m[(case % 4, 4 + case / 4 % 4)] = 0.5 + next(),
+                _ => {}
+            }
+            let sparse = SparseMatrix::new(&m);
+            let x = StateVector::from_fn(|_, _| 10.0 * next());
+            assert_eq!(sparse.mul_vector(&x), m * x, "case {case}");
+            if case % 3 != 2 {
+                let l = StateMatrix::from_fn(|r, c| if same_half(r, c) { next() } else { 0.0 });
+                let s = l * l.transpose();
+                let w = symmetric_part(&StateMatrix::from_fn(|r, c| {
+                    if same_half(r, c) { next() } else { 0.0 }
+                }));
+                let blocked = sparse.symmetric_congruence(&s, &w, &blocks);
+                let whole = sparse.symmetric_congruence(&s, &w, &DiagonalBlocks::whole());
+                assert_eq!(blocked, whole, "case {case}");
+                let expected = m * s * m.transpose() + w;
+                assert!((blocked - expected).norm() <= 1e-13 * (1.0 + expected.norm()));
+            }
         }
     }
 
