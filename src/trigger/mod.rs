@@ -103,14 +103,14 @@ pub fn expected_drift(
     leader_estimate: &StateVector,
     covariance: &StateMatrix,
 ) -> f64 {
-    let mean_next = model.closed_loop * deviation_estimate
-        + model.commutator * leader_estimate
+    // The sparse products add the dense ones' terms in the same order, less exact zeros, so
+    // the drift has the same bits at a quarter of the cost (tested in `linalg`).
+    let sparse = &model.sparse;
+    let mean_next = sparse.closed_loop.mul_vector(deviation_estimate)
+        + sparse.commutator.mul_vector(leader_estimate)
         + model.offset_drift;
     model.lyapunov(&mean_next) - model.lyapunov(deviation_estimate)
-        + model
-            .drift_covariance_weight
-            .component_mul(covariance)
-            .sum()
+        + sparse.drift_covariance_weight.frobenius_dot(covariance)
         + model.drift_noise_term
 }
 
