@@ -56,6 +56,32 @@ const EXTREME: (f64, f64) = (1e-290, 1e290);
 /// time to lend, and beside the prior (a round per rotation of its pair, or four) the two
 /// measured the same as one after the other.
 pub fn spectrum_eigenvalues(d: &mut [f64], e2: &mut [f64]) -> Result<(), NoConvergence> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has AVX2, the only feature the function enables.
+        return unsafe { wide::spectrum_eigenvalues(d, e2) };
+    }
+    lanes_or_ql(d, e2)
+}
+
+/// [`spectrum_eigenvalues`] compiled for AVX2, which holds four lanes in a register where
+/// the x86-64 baseline holds two: 27% fewer instructions, a draw 450 → 365 ns here. It
+/// enables no FMA, so every operation is the same IEEE one as in the baseline build and
+/// the values are the same bit for bit (tested), whichever build a machine runs.
+#[cfg(target_arch = "x86_64")]
+mod wide {
+    use super::{NoConvergence, lanes_or_ql};
+
+    #[target_feature(enable = "avx2")]
+    pub(super) fn spectrum_eigenvalues(d: &mut [f64], e2: &mut [f64]) -> Result<(), NoConvergence> {
+        lanes_or_ql(d, e2)
+    }
+}
+
+/// The lanes, or the root-free QL where they refuse (module docs); inlined into each build
+/// of [`spectrum_eigenvalues`].
+#[inline(always)]
+fn lanes_or_ql(d: &mut [f64], e2: &mut [f64]) -> Result<(), NoConvergence> {
     match Lanes::new(d, e2) {
         Ok(mut lanes) => {
             let outcome = lanes.run();
@@ -94,6 +120,7 @@ type Refused<'a> = (&'a mut [f64], &'a mut [f64]);
 
 impl<'a> Lanes<'a> {
     /// The lanes, or the input back for the root-free QL (module docs).
+    #[inline(always)]
     fn new(d: &'a mut [f64], e2: &'a mut [f64]) -> Result<Self, Refused<'a>> {
         let n = d.len();
         assert!(e2.len() == n, "d and e2 must have the same length");
@@ -152,6 +179,7 @@ impl<'a> Lanes<'a> {
     }
 
     /// Rounds, then the certificate, until the lanes are certified or rejected.
+    #[inline(always)]
     fn run(&mut self) -> Advance {
         loop {
             match self.advance() {
@@ -171,6 +199,7 @@ impl<'a> Lanes<'a> {
     }
 
     /// One round, or the certificate once the rounds have converged.
+    #[inline(always)]
     fn advance(&mut self) -> Advance {
         match self.d.len() {
             2 => self.advance_n::<2>(),

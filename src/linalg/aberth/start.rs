@@ -17,6 +17,7 @@ use super::guess8::GUESS8;
 /// Starting points for the lanes of the (scaled) tridiagonal of order `n` with diagonal `d`,
 /// squared couplings `e2` and couplings `e` (all zero from `n − 1` on): strictly increasing
 /// inside the Gershgorin interval `(lo, hi)` (module docs); entries from `n` on are zero.
+#[inline(always)]
 pub(super) fn starting_points(
     n: usize,
     d: &[f64; LANES],
@@ -68,6 +69,7 @@ impl Moments {
     /// (T²)ᵢᵢ summed:  dᵢ² + 2e²ᵢ      (T³):  dᵢ³ + 3e²ᵢ(dᵢ + dᵢ₊₁)
     /// (T⁴):           dᵢ⁴ + e²ᵢ(4(dᵢ² + dᵢdᵢ₊₁ + dᵢ₊₁²) + 2e²ᵢ + 4e²ᵢ₊₁)
     /// ```
+    #[inline(always)]
     fn of(n: usize, d: &[f64; LANES], e2: &[f64; LANES]) -> Self {
         let (mut s1, mut s2, mut s3, mut s4) = (0.0, 0.0, 0.0, 0.0);
         for i in 0..LANES {
@@ -92,6 +94,7 @@ impl Moments {
 
 /// The fitted 8×8 guesses ([`GUESS8`]), ascending; not finite if `μ = 0`, which
 /// [`usable`] then refuses.
+#[inline(always)]
 fn regression_guesses(d: &[f64; LANES], e: &[f64; LANES], m: &Moments) -> [f64; LANES] {
     let inv_mu = 1.0 / m.m1;
     let features = [

@@ -255,3 +255,52 @@ fn paper_draws_take_few_rounds_and_rarely_fall_back() {
     assert!(mean <= 4.0, "{mean} rounds");
     assert!(fallbacks * 10_000 <= draws, "{fallbacks} fallbacks");
 }
+
+/// The AVX2 build of the lanes gives the baseline build's values bit for bit (and the
+/// same errors), on draws of every order and on inputs that take the fallback, so that a
+/// seed's numbers do not depend on the machine. Where the processor has no AVX2 there is
+/// nothing to compare, and the test says so.
+#[test]
+fn the_avx2_build_gives_the_baseline_bits() {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            eprintln!("no AVX2 here: the AVX2 build is not compared");
+            return;
+        }
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(11);
+        let mut inputs = Vec::new();
+        for n in 2..=9 {
+            for m in [n, n + 1, 8, 12, 64] {
+                for _ in 0..300 {
+                    inputs.push(wishart(&mut rng, m.max(n), n));
+                }
+            }
+        }
+        let (d, e2) = wishart(&mut rng, 8, 8);
+        for (i, junk) in [(3, 1e-40), (2, f64::NAN), (1, -1.0), (4, f64::INFINITY)] {
+            let mut bad = e2.clone();
+            bad[i] = junk;
+            inputs.push((d.clone(), bad));
+        }
+        inputs.push((d.iter().map(|v| v * 1e200).collect(), e2.clone()));
+        let mut certified = 0;
+        for (d, e2) in &inputs {
+            let (mut d1, mut scratch1) = (d.clone(), e2.clone());
+            let (mut d2, mut scratch2) = (d.clone(), e2.clone());
+            let baseline = lanes_or_ql(&mut d1, &mut scratch1);
+            // SAFETY: AVX2 was detected above.
+            let wide = unsafe { wide::spectrum_eigenvalues(&mut d2, &mut scratch2) };
+            assert_eq!(baseline, wide);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&d1), bits(&d2), "{d:?}");
+            certified += usize::from(Lanes::new(&mut d.clone(), &mut e2.clone()).is_ok());
+        }
+        // Most inputs went through the lanes, not only the fallback.
+        assert!(
+            certified > inputs.len() * 3 / 4,
+            "{certified} of {}",
+            inputs.len()
+        );
+    }
+}
