@@ -2,7 +2,7 @@
 //! and the right singular vectors it transmits along, formed only where power goes.
 
 use super::PrecodingError;
-use crate::linalg::{HouseholderQ, all_finite_complex, hermitian_tridiagonal, tridiagonal_eigen};
+use crate::linalg::{HouseholderQ, hermitian_tridiagonal, tridiagonal_eigen};
 use crate::link::{C64, ChannelMatrix, LinkAllocator, PrecoderMatrix, is_diagonal};
 use crate::plant::STATE_DIM;
 use nalgebra::{DefaultAllocator, Dim, DimSub, OMatrix, OVector, U1};
@@ -146,7 +146,9 @@ fn diagonal_modes<NF: Dim, NL: DimSub<U1>>(h: &ChannelMatrix<NF, NL>) -> Option<
 where
     DefaultAllocator: LinkAllocator<NF, NL>,
 {
-    if !is_diagonal(h) || !all_finite_complex(h.as_slice()) {
+    // Off the diagonal every entry is ±0 once `is_diagonal` holds: only the diagonal can be
+    // non-finite, so it alone is checked (8 entries of 64).
+    if !is_diagonal(h) || !(0..h.nrows().min(h.ncols())).all(|i| h[(i, i)].is_finite()) {
         return None;
     }
     let (_, dim) = h.shape_generic();
@@ -335,6 +337,15 @@ mod tests {
             if nf > 1 {
                 off[(1, 0)] = C64::new(1e-3, 0.0);
                 assert!(channel_modes(&off).unwrap().axes().is_none(), "case {case}");
+            }
+            // A non-finite part on the diagonal (the last one, either part) is no channel:
+            // the axis shortcut refuses it and the general path reports it.
+            let last = nf.min(nl) - 1;
+            for bad in [C64::new(f64::NAN, 1.0), C64::new(1.0, f64::INFINITY)] {
+                let mut broken = h.clone();
+                broken[(last, last)] = bad;
+                assert!(diagonal_modes(&broken).is_none(), "case {case}");
+                assert!(channel_modes(&broken).is_err(), "case {case}");
             }
         }
     }
