@@ -702,6 +702,9 @@ impl SparseMatrix {
     /// `M x`. Beyond two non-zeros per row the dense product, which vectorises, is faster
     /// (8 against 15 ns for the UAV's 20 non-zeros); it adds each row's terms in the same
     /// increasing column order, the zeros changing nothing, so both give the same values.
+    /// The UAV's `A` (two upper triangles, one per axis) takes the same loop over its
+    /// triangles only: 20 products instead of 64, the same values again (for a finite `x`:
+    /// the dense loop's `0·∞` would be NaN where this one skips the term).
     pub fn mul_vector(&self, x: &StateVector) -> StateVector {
         if self.upper_halves && self.len > 2 * STATE_DIM {
             // The same column order restricted to the two triangles: the terms skipped are
