@@ -393,7 +393,7 @@ where
 
 /// Draws `w = W^{1/2} ξ`, `ξ ~ N(0, I)` (SPEC 1's plant noise). The generator is stepped as
 /// a local copy, so that its state stays in registers between the draws instead of going
-/// back to memory after each (about a sixth of the draws' cost); the draws are the same.
+/// back to memory after each (848 → 802 instructions a slot); the draws are the same.
 pub(super) fn plant_noise(root: &SparseMatrix, rng: &mut Xoshiro256PlusPlus) -> StateVector {
     let mut local = rng.clone();
     let xi = StateVector::from_fn(|_, _| StandardNormal.sample(&mut local));

@@ -104,7 +104,7 @@ pub fn expected_drift(
     covariance: &StateMatrix,
 ) -> f64 {
     // The sparse products add the dense ones' terms in the same order, less exact zeros, so
-    // the drift has the same bits at a quarter of the cost (tested in `linalg`).
+    // the drift has the same bits at 60% of the cost (tested in `linalg`).
     let sparse = &model.sparse;
     let mean_next = sparse.closed_loop.mul_vector(deviation_estimate)
         + sparse.commutator.mul_vector(leader_estimate)
