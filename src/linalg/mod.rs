@@ -632,6 +632,8 @@ pub struct SparseMatrix {
     /// Whether every non-zero is on the diagonal (the noise roots, the formation selector):
     /// the product is then one multiplication per state.
     diagonal: bool,
+    /// The diagonal, contiguous, so that a diagonal product runs two states an instruction.
+    diagonal_entries: [f64; STATE_DIM],
     /// Whether every non-zero is on or above the diagonal (the UAV's `A`, a chain of
     /// integrators per axis): the two-block congruence of every prediction then skips the
     /// terms below it, a third of its products.
@@ -674,6 +676,7 @@ impl SparseMatrix {
             row_start,
             dense: *m,
             diagonal: entries[..len].iter().all(|&(i, j, _)| i == j),
+            diagonal_entries: std::array::from_fn(|i| m[(i, i)]),
             upper: entries[..len].iter().all(|&(i, j, _)| i <= j),
             upper_halves: entries[..len].iter().all(|&(i, j, _)| {
                 let half = STATE_DIM / 2;
@@ -709,11 +712,12 @@ impl SparseMatrix {
         if self.upper_halves && self.len > 2 * STATE_DIM {
             // The same column order restricted to the two triangles: the terms skipped are
             // exact zeros, added first to sums that start at +0.
+            // Fixed trip counts with a condition, so that the loops unroll whole.
             let (m, mut y) = (self.dense.as_slice(), [0.0; STATE_DIM]);
             const HALF: usize = STATE_DIM / 2;
-            for lo in [0, HALF] {
-                for j in lo..lo + HALF {
-                    for i in lo..=j {
+            for j in 0..STATE_DIM {
+                for i in 0..STATE_DIM {
+                    if i <= j && i / HALF == j / HALF {
                         y[i] += m[j * STATE_DIM + i] * x[j];
                     }
                 }
@@ -732,10 +736,11 @@ impl SparseMatrix {
         }
         if self.diagonal {
             // The sparse sum of a row's one term, 0 + mᵢᵢxᵢ, and 0 for an empty row.
-            return StateVector::from_fn(|i, _| {
-                let m = self.dense[(i, i)];
-                if m == 0.0 { 0.0 } else { 0.0 + m * x[i] }
-            });
+            let mut y = [0.0; STATE_DIM];
+            for ((yi, &m), &xi) in y.iter_mut().zip(&self.diagonal_entries).zip(x.iter()) {
+                *yi = if m == 0.0 { 0.0 } else { 0.0 + m * xi };
+            }
+            return StateVector::from(y);
         }
         StateVector::from_fn(|i, _| {
             let mut sum = 0.0;
