@@ -393,10 +393,23 @@ where
 
 /// Draws `w = W^{1/2} ξ`, `ξ ~ N(0, I)` (SPEC 1's plant noise). The generator is stepped as
 /// a local copy, so that its state stays in registers between the draws instead of going
-/// back to memory after each (848 → 802 instructions a slot); the draws are the same.
+/// back to memory after each (848 → 802 instructions a slot), and the eight draws are
+/// written out rather than looped over: each copy of the ziggurat then keeps its fast path
+/// straight, where the loop's shared exit spilled its counter and merged in the tail's
+/// selection (802 → 629). The draws are the same, in the same order.
 pub(super) fn plant_noise(root: &SparseMatrix, rng: &mut Xoshiro256PlusPlus) -> StateVector {
     let mut local = rng.clone();
-    let xi = StateVector::from_fn(|_, _| StandardNormal.sample(&mut local));
+    let mut normal = || -> f64 { StandardNormal.sample(&mut local) };
+    let xi = StateVector::from([
+        normal(),
+        normal(),
+        normal(),
+        normal(),
+        normal(),
+        normal(),
+        normal(),
+        normal(),
+    ]);
     *rng = local;
     root.mul_vector(&xi)
 }
