@@ -153,7 +153,7 @@ pub fn is_diagonal<NF: Dim, NL: Dim>(h: &ChannelMatrix<NF, NL>) -> bool
 where
     DefaultAllocator: Allocator<NF, NL>,
 {
-    let rows = h.nrows();
+    let (rows, entries) = (h.nrows(), h.as_slice());
     // A part is ≠ 0 (NaN included, −0 not) exactly when its bits but the sign are not all
     // zero: one OR per part, which vectorises.
     let nonzero = |entries: &[C64]| {
@@ -163,15 +163,18 @@ where
             << 1
             != 0
     };
-    // Column by column, each as the two runs around its diagonal entry, without an early
-    // exit inside a run (so that it vectorises); a dense draw stops after the first column.
-    for (j, column) in h.as_slice().chunks_exact(rows.max(1)).enumerate() {
-        let (above, rest) = column.split_at(j.min(rows));
-        if nonzero(above) || nonzero(rest.get(1..).unwrap_or(&[])) {
+    // In column-major order the entries off the diagonal are the runs between consecutive
+    // diagonal entries, `rows` long each (8 for the paper's arrays, a constant the compiler
+    // unrolls), and the tail after the last; a dense draw stops after the first run.
+    let mut start = 0;
+    for j in 0..rows.min(h.ncols()) {
+        let diagonal = j * (rows + 1);
+        if nonzero(&entries[start..diagonal]) {
             return false;
         }
+        start = diagonal + 1;
     }
-    true
+    !nonzero(&entries[start..])
 }
 
 /// Transmits the real state `x` through precoder `F` and channel `H`: writes `Fx` into
@@ -270,7 +273,7 @@ where
 mod tests {
     use super::*;
     use crate::estimation::InformationMatrix;
-    use nalgebra::{DMatrix, Dyn, SMatrix};
+    use nalgebra::{DMatrix, Dyn, SMatrix, U8};
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
@@ -359,6 +362,18 @@ mod tests {
                 h[(1, 0)] = C64::new(2.0, 0.0);
                 h[(2, 0)] = C64::new(2.0, 0.0);
                 assert!(!is_diagonal(&h), "{nf}×{nl}: a pair of equal entries");
+            }
+        }
+        // The paper's fixed 8×8 arrays, whose runs have a constant length, take their own
+        // unrolled code.
+        let base =
+            ChannelMatrix::<U8, U8>::from_fn(|r, c| C64::new(if r == c { 2.0 } else { -0.0 }, 0.0));
+        assert!(is_diagonal(&base));
+        for (r, c) in (0..8).flat_map(|r| (0..8).map(move |c| (r, c))) {
+            for z in [C64::new(f64::from_bits(1), 0.0), C64::new(0.0, f64::NAN)] {
+                let mut h = base;
+                h[(r, c)] = z;
+                assert_eq!(is_diagonal(&h), r == c, "8×8 ({r},{c}) = {z}");
             }
         }
     }
