@@ -208,10 +208,22 @@ pub fn transmit<NF, NL, R>(
         h.mul_to(precoded, received);
     }
     let scale = (noise_variance / 2.0).sqrt();
-    for r in received.iter_mut() {
+    #[inline(always)]
+    fn add_noise<R: Rng + ?Sized>(r: &mut C64, scale: f64, rng: &mut R) {
         let re: f64 = StandardNormal.sample(rng);
         let im: f64 = StandardNormal.sample(rng);
         *r += C64::new(scale * re, scale * im);
+    }
+    // Four entries written out per step: each copy of the ziggurat keeps its fast path
+    // straight (see the plant noise of `simulation`); the draws are in the same order.
+    let mut quads = received.as_mut_slice().chunks_exact_mut(4);
+    for quad in &mut quads {
+        for r in quad {
+            add_noise(r, scale, rng);
+        }
+    }
+    for r in quads.into_remainder() {
+        add_noise(r, scale, rng);
     }
 }
 
