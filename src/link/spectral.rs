@@ -33,7 +33,7 @@ use crate::streams::{Purpose, Streams};
 use nalgebra::allocator::Allocator;
 use nalgebra::{Complex, DefaultAllocator, Dim, OVector, U1};
 use rand::Rng;
-use rand_distr::{Distribution, Gamma};
+use rand_distr::{Distribution, Exp1, Open01, StandardNormal};
 use serde::{Deserialize, Serialize};
 
 /// How a transmitting slot's channel is drawn (issue 14): `dense`, the `N_F×N_L` matrix of
@@ -150,28 +150,71 @@ const TABULATED_SHAPES: usize = 8;
 /// `Gamma(k, 1)` for `k = 1…TABULATED_SHAPES`, each built once: Marsaglia–Tsang's constants
 /// (`d = k − 1/3`, `c = 1/√(9d)`) cost a square root and a division on the variate's
 /// dependency chain, and a slot draws `2n − 1` variates (the table saves an 8×8 draw about
-/// 300 of its 2 600 instructions). A larger shape is built where it is drawn. The same
-/// distributions, so the same variates bit for bit.
+/// 300 of its 2 600 instructions). A larger shape is built where it is drawn.
 #[derive(Debug, Clone)]
-struct GammaShapes([Gamma<f64>; TABULATED_SHAPES]);
+struct GammaShapes([GammaShape; TABULATED_SHAPES]);
 
 impl GammaShapes {
     fn new() -> Self {
-        Self(core::array::from_fn(|k| gamma_of_shape(k + 1)))
+        Self(core::array::from_fn(|k| GammaShape::new(k + 1)))
     }
 
     /// One `Gamma(shape, 1)` variate, shape a positive integer.
+    #[inline(always)]
     fn sample<R: Rng + ?Sized>(&self, rng: &mut R, shape: usize) -> f64 {
         match self.0.get(shape.wrapping_sub(1)) {
             Some(gamma) => gamma.sample(rng),
-            None => gamma_of_shape(shape).sample(rng),
+            None => GammaShape::new(shape).sample(rng),
         }
     }
 }
 
-/// `Gamma(shape, 1)`, shape a positive integer.
-fn gamma_of_shape(shape: usize) -> Gamma<f64> {
-    Gamma::new(shape as f64, 1.0).expect("a positive integer shape")
+/// `Gamma(k, 1)` for a positive integer `k`, drawn as rand_distr 0.6's `Gamma::new(k, 1)`
+/// draws it, operation for operation: Marsaglia & Tsang's squeeze and rejection for `k ≥ 2`
+/// ("A simple method for generating gamma variables", ACM TOMS 26, 2000), `Exp1` for `k = 1`
+/// (its scale 1 multiplies exactly). The same variates bit for bit (tested against the
+/// crate over every shape to 24 and 10⁴ draws each, rejections included); the crate's
+/// sampler is not inlined, so the generator's state went through memory for every draw,
+/// where inlined it stays in registers across the `2n − 1` variates of a slot.
+#[derive(Debug, Clone, Copy)]
+struct GammaShape {
+    /// `k − 1/3`; `None` for `k = 1`, the exponential.
+    d: Option<f64>,
+    /// `1/√(9d)`.
+    c: f64,
+}
+
+impl GammaShape {
+    fn new(shape: usize) -> Self {
+        if shape == 1 {
+            return Self { d: None, c: 0.0 };
+        }
+        let d = shape as f64 - 1.0 / 3.0;
+        Self {
+            d: Some(d),
+            c: 1.0 / (9.0 * d).sqrt(),
+        }
+    }
+
+    #[inline(always)]
+    fn sample<R: Rng + ?Sized>(&self, rng: &mut R) -> f64 {
+        let Some(d) = self.d else {
+            return Exp1.sample(rng);
+        };
+        loop {
+            let x: f64 = StandardNormal.sample(rng);
+            let v_cbrt = 1.0 + self.c * x;
+            if v_cbrt <= 0.0 {
+                continue;
+            }
+            let v = v_cbrt * v_cbrt * v_cbrt;
+            let u: f64 = Open01.sample(rng);
+            let x_sqr = x * x;
+            if u < 1.0 - 0.0331 * x_sqr * x_sqr || u.ln() < 0.5 * x_sqr + d * (1.0 - v + v.ln()) {
+                return v * d;
+            }
+        }
+    }
 }
 
 /// The spectrally sampled i.i.d. Rayleigh channel (module docs): `H = diag(π₁, …, π_r)`,
@@ -245,8 +288,9 @@ mod tests {
         for shape in 1..=3 * TABULATED_SHAPES {
             let mut kept = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(shape as u64);
             let mut fresh = kept.clone();
-            let expected = Gamma::new(shape as f64, 1.0).unwrap();
-            for _ in 0..50 {
+            let expected = rand_distr::Gamma::new(shape as f64, 1.0).unwrap();
+            // Enough draws that both rejection tests and the logarithm's branch are taken.
+            for _ in 0..10_000 {
                 let value = shapes.sample(&mut kept, shape);
                 assert_eq!(
                     value.to_bits(),
