@@ -449,6 +449,41 @@ struct Group {
 /// The connected components of the graph "state i and j covary" (`Σᵢⱼ ≠ 0`), each listed
 /// in increasing state order, in order of their first state; unused entries have `len = 0`.
 fn uncoupled_groups(covariance: &StateMatrix) -> [Group; STATE_DIM] {
+    two_full_halves(covariance).unwrap_or_else(|| closure_groups(covariance))
+}
+
+/// [`uncoupled_groups`] where the covariance has the UAV's form, two axes that do not
+/// covary: every entry within each half of the states non-zero and every one between them
+/// zero. Each half is then one component (its states all covary) and the two do not touch,
+/// which 64 comparisons without a branch tell, at a fraction of the closure's cost (740
+/// instructions a proposed transmission). `None` for any other pattern, which takes the
+/// closure.
+fn two_full_halves(covariance: &StateMatrix) -> Option<[Group; STATE_DIM]> {
+    const HALF: usize = STATE_DIM / 2;
+    let entries = covariance.as_slice();
+    let mut holds = true;
+    for j in 0..STATE_DIM {
+        for i in 0..STATE_DIM {
+            holds &= (entries[j * STATE_DIM + i] != 0.0) == ((i < HALF) == (j < HALF));
+        }
+    }
+    holds.then(|| {
+        let mut groups = [Group {
+            states: [0; STATE_DIM],
+            len: 0,
+        }; STATE_DIM];
+        for (half, group) in groups.iter_mut().take(2).enumerate() {
+            for k in 0..HALF {
+                group.states[k] = half * HALF + k;
+            }
+            group.len = HALF;
+        }
+        groups
+    })
+}
+
+/// [`uncoupled_groups`] for any pattern.
+fn closure_groups(covariance: &StateMatrix) -> [Group; STATE_DIM] {
     // Row i's neighbours (and i itself) as bits, then Warshall's transitive closure on bit
     // rows: after step k, i reaches j through states < k + 1; the graph is symmetric, so
     // each row ends as its whole component. Branch-free: it runs in every transmitting slot.
@@ -640,6 +675,34 @@ mod tests {
             chain[(w[0], w[1])] = 0.5;
         }
         cases.push(chain);
+        // The UAV's two full axes, which take the shortcut, and its near misses, which do
+        // not: one zero inside a half, on its diagonal, one non-zero or NaN between them.
+        let halves = StateMatrix::from_fn(|i, j| {
+            if (i < 4) == (j < 4) {
+                1.0 + (i + j) as f64
+            } else {
+                0.0
+            }
+        });
+        assert!(two_full_halves(&halves).is_some());
+        cases.push(halves);
+        for (i, j, value) in [
+            (1, 2, 0.0),
+            (6, 6, 0.0),
+            (5, 4, -0.0),
+            (2, 6, 0.5),
+            (7, 0, f64::NAN),
+            (4, 3, -0.0),
+        ] {
+            let mut near = halves;
+            near[(i, j)] = value;
+            assert_eq!(
+                two_full_halves(&near).is_some(),
+                value == 0.0 && (i < 4) != (j < 4),
+                "({i}, {j}) = {value}"
+            );
+            cases.push(near);
+        }
         for _ in 0..400 {
             let density = next() * 0.3;
             cases.push(StateMatrix::from_fn(|i, j| {
