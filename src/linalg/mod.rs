@@ -835,9 +835,9 @@ impl SparseMatrix {
         let blocks = match blocks.uniform_size() {
             Some(4) if STATE_DIM == 8 => {
                 if self.upper {
-                    self.congruence_of_upper_blocks(s, n_add);
+                    self.congruence_of_two_blocks::<true>(s, n_add);
                 } else {
-                    self.congruence_of_two_blocks(s, n_add);
+                    self.congruence_of_two_blocks::<false>(s, n_add);
                 }
                 return;
             }
@@ -875,58 +875,32 @@ impl SparseMatrix {
     /// Each sum runs over the block's columns in increasing order, as the sparse passes' do;
     /// the zeros they skip add exact zeros here, so the values are the same bit for bit
     /// (tested against the whole-matrix passes).
+    ///
+    /// With `UPPER` (`M` has nothing below its diagonal: the UAV's `A`, a chain of integrators
+    /// per axis) the sums start at the first column that can be non-zero: `U[k, r]` at
+    /// `j = r`, `(M U)[j, r]` at `k = j`. What they skip are exact zeros, added first to a sum
+    /// that starts at +0, so the bits are the same again. Each block start is a constant and
+    /// each loop has a fixed trip count with a condition in place of a variable bound, so the
+    /// compiler unrolls them whole and pairs the outputs in SSE2 registers (586 → 462
+    /// instructions a prediction).
     #[inline(always)]
-    fn congruence_of_two_blocks(&self, s: &mut StateMatrix, n_add: &StateMatrix) {
-        for lo in [0, 4] {
-            let m: [[f64; 4]; 4] =
-                std::array::from_fn(|r| std::array::from_fn(|c| self.dense[(lo + r, lo + c)]));
-            let sb: [[f64; 4]; 4] =
-                std::array::from_fn(|r| std::array::from_fn(|c| s[(lo + r, lo + c)]));
-            // u[r][k] = (S Mᵀ)[k, r] = Σⱼ M[r, j] S[k, j].
-            let u: [[f64; 4]; 4] = std::array::from_fn(|r| {
-                std::array::from_fn(|k| {
-                    let mut acc = 0.0;
-                    for j in 0..4 {
-                        acc += m[r][j] * sb[k][j];
-                    }
-                    acc
-                })
-            });
-            // (M U)[j, r] = Σₖ M[j, k] U[k, r], on and below the diagonal only.
-            for j in 0..4 {
-                for r in j..4 {
-                    let mut acc = 0.0;
-                    for k in 0..4 {
-                        acc += m[j][k] * u[r][k];
-                    }
-                    let value = acc + n_add[(lo + r, lo + j)];
-                    s[(lo + r, lo + j)] = value;
-                    s[(lo + j, lo + r)] = value;
-                }
-            }
-        }
-    }
-}
-
-impl SparseMatrix {
-    /// [`congruence_of_two_blocks`](Self::congruence_of_two_blocks) for an `M` with nothing
-    /// below its diagonal (the UAV's `A`, a chain of integrators per axis). Its sums start at
-    /// the first column that can be non-zero: `U[k, r]` at `j = r`, `(M U)[j, r]` at `k = j`.
-    /// What they skip are exact zeros, added first to a sum that starts at +0, so the bits
-    /// are the same (tested against the whole-matrix passes). Each block start is a constant
-    /// and each loop has a fixed trip count, so the compiler unrolls them whole and pairs the
-    /// outputs in SSE2 registers: 586 → 462 instructions a prediction.
-    #[inline(always)]
-    fn congruence_of_upper_blocks(&self, s: &mut StateMatrix, n_add: &StateMatrix) {
-        self.congruence_of_upper_block::<0>(s, n_add);
-        self.congruence_of_upper_block::<4>(s, n_add);
+    fn congruence_of_two_blocks<const UPPER: bool>(
+        &self,
+        s: &mut StateMatrix,
+        n_add: &StateMatrix,
+    ) {
+        self.congruence_of_block::<0, UPPER>(s, n_add);
+        self.congruence_of_block::<4, UPPER>(s, n_add);
     }
 
     /// The block of states `LO..LO + 4` of
-    /// [`congruence_of_upper_blocks`](Self::congruence_of_upper_blocks); a constant `LO`
-    /// makes every index a constant.
+    /// [`congruence_of_two_blocks`](Self::congruence_of_two_blocks).
     #[inline(always)]
-    fn congruence_of_upper_block<const LO: usize>(&self, s: &mut StateMatrix, n_add: &StateMatrix) {
+    fn congruence_of_block<const LO: usize, const UPPER: bool>(
+        &self,
+        s: &mut StateMatrix,
+        n_add: &StateMatrix,
+    ) {
         const N: usize = STATE_DIM;
         let lo = LO;
         // mc[j][r] = M[r, j] and sc[j][k] = S[k, j], the block's columns.
@@ -938,25 +912,24 @@ impl SparseMatrix {
                 sc[j][r] = s_all[(lo + j) * N + lo + r];
             }
         }
-        // Every loop has a fixed trip count and a condition in place of a variable bound,
-        // so that the compiler unrolls them whole and pairs the outputs.
+        // u[r][k] = (S Mᵀ)[k, r] = Σⱼ M[r, j] S[k, j].
         let mut u = [[0.0; 4]; 4];
         for (r, ur) in u.iter_mut().enumerate() {
             for j in 0..4 {
-                if j >= r {
+                if !UPPER || j >= r {
                     for k in 0..4 {
                         ur[k] += mc[j][r] * sc[j][k];
                     }
                 }
             }
         }
-        // Column r of M U: (M U)[j, r] = Σ_{k ≥ j} M[j, k] U[k, r] for j ≤ r, plus N.
+        // Column r of M U: (M U)[j, r] = Σₖ M[j, k] U[k, r] for j ≤ r, plus N.
         let (out, noise) = (s.as_mut_slice(), n_add.as_slice());
         for (r, ur) in u.iter().enumerate() {
             let mut acc = [0.0; 4];
             for k in 0..4 {
                 for j in 0..4 {
-                    if j <= k && j <= r {
+                    if (!UPPER || j <= k) && j <= r {
                         acc[j] += mc[k][j] * ur[k];
                     }
                 }
