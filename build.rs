@@ -24,7 +24,12 @@ fn main() {
     let root = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").expect("cargo sets it"));
     let mut sources = Vec::new();
     files(&root.join("src"), &mut sources);
-    for extra in ["Cargo.toml", "Cargo.lock", "experiments/paper.toml"] {
+    for extra in [
+        "Cargo.toml",
+        "Cargo.lock",
+        "experiments/paper.toml",
+        "data/paper_reference.toml",
+    ] {
         sources.push(root.join(extra));
     }
     sources.sort();
@@ -45,4 +50,5 @@ fn main() {
     println!("cargo:rerun-if-changed=Cargo.toml");
     println!("cargo:rerun-if-changed=Cargo.lock");
     println!("cargo:rerun-if-changed=experiments/paper.toml");
+    println!("cargo:rerun-if-changed=data/paper_reference.toml");
 }

@@ -314,12 +314,13 @@ fn simulate_writes_its_trace() {
     }
 }
 
-/// `--resume` reuses what the record holds rather than recomputing it (which, the runs being
-/// deterministic, would give the same bytes): a recorded result altered by hand is carried
-/// into the CSV, a deleted point is the only one simulated again, and the summary
-/// counts exactly its slots.
+/// `--resume` reuses what the record holds rather than recomputing it, and trusts nothing it
+/// cannot verify: a point whose file was edited by hand (checksum broken) or edited and
+/// sealed anew with statistics its realizations do not give is recomputed, and the run says
+/// so; a deleted point is simulated again; every other point is reused, and the summary
+/// counts exactly the slots simulated. The results are those of the first run, byte for byte.
 #[test]
-fn a_resume_reuses_recorded_points_and_simulates_only_the_missing_ones() {
+fn a_resume_reuses_verified_points_and_recomputes_the_rest() {
     let tmp = tempfile::tempdir().unwrap();
     let file = tmp.path().join("reuse.toml");
     std::fs::write(&file, many_points("reuse", 3)).unwrap();
@@ -334,39 +335,48 @@ fn a_resume_reuses_recorded_points_and_simulates_only_the_missing_ones() {
     let csv = |dir: &Path| std::fs::read_to_string(dir.join("snr.csv")).unwrap();
     let before = csv(&out);
 
-    // Alter the proposed scheme's mean deviation at SNR point 1; delete L_max point 2.
-    let altered = out.join(".eventmimo/points/0-1.json");
-    let mut point: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&altered).unwrap()).unwrap();
-    let scheme = &mut point["schemes"][0];
-    assert_eq!(scheme["scheme"], "proposed");
-    let original = scheme["deviation"]["mean"].as_f64().unwrap();
-    scheme["deviation"]["mean"] = serde_json::json!(original + 1000.0);
-    std::fs::write(&altered, serde_json::to_string(&point).unwrap()).unwrap();
+    // SNR point 1: one number changed in place, as `sed -i` would.
+    let edited = out.join(".eventmimo/points/0-1.json");
+    let text = std::fs::read_to_string(&edited).unwrap();
+    let at = text.find("\"mean_deviation\":").unwrap() + "\"mean_deviation\":".len();
+    let end = at + text[at..].find([',', '}']).unwrap();
+    std::fs::write(&edited, format!("{}99.0{}", &text[..at], &text[end..])).unwrap();
+    // SNR point 2: its mean deviation raised by 1000 and the file sealed anew, so that only
+    // the check of its statistics against its realizations can tell.
+    let resealed = out.join(".eventmimo/points/0-2.json");
+    let sealed: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&resealed).unwrap()).unwrap();
+    let mut point = sealed["content"].clone();
+    let mean = point["schemes"][0]["deviation"]["mean"].as_f64().unwrap();
+    point["schemes"][0]["deviation"]["mean"] = serde_json::json!(mean + 1000.0);
+    let content = serde_json::to_string(&point).unwrap();
+    let sha = eventmimo::output::seal::sha256_hex(content.as_bytes());
+    std::fs::write(
+        &resealed,
+        format!("{{\"sha256\":\"{sha}\",\"content\":{content}}}"),
+    )
+    .unwrap();
     std::fs::remove_file(out.join(".eventmimo/points/1-2.json")).unwrap();
 
     let mut resume = args.to_vec();
     resume.push("--resume");
     let r = eventmimo(&resume);
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    assert!(String::from_utf8_lossy(&r.stderr).contains("resuming: 5 of 6 points"));
-    let after = csv(&out);
-    let mean_deviation = |text: &str, row: usize| -> f64 {
-        let line = text.lines().nth(1 + row).unwrap();
-        line.split(',').nth(5).unwrap().parse().unwrap()
-    };
-    // Row 2 is (point 1, proposed): it carries the altered mean; nothing else changed.
-    assert_eq!(mean_deviation(&before, 2), original);
-    assert_eq!(mean_deviation(&after, 2), original + 1000.0);
-    for (row, (a, b)) in before.lines().zip(after.lines()).enumerate() {
-        if row != 3 {
-            assert_eq!(a, b, "row {row}");
-        }
-    }
+    let said = String::from_utf8_lossy(&r.stderr);
+    assert!(r.status.success(), "{said}");
+    assert!(said.contains("resuming: 3 of 6 points"), "{said}");
+    assert!(
+        said.contains("0-1.json: its checksum does not match its content"),
+        "{said}"
+    );
+    assert!(
+        said.contains("0-2.json: its statistics are not those of its realizations"),
+        "{said}"
+    );
+    assert_eq!(csv(&out), before);
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    // One point of 20 realizations × 2 schemes × 500 slots, of six points.
-    assert_eq!(summary["simulated_slots"], 20 * 2 * 500);
+    // Three points of 20 realizations × 2 schemes × 500 slots, of six points.
+    assert_eq!(summary["simulated_slots"], 3 * 20 * 2 * 500);
     assert_eq!(summary["total_slots"], 6 * 20 * 2 * 500);
 }
 

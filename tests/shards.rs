@@ -317,6 +317,19 @@ fn units_dir(dir: &Path) -> PathBuf {
     dir.join(".eventmimo/units")
 }
 
+/// A unit file's content, inside its seal.
+fn unsealed(bytes: &[u8]) -> serde_json::Value {
+    serde_json::from_slice::<serde_json::Value>(bytes).unwrap()["content"].clone()
+}
+
+/// `content` sealed as a shard seals it (the SHA-256 of its JSON beside it), so that only
+/// the checks of what it says can refuse it.
+fn sealed(content: &serde_json::Value) -> Vec<u8> {
+    let text = serde_json::to_string(content).unwrap();
+    let sha = eventmimo::output::seal::sha256_hex(text.as_bytes());
+    format!("{{\"sha256\":\"{sha}\",\"content\":{text}}}").into_bytes()
+}
+
 #[test]
 fn a_merge_names_missing_and_foreign_units_and_refuses() {
     let tmp = tempfile::tempdir().unwrap();
@@ -376,13 +389,9 @@ fn a_merge_names_missing_and_foreign_units_and_refuses() {
     assert!(message.contains(name), "{message}");
 
     // The same unit with only its seed changed: named for the seed.
-    let mut unit: serde_json::Value = serde_json::from_slice(&original).unwrap();
+    let mut unit = unsealed(&original);
     unit["seed"] = serde_json::json!(1);
-    std::fs::write(
-        units_dir(&dir).join(name),
-        serde_json::to_vec(&unit).unwrap(),
-    )
-    .unwrap();
+    std::fs::write(units_dir(&dir).join(name), sealed(&unit)).unwrap();
     let message = refused(&["merge", out]);
     assert!(
         message.contains(&format!("{name} (from seed 1)")),
@@ -390,13 +399,9 @@ fn a_merge_names_missing_and_foreign_units_and_refuses() {
     );
 
     // Of another version.
-    let mut unit: serde_json::Value = serde_json::from_slice(&original).unwrap();
+    let mut unit = unsealed(&original);
     unit["version"] = serde_json::json!("0.0.1");
-    std::fs::write(
-        units_dir(&dir).join(name),
-        serde_json::to_vec(&unit).unwrap(),
-    )
-    .unwrap();
+    std::fs::write(units_dir(&dir).join(name), sealed(&unit)).unwrap();
     let message = refused(&["merge", out]);
     assert!(
         message.contains("from another build of eventmimo (0.0.1"),
@@ -408,27 +413,65 @@ fn a_merge_names_missing_and_foreign_units_and_refuses() {
     for (what, edit) in [
         ("no schemes", serde_json::json!([])),
         ("a scheme twice", {
-            let mut twice = serde_json::from_slice::<serde_json::Value>(&original).unwrap()
-                ["result"]["schemes"]
-                .clone();
+            let mut twice = unsealed(&original)["result"]["schemes"].clone();
             let first = twice[0].clone();
             twice.as_array_mut().unwrap().push(first);
             twice
         }),
     ] {
-        let mut unit: serde_json::Value = serde_json::from_slice(&original).unwrap();
+        let mut unit = unsealed(&original);
         unit["result"]["schemes"] = edit;
-        std::fs::write(
-            units_dir(&dir).join(name),
-            serde_json::to_vec(&unit).unwrap(),
-        )
-        .unwrap();
+        std::fs::write(units_dir(&dir).join(name), sealed(&unit)).unwrap();
         let message = refused(&["merge", out]);
         assert!(
             message.contains(&format!("{name} (with the schemes")),
             "{what}: {message}"
         );
         assert!(!ok(&["status", out]).contains("\ncomplete"), "{what}");
+    }
+
+    // One number edited in place, as `sed -i` would: the seal no longer matches.
+    let text = String::from_utf8(original.clone()).unwrap();
+    let at = text.find("\"mean_deviation\":").unwrap() + "\"mean_deviation\":".len();
+    let end = at + text[at..].find([',', '}']).unwrap();
+    let edited = format!("{}99.0{}", &text[..at], &text[end..]);
+    std::fs::write(units_dir(&dir).join(name), edited).unwrap();
+    let message = refused(&["merge", out]);
+    assert!(
+        message.contains(&format!("{name} (its checksum does not match")),
+        "{message}"
+    );
+    // Cut short, as a copy that stopped would leave it.
+    std::fs::write(units_dir(&dir).join(name), &original[..original.len() / 2]).unwrap();
+    let message = refused(&["merge", out]);
+    assert!(
+        message.contains(&format!("{name} (not a sealed")),
+        "{message}"
+    );
+    // Sealed anew, with values no run of this experiment gives: only their checks can tell.
+    for (what, field, value, wanted) in [
+        ("slots", "slots", serde_json::json!(5000), "5000 slots"),
+        (
+            "a negative deviation",
+            "mean_deviation",
+            serde_json::json!(-0.5),
+            "mean_deviation = -0.5",
+        ),
+        (
+            "more transmissions than slots",
+            "transmissions",
+            serde_json::json!(501),
+            "501 transmissions",
+        ),
+    ] {
+        let mut unit = unsealed(&original);
+        unit["result"]["schemes"][0]["metrics"][1][field] = value;
+        std::fs::write(units_dir(&dir).join(name), sealed(&unit)).unwrap();
+        let message = refused(&["merge", out]);
+        assert!(
+            message.contains(name) && message.contains(wanted),
+            "{what}: {message}"
+        );
     }
 
     // A file that is no unit of this experiment.

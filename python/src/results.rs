@@ -246,7 +246,12 @@ impl Results {
         py.detach(|| {
             let (record, _) =
                 RunRecord::open(&dir, &identity, &self.experiment, mode).map_err(|e| match e {
-                    RecordError::OtherExperiment { .. } => value_error(e.to_string()),
+                    RecordError::OtherExperiment { .. } => {
+                        value_error(format!("{e}; pass force=True to replace them"))
+                    }
+                    RecordError::NotAFolder { .. } | RecordError::Busy(_) => {
+                        value_error(format!("dir: {e}"))
+                    }
                     RecordError::Io(e) => pyo3::exceptions::PyOSError::new_err(e.to_string()),
                 })?;
             for (s, sweep) in self.results.sweeps.iter().enumerate() {
@@ -256,8 +261,13 @@ impl Results {
                         .map_err(pyo3::exceptions::PyOSError::new_err)?;
                 }
             }
-            output::write_all(&dir, &self.experiment, &self.results, &self.run_summary())
-                .map_err(|e| pyo3::exceptions::PyOSError::new_err(e.to_string()))
+            let written =
+                output::write_all(&dir, &self.experiment, &self.results, &self.run_summary())
+                    .map_err(|e| pyo3::exceptions::PyOSError::new_err(e.to_string()))?;
+            record
+                .record_outputs(&written)
+                .map_err(|e| pyo3::exceptions::PyOSError::new_err(e.to_string()))?;
+            Ok(written)
         })
     }
 

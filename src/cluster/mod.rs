@@ -14,21 +14,27 @@
 //!
 //! Every file is written atomically (a uniquely named temporary, then a rename) and no two
 //! shards write the same one; a shard run again skips the units already there, so a failed
-//! task is simply resubmitted. A unit file carries the experiment's identity hash, the build
+//! task is simply resubmitted. A unit file is sealed with the SHA-256 of its content
+//! ([`crate::output::seal`]), carries the experiment's identity hash, the build
 //! ([`crate::BUILD`]: version and source hash) and the seed, and must hold exactly the
-//! schemes and realizations its unit names; the merge refuses a folder with a unit missing
-//! or not of this experiment, naming it.
+//! schemes and realizations its unit names, every value in range
+//! ([`crate::experiments::verify`]); the merge refuses a folder with a unit missing, damaged
+//! or not of this experiment, naming it. Shards hold the folder's lock shared, a merge
+//! holds it alone ([`crate::output::lock`]).
 
 pub mod slurm;
 
 use crate::experiments::units::{
-    PointTotals, Unit, UnitResult, Work, all_units, expected_schemes, point_units, shard_units,
+    PointTotals, Unit, UnitResult, all_units, expected_schemes, point_units, shard_units,
 };
+use crate::experiments::verify::check_unit;
 use crate::experiments::{Experiment, ExperimentFile, ExperimentResults, RunError, SweepResult};
 use crate::experiments::{Progress, run_trajectory, units};
+use crate::output::lock::{FolderLock, LockError, LockKind};
+use crate::output::record::{add_to_manifest, differences, planned_outputs};
+use crate::output::seal::{seal, sha256_hex, unseal};
 use crate::output::{OutputError, ensure_dir, temporary_path, write_atomic};
 use serde::{Deserialize, Serialize};
-use sha2::{Digest, Sha256};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
@@ -115,13 +121,6 @@ pub fn identity(file: &ExperimentFile) -> Result<String, ClusterError> {
     ))
 }
 
-fn hash(text: &str) -> String {
-    Sha256::digest(text.as_bytes())
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
-}
-
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> ClusterError + '_ {
     move |source| {
         ClusterError::Io(OutputError {
@@ -129,33 +128,6 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> ClusterError + '_ {
             source,
         })
     }
-}
-
-/// What differs between two identity texts, in words: the build, the name, the seed, the
-/// realizations, or the rest of the file.
-fn differences(found: &str, ours: &str) -> String {
-    let line = |text: &str, key: &str| {
-        text.lines()
-            .find(|l| l.starts_with(key))
-            .map(str::to_string)
-    };
-    let mut what = Vec::new();
-    if found.lines().next() != ours.lines().next() {
-        what.push("the build");
-    }
-    for (key, name) in [
-        ("name = ", "the name"),
-        ("seed = ", "the seed"),
-        ("runs = ", "the realizations per point"),
-    ] {
-        if line(found, key) != line(ours, key) {
-            what.push(name);
-        }
-    }
-    if what.is_empty() {
-        what.push("its settings");
-    }
-    what.join(", ")
 }
 
 /// Writes `text` to `path` only if no file is there, atomically where the file system has
@@ -189,10 +161,23 @@ fn write_once(path: &Path, text: &str) -> Result<(), ClusterError> {
     }
 }
 
-/// Makes `dir` the record of the experiment `identity`: writes its identity if there is
-/// none — once, whichever shard is first — and refuses a folder of another experiment or
-/// build, or one holding results of unknown origin (a `summary.json` without a record).
-pub fn claim(dir: &Path, identity: &str) -> Result<(), ClusterError> {
+/// The refusal of a folder whose record (`found`) is another experiment's or build's.
+fn other_record(dir: &Path, found: &str, identity: &str) -> ClusterError {
+    ClusterError::Input(format!(
+        "{} holds the record of another experiment (it differs in {}); choose another --out",
+        dir.display(),
+        differences(found, identity)
+    ))
+}
+
+/// Makes `dir` the record of the experiment `identity` and holds it for a shard's work (the
+/// lock shared with the other shards, never with a run or a merge): writes its identity if
+/// there is none — once, whichever shard is first — and refuses a folder of another
+/// experiment or build, or one holding results of unknown origin (a `summary.json` without a
+/// record), before anything is written.
+pub fn claim(dir: &Path, identity: &str, what: &str) -> Result<FolderLock, ClusterError> {
+    crate::output::record::check_folder(dir)
+        .map_err(|e| ClusterError::Input(format!("--out: {e}")))?;
     let record = dir.join(RECORD_DIR);
     let path = record.join(IDENTITY);
     if !path.exists() && dir.join(COMPLETED_MARKER).exists() {
@@ -202,6 +187,14 @@ pub fn claim(dir: &Path, identity: &str) -> Result<(), ClusterError> {
             dir.display()
         )));
     }
+    // A complete identity of another experiment is refused before the lock creates a file.
+    if let Ok(found) = std::fs::read_to_string(&path)
+        && found != identity
+        && !(identity.starts_with(&found) && found.len() < identity.len())
+    {
+        return Err(other_record(dir, &found, identity));
+    }
+    let lock = FolderLock::acquire(dir, LockKind::Shared, what).map_err(lock_error)?;
     ensure_dir(&record.join(UNITS))?;
     ensure_dir(&record.join(TOTALS))?;
     write_once(&path, identity)?;
@@ -209,15 +202,10 @@ pub fn claim(dir: &Path, identity: &str) -> Result<(), ClusterError> {
     for _ in 0..100 {
         let found = std::fs::read_to_string(&path).map_err(io(&path))?;
         if found == identity {
-            return Ok(());
+            return Ok(lock);
         }
         if !(identity.starts_with(&found) && found.len() < identity.len()) {
-            return Err(ClusterError::Input(format!(
-                "{} holds the record of another experiment (it differs in {}); choose \
-                 another --out",
-                dir.display(),
-                differences(&found, identity)
-            )));
+            return Err(other_record(dir, &found, identity));
         }
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
@@ -225,6 +213,14 @@ pub fn claim(dir: &Path, identity: &str) -> Result<(), ClusterError> {
         "{} is incomplete after 2 s",
         path.display()
     )))
+}
+
+/// A held folder is bad input (exit 2), naming the holder; a failure to lock is an I/O error.
+fn lock_error(e: LockError) -> ClusterError {
+    match e {
+        LockError::Io(e) => ClusterError::Io(e),
+        busy => ClusterError::Input(busy.to_string()),
+    }
 }
 
 fn unit_path(dir: &Path, unit: &Unit) -> PathBuf {
@@ -259,9 +255,9 @@ impl Owner<'_> {
     }
 }
 
-/// A unit's file if it exists and belongs to this experiment (identity, build, seed) and
-/// holds exactly what the unit computes — its schemes, each with the unit's realizations,
-/// a calibration's record; `Err` with the reason if it exists but does not.
+/// A unit's file if it exists, its seal intact, and belongs to this experiment (identity,
+/// build, seed) and holds exactly what the unit computes, every value in range
+/// ([`check_unit`]); `Err` with the reason if it exists but does not.
 fn read_unit(dir: &Path, unit: &Unit, owner: &Owner<'_>) -> Result<Option<UnitResult>, String> {
     let path = unit_path(dir, unit);
     let text = match std::fs::read_to_string(&path) {
@@ -269,33 +265,9 @@ fn read_unit(dir: &Path, unit: &Unit, owner: &Owner<'_>) -> Result<Option<UnitRe
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
         Err(e) => return Err(format!("unreadable: {e}")),
     };
-    let file: UnitFile = serde_json::from_str(&text).map_err(|e| format!("unreadable: {e}"))?;
+    let file: UnitFile = unseal(&text)?;
     owner.check(&file.experiment, &file.version, file.seed)?;
-    if file.result.unit != *unit {
-        return Err("not the unit its name says".into());
-    }
-    let experiment = owner.experiment;
-    let wanted = expected_schemes(experiment, unit);
-    let held: Vec<usize> = file.result.schemes.iter().map(|s| s.scheme).collect();
-    if held != wanted {
-        return Err(format!("with the schemes {held:?}, not {wanted:?}"));
-    }
-    let (count, calibrated) = match unit.work {
-        Work::Block { count, .. } => (count, false),
-        Work::Calibration { .. } => (experiment.runs, true),
-    };
-    for s in &file.result.schemes {
-        if s.metrics.len() as u64 != count {
-            return Err("with the wrong number of realizations".into());
-        }
-        if s.calibration.is_some() != calibrated {
-            return Err(if calibrated {
-                "without its calibration".into()
-            } else {
-                "with a calibration it should not have".into()
-            });
-        }
-    }
+    check_unit(owner.experiment, unit, &file.result)?;
     Ok(Some(file.result))
 }
 
@@ -303,7 +275,7 @@ fn read_unit(dir: &Path, unit: &Unit, owner: &Owner<'_>) -> Result<Option<UnitRe
 /// `Ok(None)` if the unit is missing.
 fn read_totals(dir: &Path, unit: &Unit, owner: &Owner<'_>) -> Result<Option<PointTotals>, String> {
     if let Ok(text) = std::fs::read_to_string(totals_path(dir, unit))
-        && let Ok(file) = serde_json::from_str::<TotalsFile>(&text)
+        && let Ok(file) = unseal::<TotalsFile>(&text)
         && owner
             .check(&file.experiment, &file.version, file.seed)
             .is_ok()
@@ -344,9 +316,13 @@ pub fn run_shard(
     wait: bool,
     progress: &dyn Progress,
 ) -> Result<ShardReport, ClusterError> {
-    claim(dir, identity)?;
+    let _lock = claim(
+        dir,
+        identity,
+        &format!("shard {}/{} of a sharded run", shard.index, shard.count),
+    )?;
     let owner = Owner {
-        hash: hash(identity),
+        hash: sha256_hex(identity.as_bytes()),
         experiment,
     };
     let mine = shard_units(experiment, stage, shard.index, shard.count);
@@ -437,12 +413,10 @@ pub fn run_shard(
             seed: experiment.seed,
             result,
         };
-        let json = serde_json::to_string(&file).expect("a unit serialises");
-        write_atomic(&unit_path(dir, unit), json.as_bytes())?;
+        write_atomic(&unit_path(dir, unit), seal(&file).as_bytes())?;
         // After the unit: a totals file never stands for a unit that is not there.
         if let Some(totals) = totals {
-            let json = serde_json::to_string(&totals).expect("totals serialise");
-            write_atomic(&totals_path(dir, unit), json.as_bytes())?;
+            write_atomic(&totals_path(dir, unit), seal(&totals).as_bytes())?;
         }
         report.computed += 1;
     }
@@ -487,7 +461,7 @@ fn survey(dir: &Path) -> Result<(Experiment, Status, Vec<UnitResult>), ClusterEr
         )));
     }
     let owner = Owner {
-        hash: hash(&identity),
+        hash: sha256_hex(identity.as_bytes()),
         experiment: &experiment,
     };
     let mut stages: Vec<(u8, usize, Vec<String>)> = vec![(1, 0, Vec::new()), (2, 0, Vec::new())];
@@ -528,9 +502,24 @@ pub fn status(dir: &Path) -> Result<(Experiment, Status), ClusterError> {
     survey(dir).map(|(e, s, _)| (e, s))
 }
 
+/// A merged record: the experiment, its results, and the folder's lock, held alone until
+/// the caller has written the outputs (whose names are already in the folder's manifest).
+#[derive(Debug)]
+pub struct Merged {
+    /// The experiment the record holds.
+    pub experiment: Experiment,
+    /// Its results, as a single run computes them.
+    pub results: ExperimentResults,
+    /// The folder, held for this process alone.
+    pub lock: FolderLock,
+}
+
 /// The results of a complete record, assembled as a single run computes them (the traced
-/// realization is run here); refuses, naming them, missing and foreign units.
-pub fn merge(dir: &Path) -> Result<(Experiment, ExperimentResults), ClusterError> {
+/// realization is run here); refuses, naming them, missing, damaged and foreign units, and a
+/// folder that shards or another merge are still working in.
+pub fn merge(dir: &Path) -> Result<Merged, ClusterError> {
+    recorded_experiment(dir)?;
+    let lock = FolderLock::acquire(dir, LockKind::Exclusive, "a merge").map_err(lock_error)?;
     let (experiment, status, found) = survey(dir)?;
     if !status.foreign.is_empty() {
         let list: Vec<String> = status
@@ -539,7 +528,7 @@ pub fn merge(dir: &Path) -> Result<(Experiment, ExperimentResults), ClusterError
             .map(|(name, why)| format!("{name} ({why})"))
             .collect();
         return Err(ClusterError::Input(format!(
-            "{} holds units that do not belong to its experiment: {}",
+            "{} holds units that cannot be merged: {}",
             dir.display(),
             list.join(", ")
         )));
@@ -578,8 +567,14 @@ pub fn merge(dir: &Path) -> Result<(Experiment, ExperimentResults), ClusterError
             name: sweep.name.clone(),
             fields: sweep.fields.clone(),
             points,
+            lossy: experiment.can_lose_packets(s),
         });
     }
     let trajectory = run_trajectory(&experiment)?;
-    Ok((experiment, ExperimentResults { sweeps, trajectory }))
+    add_to_manifest(dir, &planned_outputs(&experiment))?;
+    Ok(Merged {
+        experiment,
+        results: ExperimentResults { sweeps, trajectory },
+        lock,
+    })
 }

@@ -17,6 +17,9 @@
 //! job and task (`%A_%a`), so a resubmission keeps the failed task's log.
 
 use super::ClusterError;
+use crate::experiments::Experiment;
+use crate::experiments::units::all_units;
+use crate::output::record::add_to_manifest;
 use crate::output::{ensure_dir, write_atomic};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -34,6 +37,45 @@ pub struct SlurmOptions {
     pub cpus_per_task: usize,
     /// A `--runs` override, if any.
     pub runs: Option<u64>,
+}
+
+/// Slurm's default `MaxArraySize` (slurm.conf): array task indices run up to one less.
+pub const DEFAULT_MAX_ARRAY_SIZE: usize = 1001;
+
+/// How the shards share each stage's units, a line per stage: how many array tasks have
+/// work, since tasks beyond the stage's units start and end at once.
+pub fn plan(experiment: &Experiment, shards: usize) -> Vec<String> {
+    let units = all_units(experiment);
+    [1u8, 2]
+        .into_iter()
+        .map(|stage| {
+            let count = units.iter().filter(|u| u.stage == stage).count();
+            let busy = count.min(shards);
+            let idle = if busy < shards {
+                format!("; tasks {}–{shards} have none", busy + 1)
+            } else {
+                String::new()
+            };
+            match busy {
+                0 => format!("stage {stage}: no units; its {shards} tasks have no work"),
+                1 => format!("stage {stage}: {count} units, all in task 1{idle}"),
+                _ => format!("stage {stage}: {count} units over tasks 1–{busy}{idle}"),
+            }
+        })
+        .collect()
+}
+
+/// A warning when `--shards` asks for more array tasks than Slurm's default
+/// [`DEFAULT_MAX_ARRAY_SIZE`] allows.
+pub fn array_size_warning(shards: usize) -> Option<String> {
+    (shards >= DEFAULT_MAX_ARRAY_SIZE).then(|| {
+        format!(
+            "--shards {shards} writes --array=1-{shards}, beyond Slurm's default MaxArraySize \
+             of {DEFAULT_MAX_ARRAY_SIZE} (task indices up to {}): sbatch refuses it unless the \
+             cluster's slurm.conf sets MaxArraySize above {shards}",
+            DEFAULT_MAX_ARRAY_SIZE - 1
+        )
+    })
 }
 
 /// A value in single quotes for the shell.
@@ -177,12 +219,18 @@ pub fn scripts(
 }
 
 /// Writes the scripts into `DIR/slurm/` (and the log folder Slurm writes into), each
-/// atomically and executable; returns their paths.
+/// atomically and executable, after listing them in the folder's manifest (so that
+/// `--force` of another experiment removes them); returns their paths.
 pub fn write_scripts(
     dir: &Path,
     scripts: &[(&'static str, String)],
 ) -> Result<Vec<PathBuf>, ClusterError> {
     let folder = dir.join("slurm");
+    let names: Vec<String> = scripts
+        .iter()
+        .map(|(name, _)| format!("slurm/{name}"))
+        .collect();
+    add_to_manifest(dir, &names)?;
     ensure_dir(&folder.join("logs"))?;
     let mut written = Vec::new();
     for (name, text) in scripts {

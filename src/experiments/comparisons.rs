@@ -341,6 +341,7 @@ mod tests {
             name: "s".into(),
             fields: Vec::new(),
             points,
+            lossy: false,
         };
         let mut experiment = Experiment::paper();
         experiment.comparisons = vec![crate::experiments::ComparisonSpec {

@@ -44,8 +44,58 @@ fn matrix<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> String {
     format!("[{}]", rows.join(", "))
 }
 
-/// The experiment as TOML-like text: valid TOML for every section but the points, which
-/// are listed as inline tables under their sweep.
+/// A number or a list of numbers as the file writes them.
+fn values(v: &super::file::Values) -> String {
+    match v {
+        super::file::Values::One(x) => num(*x),
+        super::file::Values::Many(xs) => {
+            format!(
+                "[{}]",
+                xs.iter().map(|&x| num(x)).collect::<Vec<_>>().join(", ")
+            )
+        }
+    }
+}
+
+/// A TOML value on one line (`{ field = "…", values = […] }`).
+fn inline(value: &toml::Value) -> String {
+    match value {
+        toml::Value::Table(table) => {
+            let items: Vec<String> = table
+                .iter()
+                .map(|(k, v)| format!("{k} = {}", inline(v)))
+                .collect();
+            format!("{{ {} }}", items.join(", "))
+        }
+        toml::Value::Array(items) => format!(
+            "[{}]",
+            items.iter().map(inline).collect::<Vec<_>>().join(", ")
+        ),
+        other => other.to_string(),
+    }
+}
+
+/// What a Doppler frequency makes of the slots: the lag-one correlation it gives, and
+/// whether it is past the sampling limit `1/(2 T_s)`.
+fn doppler_note(channel: &ChannelParams, sample_time: f64) -> Option<String> {
+    let (f, ts, rho) = super::warnings::doppler(channel, sample_time)?;
+    let limit = if super::warnings::past_sampling_limit(f, ts) {
+        format!(
+            "; PAST the sampling limit 1/(2T_s) = {} Hz of the slots",
+            num(1.0 / (2.0 * ts))
+        )
+    } else {
+        String::new()
+    };
+    Some(format!(
+        "doppler_hz = {} gives the lag-one correlation ρ = J₀(2π f_D T_s) = {rho:.6}{limit}",
+        num(f)
+    ))
+}
+
+/// The experiment as an experiment file that runs as it is (`eventmimo check F > G` and
+/// `eventmimo run G` give `run F`'s results): every default filled in, each match spelt out
+/// and each sweep's points listed in comments.
 pub fn describe(e: &Experiment) -> String {
     let mut t = String::new();
     let slots = e.scenario.slots(e.model.params().sample_time);
@@ -114,6 +164,9 @@ pub fn describe(e: &Experiment) -> String {
             "\n{}",
             toml::to_string(&channel).expect("a table serialises")
         );
+        if let Some(note) = doppler_note(&e.channel, p.sample_time) {
+            let _ = writeln!(t, "# {note}");
+        }
     }
 
     let s = &e.scenario;
@@ -134,6 +187,26 @@ pub fn describe(e: &Experiment) -> String {
         LeaderInput::WhiteNoise => "white_noise",
     };
     let _ = writeln!(t, "leader_input = \"{leader}\"");
+
+    if let Some(f) = &e.file().formation {
+        // Every follower with its defaults filled in; `count` says how many of them fly.
+        let antennas = e.file().link.follower_antennas;
+        let _ = writeln!(
+            t,
+            "\n[formation]\ncount = {}",
+            f.count.unwrap_or(f.followers.len())
+        );
+        for follower in &f.followers {
+            let offset: Vec<String> = follower.offset.iter().map(|&v| num(v)).collect();
+            let _ = writeln!(
+                t,
+                "\n[[formation.follower]]\noffset = [{}]\nantennas = {}\nnoise_db = {}",
+                offset.join(", "),
+                follower.antennas.unwrap_or(antennas),
+                num(follower.noise_db.unwrap_or(0.0))
+            );
+        }
+    }
 
     for scheme in &e.schemes {
         let _ = writeln!(t, "\n[[scheme]]\nname = \"{}\"", scheme.name);
@@ -167,7 +240,10 @@ pub fn describe(e: &Experiment) -> String {
     }
 
     for (k, sweep) in e.sweeps.iter().enumerate() {
+        let section = &e.file().sweeps[k];
         let _ = writeln!(t, "\n[[sweep]]\nname = \"{}\"", sweep.name);
+        let _ = writeln!(t, "snr_db = {}", values(&section.snr_db));
+        let _ = writeln!(t, "l_max = {}", values(&section.l_max));
         if let Some(r) = sweep.match_interval {
             let calibrated: Vec<&str> = (0..e.schemes.len())
                 .filter(|&i| matches!(e.matching(Some(k), i), Matching::Threshold(_)))
@@ -180,22 +256,51 @@ pub fn describe(e: &Experiment) -> String {
                 calibrated.join(", ")
             );
         }
-        let _ = writeln!(t, "points = [   # {} points", sweep.points.len());
-        for point in &sweep.points {
-            let fields: String = sweep
-                .fields
-                .iter()
-                .zip(&point.values)
-                .map(|(f, v)| format!(", \"{f}\" = {}", num(*v)))
-                .collect();
+        // The fields each varied column sets (a tied column sets several).
+        let mut paths: Vec<Vec<String>> = Vec::new();
+        if !section.vary.is_empty() {
+            let _ = writeln!(t, "vary = [");
+            for v in &section.vary {
+                let item = toml::Value::try_from(v).expect("a varied field serialises");
+                let _ = writeln!(t, "    {},", inline(&item));
+                paths.push(match &v.field {
+                    super::file::FieldPaths::One(p) => vec![p.clone()],
+                    super::file::FieldPaths::Tied(ps) => ps.clone(),
+                });
+            }
+            let _ = writeln!(t, "]");
+        }
+        let _ = writeln!(t, "# its {} points:", sweep.points.len());
+        for (i, point) in sweep.points.iter().enumerate() {
+            let mut fields = String::new();
+            for (group, v) in paths.iter().zip(&point.values) {
+                for path in group {
+                    let _ = write!(fields, ", {path} = {}", num(*v));
+                }
+            }
+            let doppler = sweep
+                .environments
+                .get(i)
+                .and_then(|env| {
+                    let ts = env.model.params().sample_time;
+                    super::warnings::doppler(&env.channel, ts)
+                })
+                .map(|(f, ts, rho)| {
+                    let past = if super::warnings::past_sampling_limit(f, ts) {
+                        ", past the sampling limit"
+                    } else {
+                        ""
+                    };
+                    format!("   (ρ = {rho:.6}{past})")
+                })
+                .unwrap_or_default();
             let _ = writeln!(
                 t,
-                "  {{ snr_db = {}, l_max = {}{fields} }},",
+                "#   snr_db = {}, l_max = {}{fields}{doppler}",
                 num(point.snr_db),
                 num(point.l_max)
             );
         }
-        let _ = writeln!(t, "]");
     }
 
     if let Some(traj) = &e.trajectory {
@@ -240,60 +345,78 @@ pub fn describe(e: &Experiment) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiments::{ExperimentFile, PAPER_EXPERIMENT};
+    use crate::experiments::ExperimentFile;
 
-    /// The description of the paper's experiment parses back, once its point lists are
-    /// turned into the file's `snr_db`/`l_max` lists, into the same experiment.
+    /// The description of every shipped experiment parses back into the same experiment
+    /// (its identity: the file as resolution reads it), defaults filled in, and names the
+    /// fields a tied sweep sets and the correlation a Doppler gives.
     #[test]
     fn the_description_reads_back_as_the_same_experiment() {
         let paper = Experiment::paper();
         let text = describe(&paper);
         assert!(text.contains("interval = \"proposed\""), "{text}");
         assert!(text.contains("leader_noise = 1e-5"), "{text}");
-        // Replace each sweep's point list by the lists the file format takes.
-        let mut file = String::new();
-        let mut lines = text.lines().peekable();
-        while let Some(line) = lines.next() {
-            if line.starts_with("points = [") {
-                let mut snr = Vec::new();
-                let mut lmax = Vec::new();
-                for point in lines.by_ref().take_while(|l| *l != "]") {
-                    let fields: Vec<&str> = point
-                        .trim_matches(|c| " {},".contains(c))
-                        .split(", ")
-                        .map(|kv| kv.split(" = ").nth(1).unwrap())
-                        .collect();
-                    if !snr.contains(&fields[0]) {
-                        snr.push(fields[0]);
-                    }
-                    if !lmax.contains(&fields[1]) {
-                        lmax.push(fields[1]);
-                    }
+        for name in [
+            "paper",
+            "paper_spectral",
+            "ablations",
+            "channels",
+            "formation",
+        ] {
+            let path = format!("{}/experiments/{name}.toml", env!("CARGO_MANIFEST_DIR"));
+            let original = Experiment::from_toml(&std::fs::read_to_string(&path).unwrap()).unwrap();
+            let text = describe(&original);
+            let again = ExperimentFile::parse(&text)
+                .unwrap_or_else(|e| panic!("{name}: {e}\n{text}"))
+                .resolve()
+                .unwrap_or_else(|e| panic!("{name}: {e}\n{text}"));
+            assert_eq!(again.schemes, original.schemes, "{name}");
+            assert_eq!(again.sweeps, original.sweeps, "{name}");
+            assert_eq!(again.figures, original.figures, "{name}");
+            assert_eq!(again.comparisons, original.comparisons, "{name}");
+            assert_eq!(again.scenario, original.scenario, "{name}");
+            assert_eq!(again.model.params(), original.model.params(), "{name}");
+            assert_eq!(again.link, original.link, "{name}");
+            assert_eq!(again.channel, original.channel, "{name}");
+            assert_eq!(again.trajectory, original.trajectory, "{name}");
+            assert_eq!(
+                (again.seed, again.runs, &again.name),
+                (original.seed, original.runs, &original.name)
+            );
+            assert_eq!(
+                again.formation.as_ref().map(|f| f.followers().len()),
+                original.formation.as_ref().map(|f| f.followers().len()),
+                "{name}"
+            );
+            for (a, b) in again.sweeps.iter().zip(&original.sweeps) {
+                for (x, y) in a.environments.iter().zip(&b.environments) {
+                    assert_eq!(x.channel, y.channel, "{name}");
+                    assert_eq!(x.link, y.link, "{name}");
+                    assert_eq!(x.scenario, y.scenario, "{name}");
+                    assert_eq!(
+                        x.formation.as_ref().map(|f| f.followers().to_vec()),
+                        y.formation.as_ref().map(|f| f.followers().to_vec()),
+                        "{name}"
+                    );
                 }
-                let _ = writeln!(
-                    file,
-                    "snr_db = [{}]\nl_max = [{}]",
-                    snr.join(", "),
-                    lmax.join(", ")
+            }
+            if name == "channels" {
+                assert!(
+                    text.contains(
+                        "channel.leader_correlation = 0.3, channel.follower_correlation = 0.3"
+                    ),
+                    "{text}"
                 );
-            } else {
-                let _ = writeln!(file, "{line}");
+                assert!(
+                    text.contains(
+                        "channel.doppler_hz = 5, channel.csi_delay = 1   (ρ = -0.304242)"
+                    ),
+                    "{text}"
+                );
+            }
+            if name == "formation" {
+                assert!(text.contains("[[formation.follower]]"), "{text}");
             }
         }
-        let again = ExperimentFile::parse(&file)
-            .unwrap_or_else(|e| panic!("{e}\n{file}"))
-            .resolve()
-            .unwrap();
-        let original = ExperimentFile::parse(PAPER_EXPERIMENT)
-            .unwrap()
-            .resolve()
-            .unwrap();
-        assert_eq!(again.schemes, original.schemes);
-        assert_eq!(again.sweeps, original.sweeps);
-        assert_eq!(again.figures, original.figures);
-        assert_eq!(again.scenario, original.scenario);
-        assert_eq!(again.model.params(), original.model.params());
-        assert_eq!(again.link, original.link);
-        assert_eq!((again.seed, again.runs), (original.seed, original.runs));
     }
 }

@@ -108,7 +108,7 @@ fn is_neutral(channel: &ChannelParams) -> bool {
 }
 
 fn default_seed() -> u64 {
-    1
+    ExperimentFile::DEFAULT_SEED
 }
 fn default_runs() -> u64 {
     50
@@ -578,14 +578,172 @@ pub struct ComparisonSection {
     pub than: String,
 }
 
+/// The largest experiment file read: the paper's is 4 kB and a sweep of 10⁵ listed values
+/// under 1 MB, while the parser takes about 50 bytes of memory per line (4 MB of blank
+/// lines: 200 MB), so a larger file is a mistake refused before it is parsed.
+pub const MAX_FILE_BYTES: usize = 4 << 20;
+
+/// The most characters of the file an error message quotes.
+pub const MAX_EXCERPT: usize = 200;
+
+/// Why an experiment file could not be read (before its text is parsed).
+#[derive(Debug, Error)]
+pub enum ReadError {
+    /// It cannot be opened or read.
+    #[error("cannot read {}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The cause (`NotFound` for a missing file).
+        #[source]
+        source: std::io::Error,
+    },
+    /// It is larger than [`MAX_FILE_BYTES`].
+    #[error(
+        "{}: an experiment file has at most {} MB, this one has more",
+        path.display(),
+        MAX_FILE_BYTES >> 20
+    )]
+    TooLarge {
+        /// The file.
+        path: std::path::PathBuf,
+    },
+    /// It is not UTF-8 text.
+    #[error("{}: not a text file (not UTF-8)", path.display())]
+    NotText {
+        /// The file.
+        path: std::path::PathBuf,
+    },
+}
+
+/// `text` cut to at most [`MAX_EXCERPT`] characters around the character at `column` (from
+/// 0), with `…` where it was cut, and the column's position in the excerpt.
+fn excerpt(text: &str, column: usize) -> (String, usize) {
+    let chars: Vec<char> = text.chars().collect();
+    if chars.len() <= MAX_EXCERPT {
+        return (text.to_string(), column);
+    }
+    let start = column
+        .saturating_sub(MAX_EXCERPT / 2)
+        .min(chars.len() - MAX_EXCERPT);
+    let end = start + MAX_EXCERPT;
+    let mut out: String = if start > 0 {
+        "…".into()
+    } else {
+        String::new()
+    };
+    let shift = column - start + usize::from(start > 0);
+    out.extend(&chars[start..end]);
+    if end < chars.len() {
+        out.push('…');
+    }
+    (out, shift)
+}
+
+/// A TOML error as the `toml` crate words it, with its quote of the file cut to an excerpt
+/// ([`MAX_EXCERPT`]): a line of megabytes is never repeated whole.
+fn parse_message(text: &str, e: &toml::de::Error) -> String {
+    let Some(span) = e.span() else {
+        return shorten(&e.to_string());
+    };
+    let at = span.start.min(text.len());
+    let before = &text[..at];
+    let line = before.matches('\n').count() + 1;
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    let column = text[line_start..at].chars().count();
+    let line_text = text[line_start..].split('\n').next().unwrap_or("");
+    let (quote, caret) = excerpt(line_text.trim_end_matches('\r'), column);
+    let margin = line.to_string().len();
+    format!(
+        "TOML parse error at line {line}, column {}\n{:margin$} |\n{line} | {quote}\n{:margin$} | {}^\n{}",
+        column + 1,
+        "",
+        "",
+        " ".repeat(caret),
+        shorten(e.message())
+    )
+}
+
+/// Every line of `message` cut to [`MAX_EXCERPT`] characters: an error that quotes a value
+/// of the user's quotes at most that much of it.
+pub fn shorten(message: &str) -> String {
+    message
+        .split('\n')
+        .map(|line| {
+            if line.chars().count() <= MAX_EXCERPT {
+                line.to_string()
+            } else {
+                let mut cut: String = line.chars().take(MAX_EXCERPT).collect();
+                cut.push('…');
+                cut
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+impl ExperimentError {
+    /// The error with every quote of the user's text cut short ([`shorten`]).
+    fn shortened(self) -> Self {
+        match self {
+            ExperimentError::Parse(m) => ExperimentError::Parse(shorten(&m)),
+            ExperimentError::Field { field, message } => ExperimentError::Field {
+                field: shorten(&field),
+                message: shorten(&message),
+            },
+            other => other,
+        }
+    }
+}
+
 impl ExperimentFile {
-    /// Parses TOML text strictly.
-    pub fn parse(text: &str) -> Result<Self, ExperimentError> {
-        toml::from_str(text).map_err(|e| ExperimentError::Parse(e.to_string()))
+    /// The seed of a file that gives none.
+    pub const DEFAULT_SEED: u64 = 1;
+
+    /// The text of the experiment file at `path`, refused unread beyond
+    /// [`MAX_FILE_BYTES`].
+    pub fn read_text(path: &std::path::Path) -> Result<String, ReadError> {
+        use std::io::Read as _;
+        let io = |source| ReadError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        let file = std::fs::File::open(path).map_err(io)?;
+        let mut bytes = Vec::new();
+        file.take(MAX_FILE_BYTES as u64 + 1)
+            .read_to_end(&mut bytes)
+            .map_err(io)?;
+        if bytes.len() > MAX_FILE_BYTES {
+            return Err(ReadError::TooLarge {
+                path: path.to_path_buf(),
+            });
+        }
+        String::from_utf8(bytes).map_err(|_| ReadError::NotText {
+            path: path.to_path_buf(),
+        })
     }
 
-    /// Validates every field and builds the [`Experiment`].
+    /// Parses TOML text strictly; text longer than [`MAX_FILE_BYTES`] is refused unparsed,
+    /// and an error quotes at most [`MAX_EXCERPT`] characters of it.
+    pub fn parse(text: &str) -> Result<Self, ExperimentError> {
+        if text.len() > MAX_FILE_BYTES {
+            return Err(ExperimentError::Parse(format!(
+                "an experiment file has at most {} MB, this one has {:.1} MB",
+                MAX_FILE_BYTES >> 20,
+                text.len() as f64 / (1 << 20) as f64
+            )));
+        }
+        toml::from_str(text).map_err(|e| ExperimentError::Parse(parse_message(text, &e)))
+    }
+
+    /// Validates every field and builds the [`Experiment`]; an error names the field and
+    /// quotes at most [`MAX_EXCERPT`] characters of a value.
     pub fn resolve(&self) -> Result<Experiment, ExperimentError> {
+        self.resolve_unshortened()
+            .map_err(ExperimentError::shortened)
+    }
+
+    fn resolve_unshortened(&self) -> Result<Experiment, ExperimentError> {
         if self.runs == 0 || self.runs > MAX_RUNS {
             return Err(field_error(
                 "runs",
@@ -874,7 +1032,12 @@ impl ExperimentFile {
                 if number(value).is_none() {
                     return Err(field_error(
                         at("values"),
-                        format!("{value} is not a number"),
+                        format!(
+                            "{value} is not a number: a sweep varies number fields only (of {}); \
+                             a string field such as link.sampling cannot be varied: give each \
+                             value its own scheme or experiment",
+                            overrides::SETTABLE_SECTIONS.join(", ")
+                        ),
                     ));
                 }
             }

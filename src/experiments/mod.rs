@@ -25,9 +25,11 @@ pub mod reference;
 mod spec;
 pub mod stats;
 pub mod units;
+pub mod verify;
+pub mod warnings;
 
 pub use describe::describe;
-pub use file::{ExperimentError, ExperimentFile};
+pub use file::{ExperimentError, ExperimentFile, MAX_FILE_BYTES, ReadError};
 pub use monte_carlo::{
     FailedRealization, FollowerRow, FollowerSummary, NoStore, PointResult, PointStore, Progress,
     Replay, RunError, RunFailure, SchemeResult, SweepResult, Trace, TracedRun, point_key,
@@ -144,6 +146,30 @@ impl Experiment {
         let points: u64 = self.sweeps.iter().map(|s| s.points.len() as u64).sum();
         let schemes = self.schemes.len() as u64;
         per_run * schemes * (points * self.runs + u64::from(self.trajectory.is_some()))
+    }
+}
+
+/// The most worker threads a run starts for each core this process may use: more only adds
+/// switching (results do not depend on the count), and a typo such as 100 000 would start
+/// thousands of threads.
+pub const THREADS_PER_CORE: usize = 4;
+/// The most worker threads a run starts on any machine.
+pub const MAX_THREADS: usize = 1024;
+
+/// The worker threads of a run: `requested`, checked to be at least 1 and at most
+/// [`THREADS_PER_CORE`] × the cores this process may use (and [`MAX_THREADS`]), or by
+/// default one per core. `Err` says what is allowed, for the caller to prefix with its
+/// option's name.
+pub fn worker_threads(requested: Option<usize>) -> Result<usize, String> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let most = (THREADS_PER_CORE * cores).min(MAX_THREADS);
+    match requested {
+        None => Ok(cores.min(most)),
+        Some(n) if (1..=most).contains(&n) => Ok(n),
+        Some(n) => Err(format!(
+            "must be between 1 and {most} ({THREADS_PER_CORE} per core of the {cores} this \
+             process may use), got {n}"
+        )),
     }
 }
 

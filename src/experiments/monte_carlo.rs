@@ -194,6 +194,12 @@ impl SchemeResult {
 }
 
 impl SchemeResult {
+    /// The mean number of lost transmissions per realization (SPEC 10's erasures).
+    pub fn lost_mean(&self) -> f64 {
+        let lost: u64 = self.realizations.iter().map(|m| m.lost).sum();
+        lost as f64 / self.realizations.len().max(1) as f64
+    }
+
     /// `ΔT/T_s` = total slots / total transmissions; `None` without transmissions.
     pub fn interval_slots(&self) -> Option<f64> {
         (self.transmissions > 0).then(|| self.slots as f64 / self.transmissions as f64)
@@ -233,6 +239,9 @@ pub struct SweepResult {
     pub fields: Vec<String>,
     /// One result per point, in order.
     pub points: Vec<PointResult>,
+    /// Whether a point of the sweep runs on a link that can lose packets (SPEC 10's
+    /// erasures): its table then lists the mean lost transmissions per realization.
+    pub lossy: bool,
 }
 
 /// The per-slot trace of one scheme in the traced realization.
@@ -317,6 +326,7 @@ pub fn run_sweep(
         name: experiment.sweeps[sweep].name.clone(),
         fields: experiment.sweeps[sweep].fields.clone(),
         points,
+        lossy: experiment.can_lose_packets(sweep),
     })
 }
 

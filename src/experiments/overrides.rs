@@ -58,22 +58,59 @@ pub fn check_path(path: &str) -> Result<(), ExperimentError> {
     Ok(())
 }
 
+/// The file as a TOML table, without its seed, which may exceed a TOML integer's range
+/// (the file takes 0 … 2⁶⁴−1, a TOML value −2⁶³ … 2⁶³−1): [`read_back`] restores it.
+fn to_table(file: &ExperimentFile) -> Result<toml::Table, ExperimentError> {
+    let mut table = toml::Table::try_from(ExperimentFile {
+        seed: 0,
+        ..file.clone()
+    })
+    .map_err(|e| ExperimentError::Parse(format!("cannot write the experiment: {e}")))?;
+    table.remove("seed");
+    Ok(table)
+}
+
+/// `table` read back strictly as a file with the seed `seed`; an error names `paths`.
+fn read_back(
+    table: toml::Table,
+    seed: u64,
+    paths: &[&str],
+) -> Result<ExperimentFile, ExperimentError> {
+    let file: ExperimentFile = table
+        .try_into()
+        .map_err(|e: toml::de::Error| error(&paths.join(", "), e.message().to_string()))?;
+    Ok(ExperimentFile { seed, ..file })
+}
+
 /// The file with each `(path, value)` set, read back strictly: an unknown field, a value of
 /// the wrong type or a malformed path is an error naming the path.
 pub fn with_values(
     file: &ExperimentFile,
     values: &[(&str, &toml::Value)],
 ) -> Result<ExperimentFile, ExperimentError> {
-    let mut table = toml::Table::try_from(file)
-        .map_err(|e| ExperimentError::Parse(format!("cannot write the experiment: {e}")))?;
+    let mut table = to_table(file)?;
     for &(path, value) in values {
         check_path(path)?;
         set(&mut table, path, value.clone())?;
     }
     let names: Vec<&str> = values.iter().map(|(p, _)| *p).collect();
-    table
-        .try_into()
-        .map_err(|e: toml::de::Error| error(&names.join(", "), e.message().to_string()))
+    read_back(table, file.seed, &names)
+}
+
+/// A seed as a value gives it: a TOML integer ≥ 0, or a string of decimal digits for seeds
+/// above a TOML integer's 2⁶³ − 1.
+fn seed_of(value: &toml::Value) -> Result<u64, ExperimentError> {
+    let seed = match value {
+        toml::Value::Integer(i) => u64::try_from(*i).ok(),
+        toml::Value::String(s) => s.parse::<u64>().ok(),
+        _ => None,
+    };
+    seed.ok_or_else(|| {
+        error(
+            "seed",
+            format!("must be a whole number from 0 to 2⁶⁴ − 1, got {value}"),
+        )
+    })
 }
 
 /// The arrays of tables of an experiment file, whose elements a path selects by index or
@@ -90,9 +127,16 @@ pub fn with_any_values(
     file: &ExperimentFile,
     values: &[(&str, Option<&toml::Value>)],
 ) -> Result<ExperimentFile, ExperimentError> {
-    let mut table = toml::Table::try_from(file)
-        .map_err(|e| ExperimentError::Parse(format!("cannot write the experiment: {e}")))?;
+    let mut table = to_table(file)?;
+    let mut seed = file.seed;
     for &(path, value) in values {
+        if path == "seed" {
+            seed = match value {
+                Some(v) => seed_of(v)?,
+                None => ExperimentFile::DEFAULT_SEED,
+            };
+            continue;
+        }
         let parts: Vec<&str> = path.split('.').collect();
         if parts.iter().any(|p| p.is_empty()) {
             return Err(error(path, "is not a field path (an empty part)"));
@@ -143,9 +187,7 @@ pub fn with_any_values(
         }
     }
     let names: Vec<&str> = values.iter().map(|(p, _)| *p).collect();
-    table
-        .try_into()
-        .map_err(|e: toml::de::Error| error(&names.join(", "), e.message().to_string()))
+    read_back(table, seed, &names)
 }
 
 #[cfg(test)]
@@ -189,6 +231,34 @@ mod tests {
         assert!(nested.to_string().contains("not a section"), "{nested}");
     }
 
+    /// The seed takes all of 0 … 2⁶⁴ − 1 in a file, through a sweep that varies a field, and
+    /// through a value set by path (as a string of digits above 2⁶³ − 1).
+    #[test]
+    fn seeds_beyond_a_toml_integer_survive_every_path() {
+        let text = PAPER_EXPERIMENT.replace("seed = 20200315", "seed = 18446744073709551615");
+        let file = ExperimentFile::parse(&text).unwrap();
+        assert_eq!(file.seed, u64::MAX);
+        let k = toml::Value::Float(3.0);
+        assert_eq!(
+            with_values(&file, &[("channel.rician_k", &k)])
+                .unwrap()
+                .seed,
+            u64::MAX
+        );
+        let big = toml::Value::String("18446744073709551614".into());
+        let set = with_any_values(&file, &[("seed", Some(&big))]).unwrap();
+        assert_eq!(set.seed, u64::MAX - 1);
+        let unset = with_any_values(&file, &[("seed", None)]).unwrap();
+        assert_eq!(unset.seed, ExperimentFile::DEFAULT_SEED);
+        for bad in [toml::Value::Integer(-1), toml::Value::String("2e3".into())] {
+            let e = with_any_values(&file, &[("seed", Some(&bad))]).unwrap_err();
+            assert!(
+                e.to_string().contains("seed: must be a whole number"),
+                "{e}"
+            );
+        }
+    }
+
     #[test]
     fn any_field_is_set_by_path_index_or_name_and_unset_by_none() {
         let file = ExperimentFile::parse(PAPER_EXPERIMENT).unwrap();
@@ -223,7 +293,7 @@ mod tests {
             ("sweep.9.snr_db", "no sweep is numbered or named \"9\""),
             ("sweep.0", "names a whole sweep"),
             ("scheme.0.colour", "colour"),
-            ("seed.x", "not a section"),
+            ("runs.x", "not a section"),
         ] {
             let e = with_any_values(&file, &[(path, Some(&seed))])
                 .unwrap_err()

@@ -1,12 +1,12 @@
 //! The paper's own figure data (its pgfplots tables), embedded so that every reproduction can
-//! draw and tabulate them beside ours. Transcribed in `experiments/paper_reference.toml`.
+//! draw and tabulate them beside ours. Transcribed in `data/paper_reference.toml`.
 
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::sync::OnceLock;
 
-/// The text of `experiments/paper_reference.toml`.
-pub const PAPER_REFERENCE: &str = include_str!("../../experiments/paper_reference.toml");
+/// The text of `data/paper_reference.toml`.
+pub const PAPER_REFERENCE: &str = include_str!("../../data/paper_reference.toml");
 
 /// One of the paper's figures: per scheme name, its `(x, y)` points.
 #[derive(Debug, Clone, Deserialize, PartialEq)]

@@ -45,6 +45,11 @@ pub struct Column {
     pub values: ColumnValues,
 }
 
+/// The column a sweep gains when its link can lose packets (SPEC 10's erasures): the mean
+/// number of lost transmissions per realization, which `transmissions` include. Sweeps on a
+/// link that loses nothing keep [`SWEEP_HEADER`] exactly.
+pub const LOST_COLUMN: &str = "lost_mean";
+
 /// The column a formation's sweep gains (SPEC 12): which follower a row describes —
 /// `mean` (the mean over the followers), `worst` (each realization's worst follower) or the
 /// follower's number from 1. Sweeps whose points all have one follower keep
@@ -52,7 +57,11 @@ pub struct Column {
 pub const FOLLOWER_COLUMN: &str = "follower";
 
 /// The columns of a sweep table, one row per (point, scheme): the statistics of SPEC 9.
-/// `energy` is the mean radiated energy per realization. A sweep over other fields adds a
+/// `energy` is the mean radiated energy per realization. The confidence intervals are
+/// conditional on a matched scheme's interval, which comes from its reference's realizations
+/// at the point: the claims' and comparisons' verdicts also count that interval's
+/// uncertainty, these columns do not. A sweep on a link that can lose packets adds
+/// [`LOST_COLUMN`] after `energy`. A sweep over other fields adds a
 /// column per field with the point's value, and one with calibrated thresholds the
 /// `calibrated_l_max` column. A sweep with a formation of several followers has, per
 /// (point, scheme), the rows `mean`, `worst`, `1` … `N` of the [`FOLLOWER_COLUMN`]: their
@@ -118,6 +127,11 @@ pub fn sweep_columns(sweep: &SweepResult) -> Vec<Column> {
         ("energy", num(&|_, s| Some(s.energy.mean))),
     ]
     .into_iter()
+    .chain(
+        sweep
+            .lossy
+            .then(|| (LOST_COLUMN, num(&|_, s| Some(s.lost_mean())))),
+    )
     .map(|(name, values)| Column {
         name: name.into(),
         values,

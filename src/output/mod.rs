@@ -6,9 +6,11 @@
 
 pub mod csv;
 pub mod figures;
+pub mod lock;
 pub mod pgfplots;
 pub mod record;
 pub mod report;
+pub mod seal;
 
 use crate::experiments::{Experiment, ExperimentResults, TRAJECTORY_FIGURE};
 use serde::Serialize;

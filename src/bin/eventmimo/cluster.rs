@@ -1,10 +1,11 @@
 //! The commands of a run past one machine (SPEC 13): `run --shard`, `merge`, `status` and
 //! `slurm`, each a thin layer over [`eventmimo::cluster`].
 
-use super::{Failure, RunOptions, emit, print_summary, resolve};
+use super::{Failure, RunOptions, emit, print_summary, resolve, warn};
 use eventmimo::cluster::slurm::{self, SlurmOptions};
 use eventmimo::cluster::{self as shards, ClusterError, Shard, identity};
 use eventmimo::experiments::{Experiment, ExperimentFile};
+use eventmimo::output::record::add_to_manifest;
 use eventmimo::output::{self, RunSummary};
 use std::fmt::Write as _;
 use std::path::Path;
@@ -22,11 +23,7 @@ impl From<ClusterError> for Failure {
 }
 
 fn pool(threads: Option<usize>) -> Result<(rayon::ThreadPool, usize), Failure> {
-    let threads = match threads {
-        Some(0) => return Err(Failure::Input("--threads must be at least 1".into())),
-        Some(n) => n,
-        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
-    };
+    let threads = super::threads(threads)?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -111,7 +108,11 @@ pub(crate) fn shard(
 pub(crate) fn merge(dir: &Path, threads: Option<usize>) -> Result<(), Failure> {
     let (pool, threads) = pool(threads)?;
     let start = Instant::now();
-    let (experiment, results) = pool.install(|| shards::merge(dir))?;
+    let shards::Merged {
+        experiment,
+        results,
+        lock,
+    } = pool.install(|| shards::merge(dir))?;
     let wall = start.elapsed().as_secs_f64();
     // The merge simulates only the traced realization.
     let simulated: u64 = results
@@ -134,8 +135,21 @@ pub(crate) fn merge(dir: &Path, threads: Option<usize>) -> Result<(), Failure> {
     };
     let written = output::write_all(dir, &experiment, &results, &summary)
         .map_err(|e| Failure::Run(e.to_string()))?;
+    add_to_manifest(dir, &relative(dir, &written)).map_err(|e| Failure::Run(e.to_string()))?;
+    drop(lock);
+    warn(&experiment.warnings());
+    warn(&results.warnings());
     print_summary(&experiment, &results, &summary, dir, written.len());
     Ok(())
+}
+
+/// The paths below `dir`, relative to it.
+fn relative(dir: &Path, paths: &[std::path::PathBuf]) -> Vec<String> {
+    paths
+        .iter()
+        .filter_map(|p| p.strip_prefix(dir).ok())
+        .map(|p| p.to_string_lossy().into_owned())
+        .collect()
 }
 
 /// `eventmimo status DIR`.
@@ -173,7 +187,8 @@ pub(crate) fn status(dir: &Path) -> Result<(), Failure> {
     Ok(())
 }
 
-/// `eventmimo slurm FILE --shards N --out DIR …`.
+/// `eventmimo slurm FILE --shards N --out DIR …`. Everything is checked — the options, the
+/// paths the scripts will name, the folder — before anything is written.
 pub(crate) fn slurm(
     file: ExperimentFile,
     path: &Path,
@@ -183,32 +198,26 @@ pub(crate) fn slurm(
 ) -> Result<(), Failure> {
     let (file, experiment) = with_runs(file, options.runs)?;
     let identity = identity(&file)?;
-    // Check the options before anything is written.
-    let probe = slurm::scripts(
-        Path::new("/"),
-        Path::new("/"),
-        Path::new("/"),
-        &experiment.name,
-        options,
-    )?;
-    drop(probe);
-    shards::claim(out, &identity)?;
-    let absolute = |p: &Path| {
-        std::fs::canonicalize(p).map_err(|e| Failure::Input(format!("{}: {e}", p.display())))
+    let absolute = |p: &Path, flag: &str| {
+        std::path::absolute(p).map_err(|e| Failure::Input(format!("{flag}: {}: {e}", p.display())))
     };
     let binary = std::env::current_exe()
         .map_err(|e| Failure::Run(format!("cannot find eventmimo's own path: {e}")))?;
     let scripts = slurm::scripts(
         &binary,
-        &absolute(path)?,
-        &absolute(out)?,
+        &absolute(path, "FILE")?,
+        &absolute(out, "--out")?,
         &experiment.name,
         options,
     )?;
+    let _lock = shards::claim(out, &identity, "eventmimo slurm")?;
     let written = slurm::write_scripts(out, &scripts)?;
     let mut text = String::new();
     for p in &written {
         let _ = writeln!(text, "wrote {}", p.display());
+    }
+    for plan in slurm::plan(&experiment, options.shards) {
+        let _ = writeln!(text, "{plan}");
     }
     if submit {
         let [one, two, three] = slurm::submit(out)?;
@@ -224,5 +233,8 @@ pub(crate) fn slurm(
         );
     }
     emit(&text);
+    if let Some(w) = slurm::array_size_warning(options.shards) {
+        warn(&[w]);
+    }
     Ok(())
 }

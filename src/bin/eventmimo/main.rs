@@ -11,7 +11,7 @@ use eventmimo::cluster::identity;
 use eventmimo::cluster::slurm::SlurmOptions;
 use eventmimo::experiments::{
     Experiment, ExperimentFile, ExperimentResults, Matching, PAPER_EXPERIMENT, Replay, RunFailure,
-    claims, describe, run_experiment, run_traced,
+    claims, describe, run_experiment, run_traced, worker_threads,
 };
 use eventmimo::output::record::{OpenMode, RecordError, RunRecord};
 use eventmimo::output::{self, RunSummary, csv, report, write_atomic};
@@ -240,8 +240,7 @@ pub(crate) fn emit(text: &str) {
 }
 
 pub(crate) fn read(path: &Path) -> Result<ExperimentFile, Failure> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| Failure::Input(format!("cannot read {}: {e}", path.display())))?;
+    let text = ExperimentFile::read_text(path).map_err(|e| Failure::Input(e.to_string()))?;
     parse(&text, &path.display().to_string())
 }
 
@@ -258,6 +257,31 @@ fn check(file: &ExperimentFile) -> Result<(), Failure> {
     Ok(())
 }
 
+/// The worker threads of `--threads`, checked ([`eventmimo::experiments::worker_threads`]).
+pub(crate) fn threads(requested: Option<usize>) -> Result<usize, Failure> {
+    worker_threads(requested).map_err(|e| Failure::Input(format!("--threads: {e}")))
+}
+
+/// A run record's refusal as the command line words it: bad input names `--out` and the
+/// way out.
+pub(crate) fn record_failure(e: RecordError) -> Failure {
+    match e {
+        RecordError::OtherExperiment { .. } => Failure::Input(format!(
+            "{e}; choose another --out, or pass --force to replace them"
+        )),
+        RecordError::NotAFolder { .. } => Failure::Input(format!("--out: {e}")),
+        RecordError::Busy(e) => Failure::Input(format!("--out: {e}")),
+        RecordError::Io(e) => Failure::Run(e.to_string()),
+    }
+}
+
+/// Prints each warning to standard error.
+pub(crate) fn warn(warnings: &[String]) {
+    for w in warnings {
+        eprintln!("warning: {w}");
+    }
+}
+
 fn run(
     mut file: ExperimentFile,
     options: &RunOptions,
@@ -270,16 +294,7 @@ fn run(
         (Failure::Input(m), Some(_)) if m.starts_with("runs") => Failure::Input(format!("--{m}")),
         (e, _) => e,
     })?;
-    let threads = match options.threads {
-        Some(0) => return Err(Failure::Input("--threads must be at least 1".into())),
-        Some(n) => n,
-        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
-    };
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| Failure::Run(format!("cannot start {threads} threads: {e}")))?;
-
+    let threads = threads(options.threads)?;
     // The experiment as run identifies the record: another experiment's results are kept.
     let identity = identity(&file).map_err(|e| Failure::Run(e.to_string()))?;
     let mode = if options.resume {
@@ -289,17 +304,24 @@ fn run(
     } else {
         OpenMode::Fresh
     };
-    let (record, finished) =
-        RunRecord::open(&options.out, &identity, &experiment, mode).map_err(|e| match e {
-            RecordError::OtherExperiment { .. } => Failure::Input(e.to_string()),
-            RecordError::Io(e) => Failure::Run(e.to_string()),
-        })?;
+    // Every check is done: from here on the folder is this run's, locked until it ends.
+    let (record, opened) =
+        RunRecord::open(&options.out, &identity, &experiment, mode).map_err(record_failure)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| Failure::Run(format!("cannot start {threads} threads: {e}")))?;
+    warn(&experiment.warnings());
     let total_points: usize = experiment.sweeps.iter().map(|s| s.points.len()).sum();
     if options.resume {
         eprintln!(
-            "resuming: {finished} of {total_points} points already finished in {}",
+            "resuming: {} of {total_points} points already finished in {}",
+            opened.finished,
             options.out.display()
         );
+    }
+    for (path, why) in &opened.rejected {
+        eprintln!("recomputing {}: {why}; it is not trusted", path.display());
     }
 
     let realizations = total_points as u64 * experiment.runs * experiment.schemes.len() as u64;
@@ -344,6 +366,10 @@ fn run(
     };
     let written = output::write_all(&options.out, &experiment, &results, &summary)
         .map_err(|e| Failure::Run(e.to_string()))?;
+    record
+        .record_outputs(&written)
+        .map_err(|e| Failure::Run(e.to_string()))?;
+    warn(&results.warnings());
     print_summary(&experiment, &results, &summary, &options.out, written.len());
     Ok(())
 }
