@@ -539,3 +539,99 @@ fn a_resubmitted_shard_redoes_only_what_is_missing() {
         before
     );
 }
+
+/// The unit files and the merged CSV checked against `simulate` called directly, outside the
+/// unit machinery: realization r of a 2000-run point (two blocks of 1000) holds the metrics
+/// of the realization keyed (seed, point, r) — so a stream key relative to the block, or the
+/// blocks taken in the wrong order, cannot pass — and a point's mean recomputed from the
+/// direct calls in realization order (Welford's update, written out here) equals the CSV's,
+/// bit for bit.
+#[test]
+fn sharded_units_hold_what_direct_simulation_gives() {
+    use eventmimo::experiments::{Experiment, point_key};
+    use eventmimo::simulation::{RealizationSeed, RunMetrics, simulate};
+    let text = r#"name = "direct"
+runs = 2000
+seed = 11
+[scenario]
+horizon = 3.0
+[[scheme]]
+name = "proposed"
+trigger = "event"
+precoder = "lyapunov_drift"
+[[scheme]]
+name = "baseline"
+trigger = "periodic"
+precoder = "water_filling"
+interval = "proposed"
+[[sweep]]
+name = "snr"
+snr_db = [0.0, 10.0]
+l_max = 1.0
+"#;
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("direct.toml");
+    std::fs::write(&file, text).unwrap();
+    let (file, dir) = (file.to_str().unwrap(), tmp.path().join("run"));
+    let out = dir.to_str().unwrap();
+    for shard in ["1/3", "2/3", "3/3"] {
+        ok(&["run", file, "--out", out, "--shard", shard, "--stage", "1"]);
+    }
+    for shard in ["1/3", "2/3", "3/3"] {
+        ok(&["run", file, "--out", out, "--shard", shard, "--stage", "2"]);
+    }
+    ok(&["merge", out]);
+
+    let experiment = Experiment::from_toml(text).unwrap();
+    let point = 1;
+    let p = &experiment.sweeps[0].points[point];
+    let config = experiment.config(p);
+    let key = |r: u64| RealizationSeed {
+        seed: 11,
+        point: point_key(0, point),
+        realization: r,
+    };
+    let proposed_scheme = experiment.schemes[0].at(p, |_| None);
+    let proposed: Vec<RunMetrics> = (0..2000)
+        .map(|r| simulate(&config, &proposed_scheme, key(r)).unwrap().metrics)
+        .collect();
+    // The baseline's interval: the proposed scheme's pooled one over the whole point.
+    let slots: u64 = proposed.iter().map(|m| m.slots).sum();
+    let sent: u64 = proposed.iter().map(|m| m.transmissions).sum();
+    let interval = slots as f64 / sent as f64;
+    let baseline_scheme = experiment.schemes[1].at(p, |_| Some(interval));
+    let unit = |stage: u8, first: u64| -> serde_json::Value {
+        let name = format!("s{stage}-0-{point}-r{first}.json");
+        unsealed(&std::fs::read(units_dir(&dir).join(name)).unwrap())
+    };
+    let held = |unit: &serde_json::Value, offset: u64| -> RunMetrics {
+        serde_json::from_value(unit["result"]["schemes"][0]["metrics"][offset as usize].clone())
+            .unwrap()
+    };
+    for r in [0u64, 999, 1000, 1500, 1999] {
+        let (first, offset) = (r / 1000 * 1000, r % 1000);
+        assert_eq!(
+            held(&unit(1, first), offset),
+            proposed[r as usize],
+            "proposed r = {r}"
+        );
+        let direct = simulate(&config, &baseline_scheme, key(r)).unwrap().metrics;
+        assert_eq!(held(&unit(2, first), offset), direct, "baseline r = {r}");
+    }
+    // The CSV's mean deviation of the proposed scheme at the point, from the direct calls.
+    let (mut count, mut mean) = (0.0f64, 0.0f64);
+    for m in &proposed {
+        count += 1.0;
+        mean += (m.mean_deviation - mean) / count;
+    }
+    let csv = std::fs::read_to_string(dir.join("snr.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let column = header.iter().position(|h| *h == "deviation_mean").unwrap();
+    let row: Vec<&str> = csv
+        .lines()
+        .filter(|l| l.starts_with("proposed,10,"))
+        .map(|l| l.split(',').collect())
+        .next()
+        .unwrap();
+    assert_eq!(row[column].parse::<f64>().unwrap(), mean, "{row:?}");
+}
