@@ -32,13 +32,14 @@ fn reproduce(out: &Path, threads: usize) {
 }
 
 /// With the paper's 50 realizations per point and its seed, the README's findings follow
-/// from the data: claims 2 (equal performance above 20 dB), 3 (less input power) and 4
-/// (intervals grow with SNR) hold at every point; claims 1 and 5 are contradicted at no
-/// point and supported (paired 95% interval above zero) at some. Fewer
-/// realizations do not resolve the margins that sit near zero — claim 5's deviation at the
-/// shortest interval, claim 1 at −4.77 dB, where only rare runaway realizations make the
-/// baseline far worse — and then chance decides them either way (with 8, both come out
-/// "contradicted" for some seeds).
+/// from the data: claims 2 (equal performance above 20 dB) and 4 (intervals grow with SNR)
+/// hold at every point; claims 1, 3 and 5 are contradicted at no point and supported (paired
+/// 95% interval above zero, counting the uncertainty of the baseline's matched interval) at
+/// some — claim 3 at every point but 18.24 dB, where the matched interval's uncertainty
+/// leaves the input-power margin unresolved. Fewer realizations do not resolve the margins
+/// that sit near zero — claim 5's deviation at the shorter intervals, claim 1 at −4.77 dB,
+/// where only rare runaway realizations make the baseline far worse — and then chance
+/// decides them either way.
 #[test]
 fn embedded_experiment_supports_the_papers_claims() {
     let experiment = Experiment::paper();
@@ -52,11 +53,11 @@ fn embedded_experiment_supports_the_papers_claims() {
         .unwrap();
     let claims = claims::evaluate(&results.sweeps).expect("both sweeps and both schemes");
     let claim = |n: u8| claims.iter().find(|c| c.number == n).unwrap();
-    for n in [2, 3, 4] {
+    for n in [2, 4] {
         assert_eq!(claim(n).verdict, Verdict::Holds, "{:#?}", claim(n));
         assert!(!claim(n).checks.is_empty());
     }
-    for n in [1, 5] {
+    for n in [1, 3, 5] {
         let c = claim(n);
         assert!(c.verdict.not_contradicted(), "claim {n}: {:#?}", c.checks);
         assert!(
@@ -64,6 +65,13 @@ fn embedded_experiment_supports_the_papers_claims() {
             "claim {n}: nothing supported"
         );
     }
+    let unresolved: Vec<&str> = claim(3)
+        .checks
+        .iter()
+        .filter(|k| k.outcome != Outcome::Supported)
+        .map(|k| k.at.as_str())
+        .collect();
+    assert_eq!(unresolved, ["18.24 dB"], "{:#?}", claim(3).checks);
 }
 
 #[test]

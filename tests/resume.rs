@@ -375,9 +375,10 @@ fn a_resume_reuses_verified_points_and_recomputes_the_rest() {
     assert_eq!(csv(&out), before);
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    // Three points of 20 realizations × 2 schemes × 500 slots, of six points.
-    assert_eq!(summary["simulated_slots"], 3 * 20 * 2 * 500);
-    assert_eq!(summary["total_slots"], 6 * 20 * 2 * 500);
+    // Three points of six: each 20 realizations × 500 slots of the proposed scheme, of the
+    // baseline, and of the baseline's two runs beside its matched interval.
+    assert_eq!(summary["simulated_slots"], 3 * 20 * 4 * 500);
+    assert_eq!(summary["total_slots"], 6 * 20 * 4 * 500);
 }
 
 /// The record names the build that computed it: a fresh run of the same experiment by

@@ -281,7 +281,7 @@ fn read_totals(dir: &Path, unit: &Unit, owner: &Owner<'_>) -> Result<Option<Poin
             .is_ok()
         && file.unit == *unit
     {
-        let held: Vec<usize> = file.totals.schemes.iter().map(|s| s.0).collect();
+        let held: Vec<usize> = file.totals.schemes.iter().map(|s| s.scheme).collect();
         if held == expected_schemes(owner.experiment, unit) {
             return Ok(Some(file.totals));
         }
@@ -387,18 +387,7 @@ pub fn run_shard(
         let none = PointTotals::default();
         let totals = earlier.get(&key).unwrap_or(&none);
         let result = units::run_unit(experiment, unit, totals, progress)?;
-        report.slots += result
-            .schemes
-            .iter()
-            .flat_map(|s| &s.metrics)
-            .map(|m| m.slots)
-            .sum::<u64>()
-            + result
-                .schemes
-                .iter()
-                .filter_map(|s| s.calibration.as_ref())
-                .map(|c| c.search_slots)
-                .sum::<u64>();
+        report.slots += result.simulated_slots();
         let stamp = |totals| TotalsFile {
             experiment: owner.hash.clone(),
             version: crate::BUILD.into(),

@@ -18,13 +18,16 @@
 //! (1.77 against 2.02), where its claim 2 says the schemes perform equally.
 //!
 //! Both schemes of a realization share its plant noise and channels, so a margin is computed
-//! per realization and its mean carries a 95% confidence interval from the paired samples.
+//! per realization and its mean carries a 95% confidence interval from the paired samples,
+//! widened by the uncertainty of the baseline's matched interval, which is the proposed
+//! scheme's estimated one ([`super::sensitivity`]: the delta method with the margin's
+//! slope in the interval measured).
 //! At each point the margin is *supported* (interval above 0), *contradicted* (below 0) or
 //! *unresolved* (containing 0). A claim **holds** when every margin is supported, **holds
 //! where resolved** when none is contradicted, and **does not hold** when one is. Claim 4
 //! compares pooled intervals (`ΔT/Ts` of 25 000 slots per point), which carry no interval.
 
-use super::stats::Accumulator;
+pub use super::sensitivity::paired_margin;
 use super::{SchemeResult, SweepResult};
 use crate::simulation::RunMetrics;
 
@@ -182,10 +185,14 @@ const CLAIM_5: [Margin; 2] = [
     Margin::new(Metric::InputPower, -1.0, 1.0),
 ];
 
-fn check(margin: &Margin, at: String, p: &SchemeResult, b: &SchemeResult) -> Check {
-    let (mean, ci95, outcome) = paired_margin(&p.realizations, &b.realizations, |rp, rb| {
+/// The schemes of one point and the indices of the proposed scheme and the baseline.
+type Pair<'a> = (&'a [SchemeResult], usize, usize);
+
+fn check(margin: &Margin, at: String, (schemes, p, b): Pair<'_>) -> Check {
+    let (mean, ci95, outcome) = paired_margin(schemes, p, b, |rp, rb| {
         margin.value(margin.metric.of(rp), margin.metric.of(rb))
     });
+    let (p, b) = (&schemes[p], &schemes[b]);
     let (pm, bm) = match margin.metric {
         Metric::Deviation => (p.deviation.mean, b.deviation.mean),
         Metric::InputPower => (p.input_power.mean, b.input_power.mean),
@@ -199,28 +206,6 @@ fn check(margin: &Margin, at: String, p: &SchemeResult, b: &SchemeResult) -> Che
     }
 }
 
-/// The mean of a margin computed per realization from paired results (both schemes of a
-/// realization share its plant noise and channels), its 95% half-width and the verdict:
-/// supported when the interval lies above zero, contradicted below, unresolved otherwise
-/// (or with a single realization).
-pub fn paired_margin(
-    a: &[RunMetrics],
-    b: &[RunMetrics],
-    margin: impl Fn(&RunMetrics, &RunMetrics) -> f64,
-) -> (f64, Option<f64>, Outcome) {
-    let mut acc = Accumulator::with_capacity(a.len());
-    for (ra, rb) in a.iter().zip(b) {
-        acc.push(margin(ra, rb));
-    }
-    let s = acc.summary().expect("at least one realization");
-    let outcome = match s.ci95 {
-        Some(ci) if s.mean - ci > 0.0 => Outcome::Supported,
-        Some(ci) if s.mean + ci < 0.0 => Outcome::Contradicted,
-        _ => Outcome::Unresolved,
-    };
-    (s.mean, s.ci95, outcome)
-}
-
 fn verdict(checks: &[Check]) -> Verdict {
     if checks.iter().any(|c| c.outcome == Outcome::Contradicted) || checks.is_empty() {
         Verdict::DoesNotHold
@@ -231,9 +216,9 @@ fn verdict(checks: &[Check]) -> Verdict {
     }
 }
 
-fn pair(schemes: &[SchemeResult]) -> Option<(&SchemeResult, &SchemeResult)> {
-    let find = |name: &str| schemes.iter().find(|s| s.scheme == name);
-    Some((find("proposed")?, find("baseline")?))
+fn pair(schemes: &[SchemeResult]) -> Option<Pair<'_>> {
+    let find = |name: &str| schemes.iter().position(|s| s.scheme == name);
+    Some((schemes, find("proposed")?, find("baseline")?))
 }
 
 /// The sweep whose SNR varies (Fig. 3) and the one whose `L_max` varies (Fig. 4), if present.
@@ -259,39 +244,40 @@ pub fn evaluate(results: &[SweepResult]) -> Option<Vec<Claim>> {
     let (Some(snr), Some(lmax)) = paper_sweeps(results) else {
         return None;
     };
-    let fig3: Vec<(f64, &SchemeResult, &SchemeResult)> = snr
+    let fig3: Vec<(f64, Pair<'_>)> = snr
         .points
         .iter()
-        .map(|p| pair(&p.schemes).map(|(a, b)| (p.point.snr_db, a, b)))
+        .map(|p| pair(&p.schemes).map(|pair| (p.point.snr_db, pair)))
         .collect::<Option<_>>()?;
-    let fig4: Vec<(f64, &SchemeResult, &SchemeResult)> = lmax
+    let fig4: Vec<(f64, Pair<'_>)> = lmax
         .points
         .iter()
-        .map(|p| pair(&p.schemes).map(|(a, b)| (p.point.l_max, a, b)))
+        .map(|p| pair(&p.schemes).map(|pair| (p.point.l_max, pair)))
         .collect::<Option<_>>()?;
     let at_snr = |x: f64| format!("{x:.2} dB");
-    let at_lmax = |x: f64, p: &SchemeResult| {
+    let at_lmax = |x: f64, (schemes, p, _): Pair<'_>| {
         format!(
             "L_max {x} (ΔT/Ts {})",
-            p.interval_slots().map_or("—".into(), |v| format!("{v:.2}"))
+            schemes[p]
+                .interval_slots()
+                .map_or("—".into(), |v| format!("{v:.2}"))
         )
     };
-    let checks_at =
-        |margins: &[Margin], points: &[(String, &SchemeResult, &SchemeResult)]| -> Vec<Check> {
-            points
-                .iter()
-                .flat_map(|(at, p, b)| margins.iter().map(move |m| check(m, at.clone(), p, b)))
-                .collect()
-        };
-    let snr_where = |keep: &dyn Fn(f64) -> bool| -> Vec<(String, &SchemeResult, &SchemeResult)> {
-        fig3.iter()
-            .filter(|(x, ..)| keep(*x))
-            .map(|(x, p, b)| (at_snr(*x), *p, *b))
+    let checks_at = |margins: &[Margin], points: &[(String, Pair<'_>)]| -> Vec<Check> {
+        points
+            .iter()
+            .flat_map(|(at, pair)| margins.iter().map(move |m| check(m, at.clone(), *pair)))
             .collect()
     };
-    let fig4_points: Vec<(String, &SchemeResult, &SchemeResult)> = fig4
+    let snr_where = |keep: &dyn Fn(f64) -> bool| -> Vec<(String, Pair<'_>)> {
+        fig3.iter()
+            .filter(|(x, _)| keep(*x))
+            .map(|(x, pair)| (at_snr(*x), *pair))
+            .collect()
+    };
+    let fig4_points: Vec<(String, Pair<'_>)> = fig4
         .iter()
-        .map(|(x, p, b)| (at_lmax(*x, p), *p, *b))
+        .map(|(x, pair)| (at_lmax(*x, *pair), *pair))
         .collect();
 
     let mut claims = Vec::new();
@@ -330,7 +316,8 @@ pub fn evaluate(results: &[SweepResult]) -> Option<Vec<Claim>> {
         "proposed ΔT/Ts larger at each next SNR point",
         fig3.windows(2)
             .map(|w| {
-                let (a, b) = (w[0].1.interval_slots(), w[1].1.interval_slots());
+                let interval = |(schemes, p, _): Pair<'_>| schemes[p].interval_slots();
+                let (a, b) = (interval(w[0].1), interval(w[1].1));
                 let margin = match (a, b) {
                     (Some(a), Some(b)) => b - a,
                     _ => f64::NAN,

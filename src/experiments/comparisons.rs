@@ -10,7 +10,8 @@
 //! Both schemes of a realization share its plant noise and channels, so the margin's variance
 //! is that of a paired difference, far below that of either scheme alone.
 
-use super::claims::{Outcome, paired_margin};
+use super::claims::Outcome;
+use super::sensitivity::paired_margin;
 use super::{Experiment, PointResult, SchemeResult, SweepResult};
 use crate::simulation::RunMetrics;
 
@@ -218,10 +219,14 @@ pub fn point_label(sweep: &SweepResult, point: &PointResult) -> String {
     }
 }
 
-fn margin(better: &SchemeResult, than: &SchemeResult, metric: fn(&RunMetrics) -> f64) -> Margin {
-    let (mean, ci95, outcome) = paired_margin(&better.realizations, &than.realizations, |b, t| {
-        metric(t) - metric(b)
-    });
+fn margin(
+    schemes: &[SchemeResult],
+    better: usize,
+    than: usize,
+    metric: fn(&RunMetrics) -> f64,
+) -> Margin {
+    let (mean, ci95, outcome) = paired_margin(schemes, better, than, |b, t| metric(t) - metric(b));
+    let than = &schemes[than];
     let reference: f64 = than.realizations.iter().map(metric).sum::<f64>() / than.runs as f64;
     Margin {
         mean,
@@ -243,17 +248,18 @@ pub fn evaluate(experiment: &Experiment, results: &[SweepResult]) -> Vec<Compari
                 .iter()
                 .map(|p| {
                     let (better, than) = (&p.schemes[c.better], &p.schemes[c.than]);
+                    let margin = |metric| margin(&p.schemes, c.better, c.than, metric);
                     ComparedPoint {
                         at: point_label(sweep, p),
-                        deviation: margin(better, than, |m| m.mean_deviation),
-                        input_power: margin(better, than, |m| m.mean_input_power),
+                        deviation: margin(|m| m.mean_deviation),
+                        input_power: margin(|m| m.mean_input_power),
                         intervals: (better.interval_slots(), than.interval_slots()),
                         worst_deviation: sweep
                             .points
                             .iter()
                             .flat_map(|q| &q.schemes)
                             .any(|s| s.worst.is_some())
-                            .then(|| margin(better, than, |m| m.worst().0)),
+                            .then(|| margin(|m| m.worst().0)),
                     }
                 })
                 .collect();
@@ -305,6 +311,7 @@ mod tests {
             realizations,
             followers: Vec::new(),
             worst: None,
+            sensitivity: None,
         }
     }
 

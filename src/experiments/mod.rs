@@ -22,6 +22,7 @@ pub mod json_float;
 mod monte_carlo;
 pub mod overrides;
 pub mod reference;
+pub mod sensitivity;
 mod spec;
 pub mod stats;
 pub mod units;
@@ -183,14 +184,15 @@ pub struct ExperimentResults {
 }
 
 impl ExperimentResults {
-    /// Slots simulated to produce these results, the evaluations of calibrations included.
+    /// Slots simulated to produce these results, the evaluations of calibrations and the
+    /// runs beside matched intervals included.
     pub fn total_slots(&self) -> u64 {
         let sweeps: u64 = self
             .sweeps
             .iter()
             .flat_map(|s| &s.points)
             .flat_map(|p| &p.schemes)
-            .map(|s| s.slots + s.calibration.as_ref().map_or(0, |c| c.search_slots))
+            .map(|s| s.slots + s.extra_slots())
             .sum();
         let traces: u64 = self
             .trajectory

@@ -152,6 +152,10 @@ pub struct SchemeResult {
     /// largest `‖u_{F,i}‖²`), for a formation.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub worst: Option<FollowerSummary>,
+    /// A matched periodic scheme's runs beside its matched interval, which the paired
+    /// verdicts use to count that interval's uncertainty ([`super::sensitivity`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensitivity: Option<super::sensitivity::Sensitivity>,
 }
 
 /// One follower's (or the worst follower's) statistics over the realizations of a point.
@@ -194,6 +198,16 @@ impl SchemeResult {
 }
 
 impl SchemeResult {
+    /// The slots simulated for this result beyond its realizations: a calibration's search
+    /// and a matched scheme's runs beside its interval.
+    pub fn extra_slots(&self) -> u64 {
+        let search = self.calibration.as_ref().map_or(0, |c| c.search_slots);
+        let beside = self.sensitivity.as_ref().map_or(0, |s| {
+            s.lower.iter().chain(&s.upper).map(|m| m.slots).sum::<u64>()
+        });
+        search + beside
+    }
+
     /// The mean number of lost transmissions per realization (SPEC 10's erasures).
     pub fn lost_mean(&self) -> f64 {
         let lost: u64 = self.realizations.iter().map(|m| m.lost).sum();
@@ -717,5 +731,6 @@ pub(super) fn reduce(
         realizations: metrics.to_vec(),
         followers,
         worst,
+        sensitivity: None,
     }
 }

@@ -16,6 +16,7 @@
 
 use super::calibration::{Calibration, calibrate};
 use super::monte_carlo::{config_at, failed, point_key, reduce};
+use super::sensitivity::{Sensitivity, intervals};
 use super::{Experiment, Matching, PointResult, Progress, RunError};
 use crate::simulation::{RealizationSeed, RunMetrics, Scheme, SimError, simulate};
 use rayon::prelude::*;
@@ -86,6 +87,10 @@ pub struct UnitScheme {
     /// How its threshold was calibrated (calibration units).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub calibration: Option<Calibration>,
+    /// A matched periodic scheme's runs beside its interval, for the verdicts' uncertainty
+    /// ([`super::sensitivity`]): the unit's realizations at Δ̂ ∓ two standard errors.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensitivity: Option<Sensitivity>,
 }
 
 /// A unit's results.
@@ -95,6 +100,23 @@ pub struct UnitResult {
     pub unit: Unit,
     /// One entry per scheme it ran.
     pub schemes: Vec<UnitScheme>,
+}
+
+impl UnitResult {
+    /// The slots simulated for this unit: its realizations, a calibration's search, and a
+    /// matched scheme's runs beside its interval.
+    pub fn simulated_slots(&self) -> u64 {
+        self.schemes
+            .iter()
+            .map(|s| {
+                let beside = s.sensitivity.as_ref().map_or(0, |b| {
+                    b.lower.iter().chain(&b.upper).map(|m| m.slots).sum::<u64>()
+                });
+                let search = s.calibration.as_ref().map_or(0, |c| c.search_slots);
+                s.metrics.iter().map(|m| m.slots).sum::<u64>() + beside + search
+            })
+            .sum()
+    }
 }
 
 /// The schemes of sweep `sweep` that stage `stage` runs in blocks.
@@ -161,14 +183,32 @@ pub fn shard_units(experiment: &Experiment, stage: u8, shard: usize, shards: usi
         .collect()
 }
 
-/// What stage 2 needs of a point's stage 1: per scheme, the slots and transmissions over
-/// all its realizations, from which a reference's pooled interval `Σ slots / Σ transmissions`
-/// follows. Small, so that a shard of stage 2 reads it instead of every realization's
-/// metrics (a unit file of 1000 realizations is about 130 kB per scheme).
+/// One scheme's counts over a set of realizations: what a matched interval and its
+/// standard error follow from. The sums of products are exact integers, so that totals add
+/// in any order to the same values.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SchemeTotals {
+    /// The scheme's index.
+    pub scheme: usize,
+    /// Realizations counted.
+    pub realizations: u64,
+    /// Σ slots.
+    pub slots: u64,
+    /// Σ transmissions.
+    pub transmissions: u64,
+    /// Σ slots², Σ slots·transmissions, Σ transmissions².
+    pub squares: [u128; 3],
+}
+
+/// What stage 2 needs of a point's stage 1: per scheme, the counts over all its
+/// realizations ([`SchemeTotals`]), from which a reference's pooled interval
+/// `Σ slots / Σ transmissions` and its standard error follow. Small, so that a shard of
+/// stage 2 reads it instead of every realization's metrics (a unit file of 1000
+/// realizations is about 130 kB per scheme).
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct PointTotals {
-    /// `(scheme, slots, transmissions)`, summed over the units given.
-    pub schemes: Vec<(usize, u64, u64)>,
+    /// One entry per scheme, summed over the units given.
+    pub schemes: Vec<SchemeTotals>,
 }
 
 impl PointTotals {
@@ -188,9 +228,20 @@ impl PointTotals {
                 .schemes
                 .iter()
                 .map(|s| {
-                    let slots = s.metrics.iter().map(|m| m.slots).sum();
-                    let sent = s.metrics.iter().map(|m| m.transmissions).sum();
-                    (s.scheme, slots, sent)
+                    let mut t = SchemeTotals {
+                        scheme: s.scheme,
+                        ..SchemeTotals::default()
+                    };
+                    for m in &s.metrics {
+                        let (slots, sent) = (u128::from(m.slots), u128::from(m.transmissions));
+                        t.realizations += 1;
+                        t.slots += m.slots;
+                        t.transmissions += m.transmissions;
+                        t.squares[0] += slots * slots;
+                        t.squares[1] += slots * sent;
+                        t.squares[2] += sent * sent;
+                    }
+                    t
                 })
                 .collect(),
         }
@@ -198,24 +249,46 @@ impl PointTotals {
 
     /// Adds `other`'s counts.
     pub fn add(&mut self, other: &Self) {
-        for &(scheme, slots, sent) in &other.schemes {
-            match self.schemes.iter_mut().find(|(s, _, _)| *s == scheme) {
+        for t in &other.schemes {
+            match self.schemes.iter_mut().find(|s| s.scheme == t.scheme) {
                 Some(entry) => {
-                    entry.1 += slots;
-                    entry.2 += sent;
+                    entry.realizations += t.realizations;
+                    entry.slots += t.slots;
+                    entry.transmissions += t.transmissions;
+                    for (a, b) in entry.squares.iter_mut().zip(t.squares) {
+                        *a += b;
+                    }
                 }
-                None => self.schemes.push((scheme, slots, sent)),
+                None => self.schemes.push(*t),
             }
         }
+    }
+
+    fn of_scheme(&self, scheme: usize) -> Option<&SchemeTotals> {
+        self.schemes.iter().find(|s| s.scheme == scheme)
     }
 
     /// The pooled interval of scheme `scheme`; `None` if it never transmitted or is not
     /// among the totals.
     pub fn interval(&self, scheme: usize) -> Option<f64> {
-        self.schemes
-            .iter()
-            .find(|(s, _, _)| *s == scheme)
-            .and_then(|&(_, slots, sent)| (sent > 0).then(|| slots as f64 / sent as f64))
+        self.of_scheme(scheme)
+            .and_then(|t| (t.transmissions > 0).then(|| t.slots as f64 / t.transmissions as f64))
+    }
+
+    /// The standard error of [`Self::interval`], a ratio estimator, by the delta method:
+    /// `se² = Σ (s_r − Δ̂ t_r)² / (R (R − 1) t̄²)`; `None` without an interval or with fewer
+    /// than two realizations.
+    pub fn interval_error(&self, scheme: usize) -> Option<f64> {
+        let t = self.of_scheme(scheme)?;
+        let interval = self.interval(scheme)?;
+        if t.realizations < 2 {
+            return None;
+        }
+        let [ss, st, tt] = t.squares.map(|v| v as f64);
+        let spread = (ss - 2.0 * interval * st + interval * interval * tt).max(0.0);
+        let r = t.realizations as f64;
+        let mean_sent = t.transmissions as f64 / r;
+        Some((spread / (r * (r - 1.0))).sqrt() / mean_sent)
     }
 }
 
@@ -282,12 +355,39 @@ pub fn run_unit(
         Work::Block { first, count } => block_schemes(experiment, sweep, unit.stage)
             .into_iter()
             .map(|index| {
-                let scheme = experiment.schemes[index].at(p, interval);
+                let spec = &experiment.schemes[index];
+                let scheme = spec.at(p, interval);
                 let metrics = realizations(&scheme, index, first..first + count, true)?;
+                // A matched scheme's verdicts need its margins' slope in the interval.
+                let sensitivity = match experiment.matching(Some(sweep), index) {
+                    Matching::Interval(r) => match intervals(earlier, r) {
+                        Some((interval, lower, upper)) => {
+                            let at = |i: f64| {
+                                realizations(
+                                    &spec.at(p, |_| Some(i)),
+                                    index,
+                                    first..first + count,
+                                    false,
+                                )
+                            };
+                            Some(Sensitivity {
+                                reference: r,
+                                interval,
+                                lower_interval: lower,
+                                upper_interval: upper,
+                                lower: at(lower)?,
+                                upper: at(upper)?,
+                            })
+                        }
+                        None => None,
+                    },
+                    _ => None,
+                };
                 Ok(UnitScheme {
                     scheme: index,
                     metrics,
                     calibration: None,
+                    sensitivity,
                 })
             })
             .collect::<Result<Vec<_>, RunError>>()?,
@@ -308,6 +408,7 @@ pub fn run_unit(
                 scheme: index,
                 metrics,
                 calibration: Some(calibration),
+                sensitivity: None,
             }]
         }
     };
@@ -346,6 +447,7 @@ pub fn assemble(
         .map(|(index, spec)| {
             let mut metrics = Vec::with_capacity(experiment.runs as usize);
             let mut calibration = None;
+            let mut sensitivity: Option<Sensitivity> = None;
             for s in ordered
                 .iter()
                 .flat_map(|r| &r.schemes)
@@ -353,12 +455,23 @@ pub fn assemble(
             {
                 metrics.extend_from_slice(&s.metrics);
                 calibration = calibration.or_else(|| s.calibration.clone());
+                if let Some(part) = &s.sensitivity {
+                    match &mut sensitivity {
+                        Some(whole) => {
+                            whole.lower.extend_from_slice(&part.lower);
+                            whole.upper.extend_from_slice(&part.upper);
+                        }
+                        None => sensitivity = Some(part.clone()),
+                    }
+                }
             }
             let mut scheme = spec.at(p, interval);
             if let Some(c) = &calibration {
                 scheme.trigger = scheme.trigger.with_l_max(c.l_max);
             }
-            reduce(spec, &scheme, &metrics, calibration)
+            let mut result = reduce(spec, &scheme, &metrics, calibration);
+            result.sensitivity = sensitivity;
+            result
         })
         .collect();
     PointResult {

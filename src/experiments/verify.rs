@@ -12,7 +12,8 @@
 //! that is whole but says what no run of this experiment can say.
 
 use super::calibration::Calibration;
-use super::units::{Unit, UnitResult, UnitScheme, Work, assemble, expected_schemes};
+use super::sensitivity::{Sensitivity, intervals};
+use super::units::{PointTotals, Unit, UnitResult, UnitScheme, Work, assemble, expected_schemes};
 use super::{Experiment, PointResult};
 use crate::simulation::RunMetrics;
 
@@ -121,6 +122,50 @@ pub fn check_unit(experiment: &Experiment, unit: &Unit, result: &UnitResult) -> 
         for m in &s.metrics {
             check_metrics(m, slots, followers)?;
         }
+        if let Some(b) = &s.sensitivity {
+            check_sensitivity(experiment, unit.sweep, s.scheme, b, count, slots, followers)?;
+        }
+    }
+    Ok(())
+}
+
+/// Checks a matched scheme's runs beside its interval: a scheme that is matched, to the
+/// reference it names, `count` valid realizations at each of two intervals around its own.
+fn check_sensitivity(
+    experiment: &Experiment,
+    sweep: usize,
+    scheme: usize,
+    s: &Sensitivity,
+    count: u64,
+    slots: u64,
+    followers: usize,
+) -> Result<(), String> {
+    if experiment.matching(Some(sweep), scheme) != super::Matching::Interval(s.reference) {
+        return Err(format!(
+            "with runs beside a matched interval for scheme {scheme}, which is not matched to \
+             scheme {}",
+            s.reference
+        ));
+    }
+    let ordered = 1.0 <= s.lower_interval
+        && s.lower_interval < s.interval
+        && s.interval < s.upper_interval
+        && s.upper_interval.is_finite();
+    if !ordered {
+        return Err(format!(
+            "with runs beside the interval {} at {} and {}, not around it",
+            s.interval, s.lower_interval, s.upper_interval
+        ));
+    }
+    if s.lower.len() as u64 != count || s.upper.len() as u64 != count {
+        return Err(format!(
+            "with {} and {} runs beside the interval, not {count}",
+            s.lower.len(),
+            s.upper.len()
+        ));
+    }
+    for m in s.lower.iter().chain(&s.upper) {
+        check_metrics(m, slots, followers)?;
     }
     Ok(())
 }
@@ -161,6 +206,44 @@ pub fn check_point(
             check_metrics(m, slots, followers)?;
         }
     }
+    for (index, s) in result.schemes.iter().enumerate() {
+        let Some(b) = &s.sensitivity else { continue };
+        check_sensitivity(
+            experiment,
+            sweep,
+            index,
+            b,
+            experiment.runs,
+            slots,
+            followers,
+        )?;
+        // Its intervals are those its reference's realizations give.
+        let reference = &result.schemes[b.reference];
+        let totals = PointTotals::of_unit(&UnitResult {
+            unit: Unit {
+                stage: 1,
+                sweep,
+                point,
+                work: Work::Block {
+                    first: 0,
+                    count: experiment.runs,
+                },
+            },
+            schemes: vec![UnitScheme {
+                scheme: b.reference,
+                metrics: reference.realizations.clone(),
+                calibration: None,
+                sensitivity: None,
+            }],
+        });
+        if intervals(&totals, b.reference) != Some((b.interval, b.lower_interval, b.upper_interval))
+        {
+            return Err(format!(
+                "with {}'s runs beside an interval its reference's realizations do not give",
+                s.scheme
+            ));
+        }
+    }
     // Each scheme's realizations as one unit of its stage, and the point reduced again.
     let units: Vec<UnitResult> = result
         .schemes
@@ -189,6 +272,7 @@ pub fn check_point(
                     scheme: index,
                     metrics: s.realizations.clone(),
                     calibration: s.calibration.clone(),
+                    sensitivity: s.sensitivity.clone(),
                 }],
             }
         })

@@ -276,7 +276,8 @@ pub struct RunRecord {
     dir: PathBuf,
     points: PathBuf,
     experiment: Experiment,
-    /// Slots behind the points this run took from the record (calibrations included).
+    /// Slots behind the points this run took from the record (calibrations and the runs
+    /// beside matched intervals included).
     reused_slots: std::sync::atomic::AtomicU64,
     _lock: FolderLock,
 }
@@ -392,7 +393,7 @@ impl PointStore for RunRecord {
         let slots: u64 = result
             .schemes
             .iter()
-            .map(|s| s.slots + s.calibration.as_ref().map_or(0, |c| c.search_slots))
+            .map(|s| s.slots + s.extra_slots())
             .sum();
         self.reused_slots
             .fetch_add(slots, std::sync::atomic::Ordering::Relaxed);
@@ -492,8 +493,17 @@ mod tests {
         assert!(r.contains("invalid type: null"), "{r}");
         let r = resealed(&|p| p.schemes[0].deviation.mean = 99.0);
         assert!(r.contains("statistics"), "{r}");
+        // The proposed scheme's transmissions give the baseline's interval: one more, and
+        // the baseline's runs beside it no longer fit.
         let r = resealed(&|p| p.schemes[0].realizations[2].transmissions += 1);
+        assert!(r.contains("reference's realizations do not give"), "{r}");
+        let r = resealed(&|p| p.schemes[1].realizations[2].transmissions += 1);
         assert!(r.contains("statistics"), "{r}");
+        let r = resealed(&|p| {
+            let s = p.schemes[1].sensitivity.as_mut().unwrap();
+            s.upper[0].mean_deviation = -2.0;
+        });
+        assert!(r.contains("mean_deviation = -2"), "{r}");
         let r = resealed(&|p| {
             p.schemes[0].realizations.pop();
         });

@@ -276,7 +276,11 @@ fn write_claims(t: &mut String, claims: &[Claim]) {
         "Each claim is a set of margins, positive when it is true, tested with paired realizations \
          (both schemes of a realization share its plant noise and channels): a margin is *supported* \
          when its 95% interval lies above zero, *contradicted* below zero, *unresolved* otherwise. The \
-         tests are exactly those the paper's own figure values pass (`src/experiments/claims.rs`).\n"
+         intervals count the uncertainty of the baseline's interval, which is the proposed scheme's \
+         estimated mean interval, by the delta method with the margin's slope in the interval \
+         measured (`src/experiments/sensitivity.rs`); the CSVs' confidence intervals are conditional \
+         on it. The tests are exactly those the paper's own figure values pass \
+         (`src/experiments/claims.rs`).\n"
     );
     let _ = writeln!(t, "| # | claim | test | verdict |\n|---|---|---|---|");
     for c in claims {
