@@ -724,7 +724,7 @@ impl ExperimentFile {
     }
 
     /// Parses TOML text strictly; text longer than [`MAX_FILE_BYTES`] is refused unparsed,
-    /// and an error quotes at most [`MAX_EXCERPT`] characters of it.
+    /// and an error quotes at most `MAX_EXCERPT` (200) characters of it.
     pub fn parse(text: &str) -> Result<Self, ExperimentError> {
         if text.len() > MAX_FILE_BYTES {
             return Err(ExperimentError::Parse(format!(
@@ -737,7 +737,7 @@ impl ExperimentFile {
     }
 
     /// Validates every field and builds the [`Experiment`]; an error names the field and
-    /// quotes at most [`MAX_EXCERPT`] characters of a value.
+    /// quotes at most `MAX_EXCERPT` (200) characters of a value.
     pub fn resolve(&self) -> Result<Experiment, ExperimentError> {
         self.resolve_unshortened()
             .map_err(ExperimentError::shortened)
