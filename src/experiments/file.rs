@@ -654,14 +654,23 @@ fn parse_message(text: &str, e: &toml::de::Error) -> String {
     let line_text = text[line_start..].split('\n').next().unwrap_or("");
     let (quote, caret) = excerpt(line_text.trim_end_matches('\r'), column);
     let margin = line.to_string().len();
+    let message = overrides::in_plain_words(e.message(), key_before(&text[line_start..at]), None);
     format!(
         "TOML parse error at line {line}, column {}\n{:margin$} |\n{line} | {quote}\n{:margin$} | {}^\n{}",
         column + 1,
         "",
         "",
         " ".repeat(caret),
-        shorten(e.message())
+        shorten(&message)
     )
+}
+
+/// The name of the field whose value begins where `line_before` ends: `leader_antennas` of
+/// `leader_antennas = `; `None` within a list.
+fn key_before(line_before: &str) -> Option<&str> {
+    let key = line_before.trim_end().strip_suffix('=')?.trim_end();
+    let key = key.rsplit([' ', '\t', '{', ',']).next()?;
+    key.rsplit('.').next().map(|k| k.trim_matches('"'))
 }
 
 /// Every line of `message` cut to [`MAX_EXCERPT`] characters: an error that quotes a value

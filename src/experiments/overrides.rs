@@ -7,7 +7,7 @@
 //! numeric field"), and what a script or notebook does to change one field of a file.
 
 use super::ExperimentError;
-use super::file::ExperimentFile;
+use super::file::{ExperimentFile, shorten};
 
 /// The sections whose fields a sweep or an override may set: what a point's environment is
 /// made of. (`name`, `seed`, `runs`, schemes and sweeps are the experiment, not a point.)
@@ -70,16 +70,131 @@ fn to_table(file: &ExperimentFile) -> Result<toml::Table, ExperimentError> {
     Ok(table)
 }
 
-/// `table` read back strictly as a file with the seed `seed`; an error names `paths`.
-fn read_back(
-    table: toml::Table,
-    seed: u64,
-    paths: &[&str],
-) -> Result<ExperimentFile, ExperimentError> {
-    let file: ExperimentFile = table
-        .try_into()
-        .map_err(|e: toml::de::Error| error(&paths.join(", "), e.message().to_string()))?;
+/// `table` read back strictly as a file with the seed `seed`.
+fn read_back(table: toml::Table, seed: u64) -> Result<ExperimentFile, toml::de::Error> {
+    let file: ExperimentFile = table.try_into()?;
     Ok(ExperimentFile { seed, ..file })
+}
+
+/// How one `(path, value)` is set in a file's table: `None` removes the field.
+type Apply = fn(&mut toml::Table, &str, Option<&toml::Value>) -> Result<(), ExperimentError>;
+
+/// `table` with every `(path, value)` set, read back strictly with the seed `seed`: a value
+/// the file cannot hold is an error naming the path at fault — the one that fails alone —
+/// and what its field takes ([`in_plain_words`]).
+fn set_and_read_back(
+    table: &toml::Table,
+    seed: u64,
+    values: &[(&str, Option<&toml::Value>)],
+    apply: Apply,
+) -> Result<ExperimentFile, ExperimentError> {
+    let mut changed = table.clone();
+    for &(path, value) in values {
+        apply(&mut changed, path, value)?;
+    }
+    let whole = match read_back(changed, seed) {
+        Ok(file) => return Ok(file),
+        Err(e) => e,
+    };
+    for &(path, value) in values {
+        let mut alone = table.clone();
+        if apply(&mut alone, path, value).is_ok()
+            && let Err(e) = read_back(alone, seed)
+        {
+            let leaf = path.rsplit('.').next();
+            return Err(error(path, in_plain_words(e.message(), leaf, value)));
+        }
+    }
+    let names: Vec<&str> = values.iter().map(|(p, _)| *p).collect();
+    Err(error(
+        &names.join(", "),
+        in_plain_words(whole.message(), None, None),
+    ))
+}
+
+/// What a whole-number field takes, by its name: serde knows only its type (`usize`), not
+/// the range its resolution checks.
+fn whole_number(leaf: Option<&str>) -> String {
+    match leaf {
+        Some("seed") => "a whole number from 0 to 2⁶⁴ − 1".into(),
+        Some("runs") => format!("a whole number from 1 to {}", super::file::MAX_RUNS),
+        Some("leader_antennas" | "follower_antennas" | "antennas" | "count") => {
+            "a whole number ≥ 1".into()
+        }
+        Some("csi_delay") => "a whole number of slots ≥ 0".into(),
+        _ => "a whole number ≥ 0".into(),
+    }
+}
+
+/// What serde calls the type a field expects, in the words of docs/experiment-format.md;
+/// `None` for words that are already the file's (a type's own `expecting`, which begins
+/// with an article) or that are not understood (left as serde says them).
+fn takes(expected: &str, leaf: Option<&str>) -> Option<String> {
+    Some(match expected {
+        "usize" | "u64" | "u32" | "u16" | "u8" => whole_number(leaf),
+        "i64" | "i32" | "i16" | "i8" => "a whole number".into(),
+        "f64" | "f32" => "a number".into(),
+        "a boolean" => "true or false".into(),
+        "a sequence" => "a list".into(),
+        "a map" => "a table".into(),
+        s if s.starts_with("struct ") => "a table".into(),
+        s if s.starts_with("a ") || s.starts_with("an ") => s.into(),
+        _ => return None,
+    })
+}
+
+/// What a value of an untagged enum of the file may be.
+fn untagged(name: &str) -> Option<&'static str> {
+    Some(match name {
+        "Values" => "a number or a list of numbers",
+        "IntervalValue" => "a number of slots or the name of a scheme",
+        "FieldPaths" => "a field path or a list of field paths",
+        "Entry" => "a number or a row of numbers",
+        _ => return None,
+    })
+}
+
+/// What serde calls the value it was given (`floating point `4.5``), as the file writes it.
+fn given(unexpected: &str) -> String {
+    for kind in ["floating point ", "integer ", "boolean ", "char "] {
+        if let Some(quoted) = unexpected.strip_prefix(kind) {
+            return quoted.trim_matches('`').to_string();
+        }
+    }
+    match unexpected {
+        "sequence" => "a list".into(),
+        "map" => "a table".into(),
+        _ => unexpected
+            .strip_prefix("string ")
+            .unwrap_or(unexpected)
+            .to_string(),
+    }
+}
+
+/// A TOML reader's message about a value of the wrong type or range, in the file's terms:
+/// `invalid type: floating point `4.5`, expected usize` becomes `must be a whole number ≥ 1,
+/// got 4.5` (for `leaf` `leader_antennas`), `data did not match any variant of untagged enum
+/// Values` becomes `must be a number or a list of numbers` (`, got VALUE` when `value`, the
+/// value given, is known). Any other message (an unknown field or variant, a missing field)
+/// is already in the file's terms and is returned as it is.
+pub fn in_plain_words(message: &str, leaf: Option<&str>, value: Option<&toml::Value>) -> String {
+    if let Some(name) = message.strip_prefix("data did not match any variant of untagged enum ")
+        && let Some(takes) = untagged(name)
+    {
+        return match value {
+            Some(v) => format!("must be {takes}, got {}", shorten(&v.to_string())),
+            None => format!("must be {takes}"),
+        };
+    }
+    for prefix in ["invalid type: ", "invalid value: "] {
+        if let Some(rest) = message.strip_prefix(prefix)
+            && let Some((unexpected, expected)) = rest.rsplit_once(", expected ")
+            && let Some(takes) = takes(expected, leaf)
+        {
+            return format!("must be {takes}, got {}", given(unexpected));
+        }
+    }
+    message.to_string()
 }
 
 /// The file with each `(path, value)` set, read back strictly: an unknown field, a value of
@@ -88,13 +203,18 @@ pub fn with_values(
     file: &ExperimentFile,
     values: &[(&str, &toml::Value)],
 ) -> Result<ExperimentFile, ExperimentError> {
-    let mut table = to_table(file)?;
-    for &(path, value) in values {
-        check_path(path)?;
-        set(&mut table, path, value.clone())?;
-    }
-    let names: Vec<&str> = values.iter().map(|(p, _)| *p).collect();
-    read_back(table, file.seed, &names)
+    let values: Vec<(&str, Option<&toml::Value>)> =
+        values.iter().map(|&(p, v)| (p, Some(v))).collect();
+    set_and_read_back(
+        &to_table(file)?,
+        file.seed,
+        &values,
+        |table, path, value| {
+            check_path(path)?;
+            let value = value.ok_or_else(|| error(path, "needs a value"))?;
+            set(table, path, value.clone())
+        },
+    )
 }
 
 /// A seed as a value gives it: a TOML integer ≥ 0, or a string of decimal digits for seeds
@@ -127,67 +247,77 @@ pub fn with_any_values(
     file: &ExperimentFile,
     values: &[(&str, Option<&toml::Value>)],
 ) -> Result<ExperimentFile, ExperimentError> {
-    let mut table = to_table(file)?;
     let mut seed = file.seed;
+    let mut fields = Vec::with_capacity(values.len());
     for &(path, value) in values {
         if path == "seed" {
             seed = match value {
                 Some(v) => seed_of(v)?,
                 None => ExperimentFile::DEFAULT_SEED,
             };
-            continue;
-        }
-        let parts: Vec<&str> = path.split('.').collect();
-        if parts.iter().any(|p| p.is_empty()) {
-            return Err(error(path, "is not a field path (an empty part)"));
-        }
-        let mut current = &mut table;
-        let mut i = 0;
-        while i + 1 < parts.len() {
-            let key = parts[i];
-            let entry = current.entry(key.to_string());
-            let node = entry.or_insert_with(|| toml::Value::Table(toml::Table::new()));
-            current = match node {
-                toml::Value::Table(t) => t,
-                toml::Value::Array(items) if LISTS.contains(&key) => {
-                    let selector = parts[i + 1];
-                    let position = match selector.parse::<usize>() {
-                        Ok(n) => (n < items.len()).then_some(n),
-                        Err(_) => items.iter().position(|item| {
-                            item.get("name").and_then(|n| n.as_str()) == Some(selector)
-                        }),
-                    };
-                    let Some(position) = position else {
-                        return Err(error(
-                            path,
-                            format!("no {key} is numbered or named \"{selector}\""),
-                        ));
-                    };
-                    i += 1;
-                    if i + 1 >= parts.len() {
-                        return Err(error(path, format!("names a whole {key}, not a field")));
-                    }
-                    match &mut items[position] {
-                        toml::Value::Table(t) => t,
-                        _ => return Err(error(path, format!("`{key}` is not a list of tables"))),
-                    }
-                }
-                _ => return Err(error(path, format!("`{key}` is a value, not a section"))),
-            };
-            i += 1;
-        }
-        let last = parts[parts.len() - 1].to_string();
-        match value {
-            Some(v) => {
-                current.insert(last, v.clone());
-            }
-            None => {
-                current.remove(&last);
-            }
+        } else {
+            fields.push((path, value));
         }
     }
-    let names: Vec<&str> = values.iter().map(|(p, _)| *p).collect();
-    read_back(table, seed, &names)
+    set_and_read_back(&to_table(file)?, seed, &fields, set_any)
+}
+
+/// Sets (`Some`) or removes (`None`) the field at `path` in `table`, an element of a list
+/// selected by index or name ([`with_any_values`]).
+fn set_any(
+    table: &mut toml::Table,
+    path: &str,
+    value: Option<&toml::Value>,
+) -> Result<(), ExperimentError> {
+    let parts: Vec<&str> = path.split('.').collect();
+    if parts.iter().any(|p| p.is_empty()) {
+        return Err(error(path, "is not a field path (an empty part)"));
+    }
+    let mut current = table;
+    let mut i = 0;
+    while i + 1 < parts.len() {
+        let key = parts[i];
+        let entry = current.entry(key.to_string());
+        let node = entry.or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        current = match node {
+            toml::Value::Table(t) => t,
+            toml::Value::Array(items) if LISTS.contains(&key) => {
+                let selector = parts[i + 1];
+                let position = match selector.parse::<usize>() {
+                    Ok(n) => (n < items.len()).then_some(n),
+                    Err(_) => items.iter().position(|item| {
+                        item.get("name").and_then(|n| n.as_str()) == Some(selector)
+                    }),
+                };
+                let Some(position) = position else {
+                    return Err(error(
+                        path,
+                        format!("no {key} is numbered or named \"{selector}\""),
+                    ));
+                };
+                i += 1;
+                if i + 1 >= parts.len() {
+                    return Err(error(path, format!("names a whole {key}, not a field")));
+                }
+                match &mut items[position] {
+                    toml::Value::Table(t) => t,
+                    _ => return Err(error(path, format!("`{key}` is not a list of tables"))),
+                }
+            }
+            _ => return Err(error(path, format!("`{key}` is a value, not a section"))),
+        };
+        i += 1;
+    }
+    let last = parts[parts.len() - 1].to_string();
+    match value {
+        Some(v) => {
+            current.insert(last, v.clone());
+        }
+        None => {
+            current.remove(&last);
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -257,6 +387,70 @@ mod tests {
                 "{e}"
             );
         }
+    }
+
+    /// A value of the wrong type is refused in the file's terms, naming the field at fault
+    /// among several and what it takes; the file's own parse error says the same.
+    #[test]
+    fn a_wrong_type_says_what_the_field_takes() {
+        let file = ExperimentFile::parse(PAPER_EXPERIMENT).unwrap();
+        let four = toml::Value::Integer(4);
+        let half = toml::Value::Float(4.5);
+        let text = toml::Value::String("x".into());
+        for (path, value, wanted) in [
+            (
+                "link.leader_antennas",
+                &half,
+                "link.leader_antennas: must be a whole number ≥ 1, got 4.5",
+            ),
+            (
+                "runs",
+                &text,
+                "runs: must be a whole number from 1 to 1000000, got \"x\"",
+            ),
+            (
+                "trajectory.realization",
+                &half,
+                "trajectory.realization: must be a whole number ≥ 0, got 4.5",
+            ),
+            (
+                "scenario.horizon",
+                &text,
+                "scenario.horizon: must be a number, got \"x\"",
+            ),
+            (
+                "sweep.0.snr_db",
+                &text,
+                "sweep.0.snr_db: must be a number or a list of numbers, got \"x\"",
+            ),
+            (
+                "scheme.1.interval",
+                &toml::Value::Array(vec![four.clone()]),
+                "scheme.1.interval: must be a number of slots or the name of a scheme, got [4]",
+            ),
+        ] {
+            let e = with_any_values(&file, &[("runs", Some(&four)), (path, Some(value))])
+                .unwrap_err()
+                .to_string();
+            assert_eq!(e, wanted);
+        }
+        let vary = with_values(&file, &[("link.follower_antennas", &half)]).unwrap_err();
+        assert_eq!(
+            vary.to_string(),
+            "link.follower_antennas: must be a whole number ≥ 1, got 4.5"
+        );
+        let text = PAPER_EXPERIMENT.replace("leader_antennas = 8", "leader_antennas = 4.5");
+        let parsed = ExperimentFile::parse(&text).unwrap_err().to_string();
+        assert!(
+            parsed.ends_with("\nmust be a whole number ≥ 1, got 4.5"),
+            "{parsed}"
+        );
+        // Words that are the file's already are left as they are.
+        let typo = with_any_values(&file, &[("link.leader_antenas", Some(&four))]).unwrap_err();
+        assert!(
+            typo.to_string().contains("unknown field `leader_antenas`"),
+            "{typo}"
+        );
     }
 
     #[test]
