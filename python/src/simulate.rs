@@ -5,7 +5,9 @@
 use crate::callables::{Failure, PyPrecoder, PyTrigger};
 use crate::errors::{Origin, add_note, run_error, simulation_error, value_error};
 use crate::experiment::{Experiment, paper};
-use eventmimo::experiments::{FailedRealization, Matching, Point, Replay, resolve_scheme};
+use eventmimo::experiments::{
+    FailedRealization, Matching, Point, Replay, TracedRun, resolve_scheme, run_traced,
+};
 use eventmimo::precoding::Precoder;
 use eventmimo::simulation::{
     RealizationSeed, RunMetrics, RunResult, Scheme, SimError, SlotRecord, simulate_custom,
@@ -79,7 +81,11 @@ impl Realization {
     /// `leader`, `follower` and `estimate` (slots × 8, the paper's state order; the estimate
     /// is x̂_{k|k}), `expected_lyapunov` (E[L_k] the trigger saw), `expected_drift` (exact
     /// E[ΔL_k]), `transmitted` and `lost` (bool), `transmit_power` (‖F x_L‖², 0 without a
-    /// transmission), `input_power` (‖u_F‖²) and `lyapunov` (eᵀPe).
+    /// transmission), `input_power` (‖u_F‖²) and `lyapunov` (eᵀPe). In a formation of
+    /// several followers (SPEC 12), `follower`, `estimate` and `expected_drift` are the first
+    /// follower's, `expected_lyapunov` the neediest's, `lyapunov` and `input_power` the means
+    /// over the followers, and `followers` (followers × slots × 8) holds every follower's
+    /// state.
     #[getter]
     fn trace<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyDict>> {
         self.trace.as_ref().map(|t| t.bind(py).clone())
@@ -101,7 +107,11 @@ impl Realization {
     }
 }
 
-fn trace_dict<'py>(py: Python<'py>, records: &[SlotRecord]) -> PyResult<Bound<'py, PyDict>> {
+fn trace_dict<'py>(
+    py: Python<'py>,
+    records: &[SlotRecord],
+    followers: &[Vec<eventmimo::plant::StateVector>],
+) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     let num = |f: fn(&SlotRecord) -> f64| PyArray1::from_vec(py, records.iter().map(f).collect());
     let flag = |f: fn(&SlotRecord) -> bool| PyArray1::from_vec(py, records.iter().map(f).collect());
@@ -126,6 +136,14 @@ fn trace_dict<'py>(py: Python<'py>, records: &[SlotRecord]) -> PyResult<Bound<'p
     d.set_item("transmit_power", num(|r| r.transmit_power))?;
     d.set_item("input_power", num(|r| r.input_power))?;
     d.set_item("lyapunov", num(|r| r.lyapunov))?;
+    if !followers.is_empty() {
+        let slots = followers[0].len();
+        let states =
+            numpy::ndarray::Array3::from_shape_fn((followers.len(), slots, 8), |(f, k, i)| {
+                followers[f][k][i]
+            });
+        d.set_item("followers", numpy::PyArray3::from_owned_array(py, states))?;
+    }
     Ok(d)
 }
 
@@ -140,18 +158,20 @@ fn periodic_interval(scheme: &Scheme) -> Option<f64> {
 /// `l_max`, on the stream key `(seed, point_key, realization)` (`seed` defaults to the
 /// experiment's), as `eventmimo simulate` does: a matched scheme takes its reference's
 /// interval in this realization, or calibrates its threshold to it, unless `interval` or
-/// `threshold` is given (`sweep` applies a sweep's `match_interval`). Returns a Realization
-/// with its metrics and, with `trace=True`, per-slot arrays.
+/// `threshold` is given (`sweep` applies a sweep's `match_interval`). A formation's schemes
+/// (SPEC 12) run as they do in its sweeps. Returns a Realization with its metrics and, with
+/// `trace=True`, per-slot arrays.
 ///
 /// `precoder=f` replaces the scheme's precoder by a Python callable
 /// `f(H, Sigma, noise_variance, power) -> F`, called on each transmission: H complex
 /// (N_F, N_L), Sigma (8, 8) the prior covariance, noise_variance σ² per real dimension,
 /// power = P_max/q, and F complex (N_L, 8) with tr(FᴴF) ≤ power. `trigger=g` replaces the
 /// scheme's trigger by `g(expected_lyapunov, expected_drift, slot) -> bool`. The scheme's
-/// other half, its interval or threshold, and every random stream stay as they are. An F of
-/// the wrong shape, not finite or over the budget, or a trigger that does not return a bool,
-/// raises ValueError naming the rule and the slot; an exception of the callable propagates
-/// with a note of the slot.
+/// other half, its interval or threshold, and every random stream stay as they are. Either
+/// serves one follower of the paper's link: with a formation of several followers it is a
+/// ValueError. An F of the wrong shape, not finite or over the budget, or a trigger that
+/// does not return a bool, raises ValueError naming the rule and the slot; an exception of
+/// the callable propagates with a note of the slot.
 #[pyfunction]
 #[pyo3(signature = (
     exp=None, scheme="proposed", snr_db=10.0, l_max=1.0, seed=None, realization=0, trace=true,
@@ -228,10 +248,18 @@ pub fn simulate<'py>(
         )));
     }
     for (name, f) in [("precoder", &precoder), ("trigger", &trigger)] {
-        if let Some(f) = f
-            && !f.is_callable()
-        {
+        let Some(f) = f else { continue };
+        if !f.is_callable() {
             return Err(value_error(format!("{name}: must be a callable")));
+        }
+        if let Some(formation) = config.formation.as_ref().filter(|f| !f.is_single()) {
+            return Err(value_error(format!(
+                "{name}: the experiment flies a formation of {} follower{}, which only the \
+                 built-in schemes serve (leave out precoder and trigger); a {name} of one's \
+                 own serves one follower of the paper's link (formation.count = 1, no noise_db)",
+                formation.len(),
+                if formation.len() == 1 { "" } else { "s" }
+            )));
         }
     }
     let key = RealizationSeed {
@@ -246,6 +274,34 @@ pub fn simulate<'py>(
     };
     let toml = exp.map_or_else(|| paper().toml(), Experiment::toml);
     let origin = exp.map_or(Origin::Paper, |e| e.origin.clone());
+    if precoder.is_none() && trigger.is_none() {
+        // The scheme as it is: what `eventmimo simulate` runs, a formation's schemes included.
+        let runs = py
+            .detach(|| run_traced(&experiment, &point, key, sweep_index, &replay))
+            .map_err(|e| run_error(py, &e, &origin, &toml))?;
+        let TracedRun {
+            metrics,
+            trace: traced,
+            scheme: resolved,
+        } = runs
+            .into_iter()
+            .nth(index)
+            .flatten()
+            .expect("the scheme asked for runs");
+        let trace = trace
+            .then(|| trace_dict(py, &traced.records, &traced.followers).map(Bound::unbind))
+            .transpose()?;
+        return Ok(Realization {
+            scheme: scheme.to_string(),
+            seed: key.seed,
+            point_key,
+            realization,
+            metrics,
+            interval: periodic_interval(&resolved),
+            threshold: resolved.trigger.l_max().filter(|&l| l != l_max),
+            trace,
+        });
+    }
     // The scheme as it runs here: its match resolved in this realization (the references
     // run untraced; nothing else does).
     let resolved = py
@@ -283,13 +339,7 @@ pub fn simulate<'py>(
         (Some(p), Some(t)) => run(&config, p, t, key, trace),
         (Some(p), None) => run(&config, p, &mut scheme_trigger, key, trace),
         (None, Some(t)) => run(&config, &mut scheme_precoder, t, key, trace),
-        (None, None) => run(
-            &config,
-            &mut scheme_precoder,
-            &mut scheme_trigger,
-            key,
-            trace,
-        ),
+        (None, None) => unreachable!("without a callable the scheme ran as it is, above"),
     });
     let result = match outcome {
         Ok(run) => run,
@@ -330,7 +380,7 @@ pub fn simulate<'py>(
     let trace = result
         .trace
         .as_deref()
-        .map(|r| trace_dict(py, r).map(Bound::unbind))
+        .map(|r| trace_dict(py, r, &[]).map(Bound::unbind))
         .transpose()?;
     Ok(Realization {
         scheme: scheme.to_string(),
