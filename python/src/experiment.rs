@@ -4,7 +4,7 @@
 
 use crate::errors::{Origin, run_error, value_error};
 use crate::results::{Results, Summary};
-use crate::values::field_value;
+use crate::values::{field_value, whole_numbers};
 use eventmimo::experiments::{self as core, NoStore, Progress, RunFailure};
 use eventmimo::simulation::{Cancel, SimError};
 use pyo3::prelude::*;
@@ -78,6 +78,16 @@ impl Experiment {
         file.runs = runs;
         file.resolve().map(Arc::new).map_err(message)
     }
+
+    /// The fields of `pairs` set, validated.
+    fn set(
+        &self,
+        pairs: &[(String, Option<toml::Value>)],
+    ) -> Result<core::Experiment, core::ExperimentError> {
+        let borrowed: Vec<(&str, Option<toml::Value>)> =
+            pairs.iter().map(|(p, v)| (p.as_str(), v.clone())).collect();
+        self.inner.with_values(&borrowed)
+    }
 }
 
 #[pymethods]
@@ -110,8 +120,9 @@ impl Experiment {
     /// `runs`), any field of a section (`model`, `link`, `channel`, `scenario`,
     /// `formation`, `trajectory`), or one of a scheme, sweep, figure or comparison selected by index or
     /// name (`"sweep.snr_sweep.snr_db": [0.0, 10.0]`, `"scheme.1.precoder"`); `None` resets a
-    /// field to its default. Validated exactly as in a file: raises ValueError naming the
-    /// field for an unknown field or a value out of range.
+    /// field to its default. A count may be given as a float that is a whole number (`4.0`,
+    /// as NumPy holds it). Validated exactly as in a file: raises ValueError naming the field
+    /// and what it takes for an unknown field, a value of the wrong type or one out of range.
     fn with_values(&self, values: &Bound<'_, PyDict>) -> PyResult<Self> {
         let mut pairs = Vec::with_capacity(values.len());
         for (key, value) in values.iter() {
@@ -121,10 +132,36 @@ impl Experiment {
             let value = field_value(&path, &value)?;
             pairs.push((path, value));
         }
-        let borrowed: Vec<(&str, Option<toml::Value>)> =
-            pairs.iter().map(|(p, v)| (p.as_str(), v.clone())).collect();
-        self.inner
-            .with_values(&borrowed)
+        let refused = match self.set(&pairs) {
+            Ok(e) => return Ok(Self::new(e, Origin::Text)),
+            Err(e) => e,
+        };
+        // A count given as a float that is a whole number is that count: a value refused as
+        // given, and not so (or not for the same reason) as whole numbers, is taken as whole
+        // numbers. A float field keeps the floats it was given, as the file would.
+        let mut changed = false;
+        for (path, value) in &mut pairs {
+            let Some(given) = value.clone() else {
+                continue;
+            };
+            let Some(whole) = whole_numbers(&given) else {
+                continue;
+            };
+            let alone = |v: toml::Value| {
+                self.set(&[(path.clone(), Some(v))])
+                    .map(|_| ())
+                    .map_err(|e| e.to_string())
+            };
+            let as_given = alone(given);
+            if as_given.is_err() && alone(whole.clone()) != as_given {
+                *value = Some(whole);
+                changed = true;
+            }
+        }
+        if !changed {
+            return Err(message(refused));
+        }
+        self.set(&pairs)
             .map(|e| Self::new(e, Origin::Text))
             .map_err(message)
     }

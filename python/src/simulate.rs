@@ -10,7 +10,8 @@ use eventmimo::experiments::{
 };
 use eventmimo::precoding::Precoder;
 use eventmimo::simulation::{
-    RealizationSeed, RunMetrics, RunResult, Scheme, SimError, SlotRecord, simulate_custom,
+    ConfigError, RealizationSeed, RunMetrics, RunResult, Scheme, SimError, SlotRecord,
+    simulate_custom,
 };
 use eventmimo::trigger::Trigger;
 use nalgebra::{Dyn, U8};
@@ -160,7 +161,8 @@ fn periodic_interval(scheme: &Scheme) -> Option<f64> {
 /// interval in this realization, or calibrates its threshold to it, unless `interval` or
 /// `threshold` is given (`sweep` applies a sweep's `match_interval`). A formation's schemes
 /// (SPEC 12) run as they do in its sweeps. Returns a Realization with its metrics and, with
-/// `trace=True`, per-slot arrays.
+/// `trace=True`, per-slot arrays. Raises ValueError naming the argument that is out of
+/// range.
 ///
 /// `precoder=f` replaces the scheme's precoder by a Python callable
 /// `f(H, Sigma, noise_variance, power) -> F`, called on each transmission: H complex
@@ -210,9 +212,14 @@ pub fn simulate<'py>(
         })?;
     let point = Point::new(snr_db, l_max);
     let config = experiment.config(&point);
-    config
-        .validate()
-        .map_err(|e| value_error(format!("snr_db: {e}")))?;
+    config.validate().map_err(|e| match e {
+        // The argument is the link's SNR: named once, as the argument.
+        ConfigError::Link {
+            field: "snr_db",
+            message,
+        } => value_error(format!("snr_db: {message}, got {snr_db}")),
+        other => value_error(other.to_string()),
+    })?;
     for (name, value, low) in [
         ("l_max", Some(l_max), 0.0),
         ("interval", interval, 1.0),

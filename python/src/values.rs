@@ -1,6 +1,7 @@
 //! Python values as TOML values, for `Experiment.with_values` (SPEC 14): each field is then
 //! set and checked by the core exactly as the file's would be, so `{"link.leader_antennas":
-//! 4.5}` is the same error as `leader_antennas = 4.5` in the file.
+//! 4.5}` is the same error as `leader_antennas = 4.5` in the file. One conversion is
+//! Python's own: [`whole_numbers`] reads `4.0` as the count 4.
 
 use crate::errors::value_error;
 use pyo3::prelude::*;
@@ -18,6 +19,42 @@ pub fn field_value(field: &str, value: &Bound<'_, PyAny>) -> PyResult<Option<tom
         return Ok(None);
     }
     to_toml(field, value, 0).map(Some)
+}
+
+/// `value` with every float that is a whole number (`4.0`, as NumPy's float arrays hold
+/// counts) as that integer, or `None` when it holds no such float.
+pub fn whole_numbers(value: &toml::Value) -> Option<toml::Value> {
+    // 2⁶³: the first float beyond a TOML integer.
+    const BEYOND: f64 = 9_223_372_036_854_775_808.0;
+    match value {
+        toml::Value::Float(x) if x.fract() == 0.0 && x.abs() < BEYOND => {
+            Some(toml::Value::Integer(*x as i64))
+        }
+        toml::Value::Array(items) => {
+            let converted: Vec<Option<toml::Value>> = items.iter().map(whole_numbers).collect();
+            converted.iter().any(Option::is_some).then(|| {
+                let items = items.iter().zip(converted);
+                toml::Value::Array(
+                    items
+                        .map(|(old, new)| new.unwrap_or_else(|| old.clone()))
+                        .collect(),
+                )
+            })
+        }
+        toml::Value::Table(table) => {
+            let mut changed = false;
+            let table = table
+                .iter()
+                .map(|(k, v)| {
+                    let new = whole_numbers(v);
+                    changed |= new.is_some();
+                    (k.clone(), new.unwrap_or_else(|| v.clone()))
+                })
+                .collect();
+            changed.then_some(toml::Value::Table(table))
+        }
+        _ => None,
+    }
 }
 
 fn to_toml(field: &str, value: &Bound<'_, PyAny>, depth: usize) -> PyResult<toml::Value> {

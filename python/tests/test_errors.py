@@ -4,6 +4,7 @@ cannot be read names its path; and a run's bounds, warnings and loss column as t
 
 import subprocess
 
+import numpy as np
 import pytest
 
 import eventmimo
@@ -56,3 +57,86 @@ def test_a_precoder_or_trigger_of_ones_own_for_a_formation_is_refused_naming_it(
     single = exp.with_values({"formation.count": 1})
     own = eventmimo.simulate(single, scheme="neediest", trigger=lambda lyapunov, drift, slot: slot % 5 == 0)
     assert own.metrics["transmissions"] == 100
+
+
+# Point 14: a value of the wrong type says what the field takes, in the file's words.
+
+
+@pytest.mark.parametrize(
+    "values, message",
+    [
+        ({"link.leader_antennas": 4.5}, "link.leader_antennas: must be a whole number ≥ 1, got 4.5"),
+        ({"link.leader_antennas": -4}, "link.leader_antennas: must be a whole number ≥ 1, got -4"),
+        ({"link.follower_antennas": "8"}, 'link.follower_antennas: must be a whole number ≥ 1, got "8"'),
+        ({"runs": 2.5}, "runs: must be a whole number from 1 to 1000000, got 2.5"),
+        ({"trajectory.realization": -1}, "trajectory.realization: must be a whole number ≥ 0, got -1"),
+        ({"channel.csi_delay": 1.5}, "channel.csi_delay: must be a whole number of slots ≥ 0, got 1.5"),
+        ({"sweep.0.snr_db": "x"}, 'sweep.0.snr_db: must be a number or a list of numbers, got "x"'),
+        ({"sweep.snr_sweep.l_max": [1, "x"]}, 'sweep.snr_sweep.l_max: must be a number or a list of numbers, got [1, "x"]'),
+        ({"scheme.baseline.interval": [1]}, "scheme.baseline.interval: must be a number of slots or the name of a scheme, got [1]"),
+        ({"scenario.horizon": True}, "scenario.horizon: must be a number, got true"),
+        ({"scenario.horizon": "long"}, 'scenario.horizon: must be a number, got "long"'),
+        ({"model.leader_noise": "a"}, 'model.leader_noise: must be a number (a multiple of the identity), a list of numbers (a diagonal) or a list of rows, got "a"'),
+        ({"name": 3}, "name: must be a string, got 3"),
+        # With several values, the one at fault is named, not all of them.
+        ({"runs": 4, "link.leader_antennas": 4.5, "scenario.horizon": 5.0}, "link.leader_antennas: must be a whole number ≥ 1, got 4.5"),
+    ],
+)
+def test_a_wrong_value_says_what_the_field_takes(values, message):
+    with pytest.raises(ValueError) as caught:
+        eventmimo.paper().with_values(values)
+    text = str(caught.value)
+    assert text == message
+    for serde in ["expected usize", "expected u64", "expected f64", "untagged enum", "invalid type"]:
+        assert serde not in text
+
+
+def test_a_count_given_as_an_integral_float_is_that_whole_number():
+    exp = eventmimo.paper().with_values(
+        {"link.leader_antennas": 4.0, "runs": np.float64(3.0), "trajectory.realization": 2.0, "seed": 7.0}
+    )
+    assert (exp.runs, exp.seed) == (3, 7)
+    assert "leader_antennas = 4\n" in exp.to_toml() and "realization = 2\n" in exp.to_toml()
+    # A float field given a float keeps it as written.
+    assert "horizon = 5.0\n" in exp.with_values({"scenario.horizon": 5.0, "runs": 4.0}).to_toml()
+    # Read as a whole number, a value may still be out of range: that is the error then.
+    with pytest.raises(ValueError, match=r"^trajectory\.realization: must be smaller than runs$"):
+        exp.with_values({"runs": 2.0})
+    # A count varied by a sweep, from NumPy's floats.
+    formation = Experiment.from_file(FORMATION).with_values(
+        {
+            "sweep.followers.vary": [
+                {"field": "formation.count", "values": np.array([1.0, 2.0]), "name": "followers"}
+            ],
+            "formation.count": 2.0,
+        }
+    )
+    assert "values = [1, 2]" in formation.to_toml() and "count = 2\n" in formation.to_toml()
+    with pytest.raises(ValueError, match=r"^link\.leader_antennas: must be a whole number ≥ 1, got 4\.5$"):
+        eventmimo.paper().with_values({"link.leader_antennas": 4.5, "runs": 3.0})
+    with pytest.raises(ValueError, match=r"^link\.leader_antennas: must be between 1 and"):
+        eventmimo.paper().with_values({"link.leader_antennas": 0.0})
+
+
+def test_a_files_wrong_value_says_what_the_field_takes_in_the_cli_and_python(cli, tmp_path):
+    paper = (ROOT / "experiments" / "paper.toml").read_text()
+    for old, new, said in [
+        ("leader_antennas = 8", "leader_antennas = 4.5", "must be a whole number ≥ 1, got 4.5"),
+        ("runs = 50", "runs = -3", "must be a whole number from 1 to 1000000, got -3"),
+        ("snr_db = 15.0", 'snr_db = "high"', 'must be a number or a list of numbers'),
+    ]:
+        assert old in paper
+        bad = tmp_path / "bad.toml"
+        bad.write_text(paper.replace(old, new, 1))
+        checked = subprocess.run([cli, "check", bad], capture_output=True, text=True)
+        assert checked.returncode == 2 and said in checked.stderr, checked.stderr
+        with pytest.raises(ValueError) as caught:
+            Experiment.from_file(bad)
+        assert said in str(caught.value) and str(caught.value) in checked.stderr
+        assert "expected usize" not in checked.stderr and "untagged" not in checked.stderr
+
+
+def test_simulate_names_snr_db_once():
+    with pytest.raises(ValueError) as caught:
+        eventmimo.simulate(snr_db=float("nan"))
+    assert str(caught.value) == "snr_db: must be a finite number, got NaN"
