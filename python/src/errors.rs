@@ -1,9 +1,9 @@
 //! The exceptions of the package: bad input is a `ValueError` with the CLI's message (which
-//! names the field); a realization that failed during a run is a `SimulationError` that
-//! carries its replay key, as the CLI's message does.
+//! names the field or argument); a realization that failed during a run is a
+//! `SimulationError` that carries its replay key, as the CLI's message does.
 
 use eventmimo::experiments::{FailedRealization, RunError};
-use pyo3::exceptions::{PyException, PyValueError};
+use pyo3::exceptions::{PyException, PyOverflowError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 
 pyo3::create_exception!(
@@ -17,6 +17,59 @@ pyo3::create_exception!(
      simulate` command that reruns it (with `--experiment` naming the file it came from, or \
      EXPERIMENT.toml: write `experiment_toml` there)."
 );
+
+/// The range of a seed, a point key and a realization index, as every interface takes it.
+pub const UNSIGNED: &str = "a whole number from 0 to 2⁶⁴ − 1";
+
+/// A whole-number argument as Python gave it, for the function to check where it knows the
+/// argument's name: pyo3's own conversion raises `OverflowError: can't convert negative int
+/// to unsigned` for `seed=-1`, naming nothing.
+pub struct Whole(Result<u64, Refused>);
+
+enum Refused {
+    /// An int out of 0 … 2⁶⁴ − 1, as Python prints it.
+    Range(String),
+    /// Not an int: why not.
+    Type(String),
+}
+
+impl Whole {
+    /// 0, as a default.
+    pub const ZERO: Whole = Whole(Ok(0));
+
+    /// The value, or a `ValueError` naming `name` and saying it must be `range` (`TypeError`
+    /// for a value that is not an int).
+    pub fn get(self, name: &str, range: impl FnOnce() -> String) -> PyResult<u64> {
+        match self.0 {
+            Ok(v) => Ok(v),
+            Err(Refused::Range(given)) => Err(value_error(format!(
+                "{name}: must be {}, got {given}",
+                range()
+            ))),
+            Err(Refused::Type(why)) => Err(PyTypeError::new_err(format!("{name}: {why}"))),
+        }
+    }
+
+    /// The value in 0 … 2⁶⁴ − 1, or a `ValueError` naming `name`.
+    pub fn unsigned(self, name: &str) -> PyResult<u64> {
+        self.get(name, || UNSIGNED.into())
+    }
+}
+
+impl<'a, 'py> FromPyObject<'a, 'py> for Whole {
+    type Error = PyErr;
+
+    fn extract(value: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        let py = value.py();
+        Ok(Whole(value.extract::<u64>().map_err(|e| {
+            if e.is_instance_of::<PyOverflowError>(py) {
+                Refused::Range(value.str().map_or_else(|_| "?".into(), |s| s.to_string()))
+            } else {
+                Refused::Type(e.value(py).to_string())
+            }
+        })))
+    }
+}
 
 /// Where an experiment came from, for the replay command of its failures.
 #[derive(Debug, Clone, PartialEq)]

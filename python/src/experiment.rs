@@ -2,7 +2,7 @@
 //! text or a file, with any field set from Python; and its run, which releases the GIL while
 //! Rust computes and stops cleanly on Ctrl-C (SPEC 14).
 
-use crate::errors::{Origin, run_error, value_error};
+use crate::errors::{Origin, Whole, run_error, value_error};
 use crate::results::{Results, Summary};
 use crate::values::{field_value, whole_numbers};
 use eventmimo::experiments::{self as core, NoStore, Progress, RunFailure};
@@ -70,13 +70,22 @@ impl Progress for Control {
 
 impl Experiment {
     /// The experiment with `runs` realizations per point, validated.
-    fn with_runs(&self, runs: Option<u64>) -> PyResult<Arc<core::Experiment>> {
+    fn with_runs(&self, runs: Option<Whole>) -> PyResult<Arc<core::Experiment>> {
         let Some(runs) = runs else {
             return Ok(self.inner.clone());
         };
+        let runs = runs.get("runs", || {
+            // The core's range, as it words it for a count it refuses.
+            let refused = self.with_file_runs(0).err().map(|e| e.to_string());
+            bound(refused.as_deref().and_then(|m| m.strip_prefix("runs: ")))
+        })?;
+        self.with_file_runs(runs).map_err(message)
+    }
+
+    fn with_file_runs(&self, runs: u64) -> Result<Arc<core::Experiment>, core::ExperimentError> {
         let mut file = self.inner.file().clone();
         file.runs = runs;
-        file.resolve().map(Arc::new).map_err(message)
+        file.resolve().map(Arc::new)
     }
 
     /// The fields of `pairs` set, validated.
@@ -88,6 +97,16 @@ impl Experiment {
             pairs.iter().map(|(p, v)| (p.as_str(), v.clone())).collect();
         self.inner.with_values(&borrowed)
     }
+}
+
+/// What a range message of the core (`must be between 1 and 1000000, got 0`) says a value
+/// must be, without the value it was given.
+fn bound(message: Option<&str>) -> String {
+    let message = message.unwrap_or("must be in range");
+    let range = message
+        .rsplit_once(", got ")
+        .map_or(message, |(range, _)| range);
+    range.strip_prefix("must be ").unwrap_or(range).to_string()
 }
 
 #[pymethods]
@@ -121,8 +140,9 @@ impl Experiment {
     /// `formation`, `trajectory`), or one of a scheme, sweep, figure or comparison selected by index or
     /// name (`"sweep.snr_sweep.snr_db": [0.0, 10.0]`, `"scheme.1.precoder"`); `None` resets a
     /// field to its default. A count may be given as a float that is a whole number (`4.0`,
-    /// as NumPy holds it). Validated exactly as in a file: raises ValueError naming the field
-    /// and what it takes for an unknown field, a value of the wrong type or one out of range.
+    /// as NumPy holds it); the seed takes 0 … 2⁶⁴ − 1. Validated exactly as in a file: raises
+    /// ValueError naming the field and what it takes for an unknown field, a value of the
+    /// wrong type or one out of range.
     fn with_values(&self, values: &Bound<'_, PyDict>) -> PyResult<Self> {
         let mut pairs = Vec::with_capacity(values.len());
         for (key, value) in values.iter() {
@@ -171,25 +191,28 @@ impl Experiment {
     /// on the thread count. The GIL is released while Rust computes; Ctrl-C stops the run
     /// within a fraction of a second with KeyboardInterrupt. `progress=True` prints the
     /// realizations done to stderr; a callable is called as `progress(done, total)`.
-    /// Raises SimulationError when a realization fails.
+    /// `threads` is at most 4 per core this process may use (and 1024), as `--threads`.
+    /// Raises ValueError naming `runs` or `threads` out of range, before anything runs, and
+    /// SimulationError when a realization fails.
     #[pyo3(signature = (runs=None, threads=None, progress=None))]
     fn run(
         &self,
         py: Python<'_>,
-        runs: Option<u64>,
-        threads: Option<usize>,
+        runs: Option<Whole>,
+        threads: Option<Whole>,
         progress: Option<Bound<'_, PyAny>>,
     ) -> PyResult<Results> {
         let experiment = self.with_runs(runs)?;
-        let threads = match threads {
-            Some(0) => return Err(value_error("threads: must be at least 1")),
-            Some(n) => n,
-            None => std::thread::available_parallelism().map_or(1, |n| n.get()),
-        };
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .map_err(|e| value_error(format!("threads: cannot start {threads}: {e}")))?;
+        let requested = threads
+            .map(|t| {
+                t.get("threads", || {
+                    bound(core::worker_threads(Some(0)).err().as_deref())
+                })
+            })
+            .transpose()?;
+        let threads =
+            core::worker_threads(requested.map(|n| usize::try_from(n).unwrap_or(usize::MAX)))
+                .map_err(|e| value_error(format!("threads: {e}")))?;
         let points: u64 = experiment
             .sweeps
             .iter()
@@ -221,6 +244,11 @@ impl Experiment {
             }
         };
         let printing = matches!(report, Some((true, _)));
+        // Every argument is checked: the threads start.
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| value_error(format!("threads: cannot start {threads}: {e}")))?;
 
         let cancel = Arc::new(AtomicBool::new(false));
         let done = Arc::new(AtomicU64::new(0));

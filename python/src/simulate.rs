@@ -3,7 +3,7 @@
 //! place of the scheme's own (SPEC 14).
 
 use crate::callables::{Failure, PyPrecoder, PyTrigger};
-use crate::errors::{Origin, add_note, run_error, simulation_error, value_error};
+use crate::errors::{Origin, Whole, add_note, run_error, simulation_error, value_error};
 use crate::experiment::{Experiment, paper};
 use eventmimo::experiments::{
     FailedRealization, Matching, Point, Replay, TracedRun, resolve_scheme, run_traced,
@@ -157,12 +157,12 @@ fn periodic_interval(scheme: &Scheme) -> Option<f64> {
 
 /// Runs one realization of scheme `scheme` of `exp` (default: the paper's) at `snr_db` and
 /// `l_max`, on the stream key `(seed, point_key, realization)` (`seed` defaults to the
-/// experiment's), as `eventmimo simulate` does: a matched scheme takes its reference's
-/// interval in this realization, or calibrates its threshold to it, unless `interval` or
-/// `threshold` is given (`sweep` applies a sweep's `match_interval`). A formation's schemes
-/// (SPEC 12) run as they do in its sweeps. Returns a Realization with its metrics and, with
-/// `trace=True`, per-slot arrays. Raises ValueError naming the argument that is out of
-/// range.
+/// experiment's; each of the three is a whole number from 0 to 2⁶⁴ − 1), as `eventmimo
+/// simulate` does: a matched scheme takes its reference's interval in this realization, or
+/// calibrates its threshold to it, unless `interval` or `threshold` is given (`sweep`
+/// applies a sweep's `match_interval`). A formation's schemes (SPEC 12) run as they do in
+/// its sweeps. Returns a Realization with its metrics and, with `trace=True`, per-slot
+/// arrays. Raises ValueError naming the argument that is out of range.
 ///
 /// `precoder=f` replaces the scheme's precoder by a Python callable
 /// `f(H, Sigma, noise_variance, power) -> F`, called on each transmission: H complex
@@ -175,10 +175,17 @@ fn periodic_interval(scheme: &Scheme) -> Option<f64> {
 /// does not return a bool, raises ValueError naming the rule and the slot; an exception of
 /// the callable propagates with a note of the slot.
 #[pyfunction]
-#[pyo3(signature = (
-    exp=None, scheme="proposed", snr_db=10.0, l_max=1.0, seed=None, realization=0, trace=true,
-    precoder=None, trigger=None, point_key=0, interval=None, threshold=None, sweep=None
-))]
+#[pyo3(
+    signature = (
+        exp=None, scheme="proposed", snr_db=10.0, l_max=1.0, seed=None,
+        realization=Whole::ZERO, trace=true, precoder=None, trigger=None,
+        point_key=Whole::ZERO, interval=None, threshold=None, sweep=None
+    ),
+    // As the signature above: its `Whole::ZERO` is the int 0.
+    text_signature = "(exp=None, scheme='proposed', snr_db=10.0, l_max=1.0, seed=None, \
+                      realization=0, trace=True, precoder=None, trigger=None, point_key=0, \
+                      interval=None, threshold=None, sweep=None)"
+)]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate<'py>(
     py: Python<'py>,
@@ -186,12 +193,12 @@ pub fn simulate<'py>(
     scheme: &str,
     snr_db: f64,
     l_max: f64,
-    seed: Option<u64>,
-    realization: u64,
+    seed: Option<Whole>,
+    realization: Whole,
     trace: bool,
     precoder: Option<Bound<'py, PyAny>>,
     trigger: Option<Bound<'py, PyAny>>,
-    point_key: u64,
+    point_key: Whole,
     interval: Option<f64>,
     threshold: Option<f64>,
     sweep: Option<&str>,
@@ -199,6 +206,9 @@ pub fn simulate<'py>(
     let experiment = exp.cloned().unwrap_or_else(paper).inner;
     let exp = exp.cloned();
     let exp = exp.as_ref();
+    let seed = seed.map(|s| s.unsigned("seed")).transpose()?;
+    let realization = realization.unsigned("realization")?;
+    let point_key = point_key.unsigned("point_key")?;
     let index = experiment
         .schemes
         .iter()

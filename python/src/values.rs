@@ -1,9 +1,10 @@
 //! Python values as TOML values, for `Experiment.with_values` (SPEC 14): each field is then
 //! set and checked by the core exactly as the file's would be, so `{"link.leader_antennas":
-//! 4.5}` is the same error as `leader_antennas = 4.5` in the file. One conversion is
-//! Python's own: [`whole_numbers`] reads `4.0` as the count 4.
+//! 4.5}` is the same error as `leader_antennas = 4.5` in the file. Two conversions are
+//! Python's own: a seed above 2⁶³ − 1, which no TOML integer holds, goes as its digits
+//! (which the core takes for `seed`), and [`whole_numbers`] reads `4.0` as the count 4.
 
-use crate::errors::value_error;
+use crate::errors::{UNSIGNED, value_error};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
@@ -13,10 +14,20 @@ const MAX_DEPTH: usize = 8;
 
 /// `value` as TOML, or `None` for Python's `None` (the field takes its default): bool, int,
 /// float, str, a list or tuple (or NumPy array) of them, or a dict; anything else is a
-/// `ValueError` naming `field`.
+/// `ValueError` naming `field`. The `seed` takes any int from 0 to 2⁶⁴ − 1.
 pub fn field_value(field: &str, value: &Bound<'_, PyAny>) -> PyResult<Option<toml::Value>> {
     if value.is_none() {
         return Ok(None);
+    }
+    if field == "seed" && value.is_instance_of::<PyInt>() && !value.is_instance_of::<PyBool>() {
+        let seed: u64 = value
+            .extract()
+            .map_err(|_| value_error(format!("seed: must be {UNSIGNED}, got {value}")))?;
+        // The core reads a seed beyond a TOML integer's range from its decimal digits.
+        return Ok(Some(i64::try_from(seed).map_or_else(
+            |_| toml::Value::String(seed.to_string()),
+            toml::Value::Integer,
+        )));
     }
     to_toml(field, value, 0).map(Some)
 }
@@ -70,7 +81,11 @@ fn to_toml(field: &str, value: &Bound<'_, PyAny>, depth: usize) -> PyResult<toml
         return value
             .extract::<i64>()
             .map(toml::Value::Integer)
-            .map_err(|_| value_error(format!("{field}: the integer {value} is too large")));
+            .map_err(|_| {
+                value_error(format!(
+                    "{field}: the integer {value} is beyond a file's integers, −2⁶³ … 2⁶³ − 1"
+                ))
+            });
     }
     if value.is_instance_of::<PyFloat>() {
         return Ok(toml::Value::Float(value.extract()?));

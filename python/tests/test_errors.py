@@ -140,3 +140,52 @@ def test_simulate_names_snr_db_once():
     with pytest.raises(ValueError) as caught:
         eventmimo.simulate(snr_db=float("nan"))
     assert str(caught.value) == "snr_db: must be a finite number, got NaN"
+
+
+# Point 15: a negative or too large count is a ValueError naming the argument; seeds take
+# 0 … 2⁶⁴ − 1 everywhere.
+
+
+@pytest.mark.parametrize("name", ["seed", "realization", "point_key"])
+@pytest.mark.parametrize("value", [-1, 2**64])
+def test_simulate_names_an_argument_out_of_range(name, value):
+    with pytest.raises(ValueError, match=rf"^{name}: must be a whole number from 0 to 2⁶⁴ − 1, got {value}$"):
+        eventmimo.simulate(**{name: value}, trace=False)
+
+
+def test_simulate_names_an_argument_of_the_wrong_type():
+    with pytest.raises(TypeError, match=r"^realization: "):
+        eventmimo.simulate(realization=1.5, trace=False)
+
+
+def test_seeds_take_all_of_0_to_2_to_the_64_minus_1():
+    top = 2**64 - 1
+    assert eventmimo.simulate(seed=top, point_key=top, realization=top, trace=False).key == (top, top, top)
+    for seed in [0, 2**63 - 1, 2**63, top]:
+        exp = eventmimo.paper().with_values({"seed": seed})
+        assert exp.seed == seed
+        assert Experiment.from_toml(exp.to_toml()).seed == seed
+    big = eventmimo.paper().with_values({"seed": top})
+    assert eventmimo.simulate(big, trace=False).key == (top, 0, 0)
+    for bad in [-1, 2**64]:
+        with pytest.raises(ValueError, match=rf"^seed: must be a whole number from 0 to 2⁶⁴ − 1, got {bad}$"):
+            eventmimo.paper().with_values({"seed": bad})
+
+
+def test_run_names_runs_and_threads_out_of_range():
+    exp = quick(eventmimo.paper())
+    with pytest.raises(ValueError, match=r"^runs: must be between 1 and 1000000, got -1$"):
+        exp.run(runs=-1)
+    with pytest.raises(ValueError, match=r"^threads: must be between 1 and \d+ .*, got -1$"):
+        exp.run(runs=1, threads=-1)
+
+
+# The core's bound on threads, from Python.
+
+
+def test_threads_are_bounded_before_any_thread_starts():
+    exp = quick(eventmimo.paper())
+    for threads in [1025, 100_000]:
+        with pytest.raises(ValueError, match=rf"^threads: must be between 1 and \d+ .*, got {threads}$"):
+            exp.run(runs=1, threads=threads)
+
