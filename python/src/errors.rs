@@ -1,9 +1,10 @@
 //! The exceptions of the package: bad input is a `ValueError` with the CLI's message (which
-//! names the field or argument); a realization that failed during a run is a
-//! `SimulationError` that carries its replay key, as the CLI's message does.
+//! names the field or argument); a file that cannot be read an `OSError` naming it; a
+//! realization that failed during a run is a `SimulationError` that carries its replay key,
+//! as the CLI's message does.
 
-use eventmimo::experiments::{FailedRealization, RunError};
-use pyo3::exceptions::{PyException, PyOverflowError, PyTypeError, PyValueError};
+use eventmimo::experiments::{FailedRealization, ReadError, RunError};
+use pyo3::exceptions::{PyException, PyOSError, PyOverflowError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 
 pyo3::create_exception!(
@@ -68,6 +69,27 @@ impl<'a, 'py> FromPyObject<'a, 'py> for Whole {
                 Refused::Type(e.value(py).to_string())
             }
         })))
+    }
+}
+
+/// The exception of a file that cannot be read: an `OSError` of the errno's subclass
+/// (`FileNotFoundError`, `IsADirectoryError`, …) with `filename` set, or a `ValueError` for a
+/// file too large or not text. Each names the path.
+pub fn read_error(e: ReadError) -> PyErr {
+    match &e {
+        ReadError::Io { path, source } => match source.raw_os_error() {
+            // OSError(errno, strerror, filename) is the errno's subclass, as open() raises.
+            Some(errno) => {
+                let strerror = source.to_string();
+                let strerror = strerror
+                    .strip_suffix(&format!(" (os error {errno})"))
+                    .unwrap_or(&strerror)
+                    .to_string();
+                PyOSError::new_err((errno, strerror, path.as_os_str().to_owned()))
+            }
+            None => PyOSError::new_err(e.to_string()),
+        },
+        ReadError::TooLarge { .. } | ReadError::NotText { .. } => value_error(e.to_string()),
     }
 }
 

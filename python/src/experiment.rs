@@ -2,7 +2,7 @@
 //! text or a file, with any field set from Python; and its run, which releases the GIL while
 //! Rust computes and stops cleanly on Ctrl-C (SPEC 14).
 
-use crate::errors::{Origin, Whole, run_error, value_error};
+use crate::errors::{Origin, Whole, read_error, run_error, value_error};
 use crate::results::{Results, Summary};
 use crate::values::{field_value, whole_numbers};
 use eventmimo::experiments::{self as core, NoStore, Progress, RunFailure};
@@ -120,12 +120,13 @@ impl Experiment {
             .map_err(message)
     }
 
-    /// An experiment from a TOML experiment file. Raises OSError when it cannot be read and
-    /// ValueError, with the CLI's message, when it is invalid: a TOML error names the file,
-    /// a value out of range its field.
+    /// An experiment from a TOML experiment file. Raises OSError when it cannot be read
+    /// (FileNotFoundError for a missing file, with the path in the message and `filename`)
+    /// and ValueError, with the CLI's message, when it is larger than 4 MB, not text, or
+    /// invalid: a TOML error names the file, a value out of range its field.
     #[staticmethod]
     fn from_file(path: PathBuf) -> PyResult<Self> {
-        let text = std::fs::read_to_string(&path)?;
+        let text = core::ExperimentFile::read_text(&path).map_err(read_error)?;
         // As `eventmimo run` words it: a parse error names the file, a value its field.
         let file = core::ExperimentFile::parse(&text)
             .map_err(|e| value_error(format!("{}: {e}", path.display())))?;

@@ -4,7 +4,7 @@
 //! and keeps the interpreter responsive (the GIL released while Rust runs, Ctrl-C honoured).
 //!
 //! ```text
-//! errors.rs      ValueError, SimulationError (with the replay key)
+//! errors.rs      ValueError, OSError, SimulationError (with the replay key)
 //! values.rs      Python values → TOML values for Experiment.with_values
 //! experiment.rs  Experiment: paper(), from_toml, from_file, with_values, run
 //! results.rs     Results: sweep (NumPy columns of the CSV), claims, write

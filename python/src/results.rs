@@ -234,7 +234,9 @@ impl Results {
     /// `trajectory.csv`, every figure as SVG, PNG and pgfplots `.tex`, `report.md`,
     /// `summary.json`, and the run record (so `eventmimo run --resume` continues from it).
     /// Every file is written atomically. A folder holding another experiment's results is
-    /// refused with ValueError unless `force=True`. Returns the paths of the files written.
+    /// refused with ValueError unless `force=True` (which first removes the files that
+    /// experiment wrote), as are a path that is a file and a folder another eventmimo
+    /// process writes into; each message names `dir`. Returns the paths of the files written.
     #[pyo3(signature = (dir, force=false))]
     fn write(&self, py: Python<'_>, dir: PathBuf, force: bool) -> PyResult<Vec<PathBuf>> {
         let identity = identity(self.experiment.file()).map_err(|e| value_error(e.to_string()))?;
@@ -246,9 +248,9 @@ impl Results {
         py.detach(|| {
             let (record, _) =
                 RunRecord::open(&dir, &identity, &self.experiment, mode).map_err(|e| match e {
-                    RecordError::OtherExperiment { .. } => {
-                        value_error(format!("{e}; pass force=True to replace them"))
-                    }
+                    RecordError::OtherExperiment { .. } => value_error(format!(
+                        "dir: {e}; choose another dir, or pass force=True to replace them"
+                    )),
                     RecordError::NotAFolder { .. } | RecordError::Busy(_) => {
                         value_error(format!("dir: {e}"))
                     }

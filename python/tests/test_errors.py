@@ -2,6 +2,7 @@
 a bad value says what its field takes, a bad argument is a ValueError naming it, a file that
 cannot be read names its path; and a run's bounds, warnings and loss column as the CLI's."""
 
+import fcntl
 import subprocess
 
 import numpy as np
@@ -178,6 +179,61 @@ def test_run_names_runs_and_threads_out_of_range():
         exp.run(runs=-1)
     with pytest.raises(ValueError, match=r"^threads: must be between 1 and \d+ .*, got -1$"):
         exp.run(runs=1, threads=-1)
+
+
+# Point 16: a file that cannot be read names its path.
+
+
+def test_a_missing_file_is_file_not_found_naming_the_path(tmp_path):
+    missing = tmp_path / "nowhere" / "missing.toml"
+    with pytest.raises(FileNotFoundError) as caught:
+        Experiment.from_file(missing)
+    assert caught.value.filename == str(missing)
+    assert str(missing) in str(caught.value)
+    with pytest.raises(IsADirectoryError) as caught:
+        Experiment.from_file(tmp_path)
+    assert caught.value.filename == str(tmp_path)
+
+
+def test_a_file_too_large_or_not_text_is_a_value_error_naming_it(tmp_path):
+    large = tmp_path / "large.toml"
+    large.write_bytes(b"#" * (4 * 2**20 + 1))
+    with pytest.raises(ValueError, match=rf"^{large}: an experiment file has at most 4 MB"):
+        Experiment.from_file(large)
+    binary = tmp_path / "binary.toml"
+    binary.write_bytes(b'name = "\xff"\n')
+    with pytest.raises(ValueError, match=rf"^{binary}: not a text file"):
+        Experiment.from_file(binary)
+    with pytest.raises(ValueError, match=r"at most 4 MB"):
+        Experiment.from_toml("#" * (4 * 2**20 + 1))
+
+
+@pytest.fixture(scope="module")
+def small_results() -> "eventmimo.Results":
+    return quick(eventmimo.paper()).run(runs=2)
+
+
+def test_write_refuses_in_pythons_words_naming_dir(small_results, tmp_path):
+    out = tmp_path / "out"
+    small_results.write(out)
+    other = quick(eventmimo.paper()).run(runs=3)
+    with pytest.raises(ValueError) as caught:
+        other.write(out)
+    text = str(caught.value)
+    assert text.startswith("dir: ") and "another experiment" in text and "force=True" in text
+    assert "--force" not in text and "--out" not in text
+    # A folder another process writes into (it holds the lock).
+    (out / ".eventmimo").mkdir(exist_ok=True)
+    with open(out / ".eventmimo" / "lock", "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        with pytest.raises(ValueError, match=r"^dir: .*in use by another eventmimo process"):
+            small_results.write(out, force=True)
+    # A path that is a file, or lies below one.
+    file = tmp_path / "a_file"
+    file.write_text("")
+    for path in [file, file / "below"]:
+        with pytest.raises(ValueError, match=r"^dir: .*is not a folder"):
+            small_results.write(path)
 
 
 # The core's bound on threads, from Python.
