@@ -9,10 +9,14 @@ The Rust core is the single implementation; this package calls it. ::
     table = results.sweep("snr_sweep")           # NumPy columns of snr_sweep.csv
     run = eventmimo.simulate(scheme="baseline", precoder=my_precoder)
 
+Bad input raises ValueError naming the field or argument (an unreadable file OSError naming
+its path); what the CLI warns of on stderr is an EventmimoWarning, a RuntimeWarning.
+
 Experiment files and every field: docs/experiment-format.md.
 """
 
 from ._eventmimo import (
+    EventmimoWarning,
     Experiment,
     Realization,
     Results,
@@ -25,6 +29,7 @@ from ._eventmimo import (
 )
 
 __all__ = [
+    "EventmimoWarning",
     "Experiment",
     "Realization",
     "Results",

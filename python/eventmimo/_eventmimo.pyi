@@ -9,6 +9,7 @@ import numpy.typing as npt
 
 __all__ = [
     "__version__",
+    "EventmimoWarning",
     "Experiment",
     "Realization",
     "Results",
@@ -45,6 +46,10 @@ class SimulationError(Exception):
     threshold: Optional[float]
     experiment_toml: str
     replay: str
+
+class EventmimoWarning(RuntimeWarning):
+    """A legal but suspect setting or result, as the CLI warns of: a Doppler past the slots'
+    sampling limit (before a run), a scheme that lost at least 99% of its transmissions."""
 
 @final
 class Experiment:

@@ -1,10 +1,12 @@
-//! The exceptions of the package: bad input is a `ValueError` with the CLI's message (which
-//! names the field or argument); a file that cannot be read an `OSError` naming it; a
-//! realization that failed during a run is a `SimulationError` that carries its replay key,
-//! as the CLI's message does.
+//! The exceptions and warnings of the package: bad input is a `ValueError` with the CLI's
+//! message (which names the field or argument); a file that cannot be read an `OSError`
+//! naming it; a realization that failed during a run is a `SimulationError` that carries its
+//! replay key, as the CLI's message does; what the CLI warns of is an `EventmimoWarning`.
 
 use eventmimo::experiments::{FailedRealization, ReadError, RunError};
-use pyo3::exceptions::{PyException, PyOSError, PyOverflowError, PyTypeError, PyValueError};
+use pyo3::exceptions::{
+    PyException, PyOSError, PyOverflowError, PyRuntimeWarning, PyTypeError, PyValueError,
+};
 use pyo3::prelude::*;
 
 pyo3::create_exception!(
@@ -18,6 +20,28 @@ pyo3::create_exception!(
      simulate` command that reruns it (with `--experiment` naming the file it came from, or \
      EXPERIMENT.toml: write `experiment_toml` there)."
 );
+
+pyo3::create_exception!(
+    eventmimo,
+    EventmimoWarning,
+    PyRuntimeWarning,
+    "A setting or a result that is legal but suspect, which the CLI warns of on stderr: a \
+     Doppler frequency past the sampling limit of the slots (before a run), a scheme that lost \
+     at least 99% of its transmissions (after it). A RuntimeWarning: \
+     `warnings.simplefilter(\"error\", eventmimo.EventmimoWarning)` makes it an error."
+);
+
+/// Warns of each of `messages` as an `EventmimoWarning`, attributed to the caller's line; an
+/// error where the warnings filter makes it one.
+pub fn warn(py: Python<'_>, messages: &[String]) -> PyResult<()> {
+    let category = py.get_type::<EventmimoWarning>();
+    for message in messages {
+        let text = std::ffi::CString::new(message.replace('\0', " "))
+            .expect("no NUL is left in the message");
+        PyErr::warn(py, category.as_any(), &text, 1)?;
+    }
+    Ok(())
+}
 
 /// The range of a seed, a point key and a realization index, as every interface takes it.
 pub const UNSIGNED: &str = "a whole number from 0 to 2⁶⁴ − 1";

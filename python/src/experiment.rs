@@ -2,7 +2,7 @@
 //! text or a file, with any field set from Python; and its run, which releases the GIL while
 //! Rust computes and stops cleanly on Ctrl-C (SPEC 14).
 
-use crate::errors::{Origin, Whole, read_error, run_error, value_error};
+use crate::errors::{Origin, Whole, read_error, run_error, value_error, warn};
 use crate::results::{Results, Summary};
 use crate::values::{field_value, whole_numbers};
 use eventmimo::experiments::{self as core, NoStore, Progress, RunFailure};
@@ -193,8 +193,10 @@ impl Experiment {
     /// within a fraction of a second with KeyboardInterrupt. `progress=True` prints the
     /// realizations done to stderr; a callable is called as `progress(done, total)`.
     /// `threads` is at most 4 per core this process may use (and 1024), as `--threads`.
-    /// Raises ValueError naming `runs` or `threads` out of range, before anything runs, and
-    /// SimulationError when a realization fails.
+    /// Warns with EventmimoWarning, as the CLI does on stderr, of a Doppler past the slots'
+    /// sampling limit (before the run) and of a scheme that lost at least 99% of its
+    /// transmissions (after it). Raises ValueError naming `runs` or `threads` out of range,
+    /// before anything runs, and SimulationError when a realization fails.
     #[pyo3(signature = (runs=None, threads=None, progress=None))]
     fn run(
         &self,
@@ -245,7 +247,8 @@ impl Experiment {
             }
         };
         let printing = matches!(report, Some((true, _)));
-        // Every argument is checked: the threads start.
+        // Every argument is checked: what the CLI warns of, then the threads start.
+        warn(py, &experiment.warnings())?;
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
@@ -317,6 +320,7 @@ impl Experiment {
         if let Some((true, stderr)) = &report {
             stderr.call_method1("write", ("\n",))?;
         }
+        warn(py, &results.warnings())?;
         let total_slots = results.total_slots();
         Ok(Results::new(
             experiment,

@@ -4,7 +4,7 @@
 //! and keeps the interpreter responsive (the GIL released while Rust runs, Ctrl-C honoured).
 //!
 //! ```text
-//! errors.rs      ValueError, OSError, SimulationError (with the replay key)
+//! errors.rs      ValueError, OSError, SimulationError (with the replay key), EventmimoWarning
 //! values.rs      Python values → TOML values for Experiment.with_values
 //! experiment.rs  Experiment: paper(), from_toml, from_file, with_values, run
 //! results.rs     Results: sweep (NumPy columns of the CSV), claims, write
@@ -28,6 +28,10 @@ fn _eventmimo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add(
         "SimulationError",
         m.py().get_type::<errors::SimulationError>(),
+    )?;
+    m.add(
+        "EventmimoWarning",
+        m.py().get_type::<errors::EventmimoWarning>(),
     )?;
     m.add_class::<experiment::Experiment>()?;
     m.add_class::<results::Results>()?;

@@ -91,11 +91,13 @@ impl Results {
     /// One sweep's table as a dict of NumPy arrays, one per column of its CSV file and in
     /// its order, one row per (point, scheme): `scheme` (str), `snr_db`, `l_max`, `runs`,
     /// `slots`, the mean, 95% half-width and median of `deviation` (eᵀPe) and `input_power`
-    /// (‖u_F‖²), `interval_slots` (ΔT/Ts), `transmissions`, `energy`, then a column per
-    /// varied field, `calibrated_l_max` where thresholds were calibrated, and `follower`
-    /// (str: `mean`, `worst`, `1`…`N`, a formation's rows per point and scheme, SPEC 12)
-    /// where a formation of several followers flies. The numbers are
-    /// the CSV's bit for bit; a field the CSV leaves empty is NaN. Counts are int64.
+    /// (‖u_F‖²), `interval_slots` (ΔT/Ts), `transmissions`, `energy`, `lost_mean` (the
+    /// lost transmissions per realization, which `transmissions` include) where the link can
+    /// lose packets, then a column per varied field, `calibrated_l_max` where thresholds
+    /// were calibrated, and `follower` (str: `mean`, `worst`, `1`…`N`, a formation's rows
+    /// per point and scheme, SPEC 12) where a formation of several followers flies. The
+    /// numbers are the CSV's bit for bit; a field the CSV leaves empty is NaN. Counts are
+    /// int64.
     fn sweep<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyDict>> {
         let sweep = &self.results.sweeps[self.sweep_index(name)?];
         let numpy = py.import("numpy")?;

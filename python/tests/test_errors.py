@@ -4,6 +4,7 @@ cannot be read names its path; and a run's bounds, warnings and loss column as t
 
 import fcntl
 import subprocess
+import warnings
 
 import numpy as np
 import pytest
@@ -236,7 +237,7 @@ def test_write_refuses_in_pythons_words_naming_dir(small_results, tmp_path):
             small_results.write(path)
 
 
-# The core's bound on threads, from Python.
+# The core's run bounds, warnings and loss column, from Python.
 
 
 def test_threads_are_bounded_before_any_thread_starts():
@@ -245,3 +246,27 @@ def test_threads_are_bounded_before_any_thread_starts():
         with pytest.raises(ValueError, match=rf"^threads: must be between 1 and \d+ .*, got {threads}$"):
             exp.run(runs=1, threads=threads)
 
+
+def test_a_run_warns_of_a_doppler_past_the_sampling_limit():
+    exp = quick(eventmimo.paper()).with_values({"channel.doppler_hz": 8.0})
+    with pytest.warns(eventmimo.EventmimoWarning, match=r"doppler_hz = 8 Hz is past the sampling limit"):
+        exp.run(runs=1)
+    assert issubclass(eventmimo.EventmimoWarning, RuntimeWarning)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        quick(eventmimo.paper()).run(runs=1)
+
+
+def test_a_lossy_sweep_has_lost_mean_and_warns_of_a_scheme_that_lost_everything(paper8):
+    exp = quick(eventmimo.paper()).with_values({"channel.erasure_probability": 1.0})
+    with pytest.warns(RuntimeWarning) as warned:
+        results = exp.run(runs=3)
+    said = [str(w.message) for w in warned]
+    for scheme in ["proposed", "baseline"]:
+        assert any(f'scheme "{scheme}" lost at least 99% of its transmissions' in s for s in said)
+    for name in results.sweeps:
+        table = results.sweep(name)
+        assert table["lost_mean"].tolist() == (table["transmissions"] / table["runs"]).tolist()
+        assert (table["transmissions"] > 0).all()
+    for name in paper8.sweeps:
+        assert "lost_mean" not in paper8.sweep(name)
