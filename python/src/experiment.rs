@@ -2,9 +2,9 @@
 //! text or a file, with any field set from Python; and its run, which releases the GIL while
 //! Rust computes and stops cleanly on Ctrl-C (SPEC 14).
 
-use crate::errors::{Origin, run_error, value_error};
+use crate::errors::{Origin, Whole, read_error, run_error, value_error, warn};
 use crate::results::{Results, Summary};
-use crate::values::field_value;
+use crate::values::{field_value, whole_numbers};
 use eventmimo::experiments::{self as core, NoStore, Progress, RunFailure};
 use eventmimo::simulation::{Cancel, SimError};
 use pyo3::prelude::*;
@@ -70,14 +70,43 @@ impl Progress for Control {
 
 impl Experiment {
     /// The experiment with `runs` realizations per point, validated.
-    fn with_runs(&self, runs: Option<u64>) -> PyResult<Arc<core::Experiment>> {
+    fn with_runs(&self, runs: Option<Whole>) -> PyResult<Arc<core::Experiment>> {
         let Some(runs) = runs else {
             return Ok(self.inner.clone());
         };
+        let runs = runs.get("runs", || {
+            // The core's range, as it words it for a count it refuses.
+            let refused = self.with_file_runs(0).err().map(|e| e.to_string());
+            bound(refused.as_deref().and_then(|m| m.strip_prefix("runs: ")))
+        })?;
+        self.with_file_runs(runs).map_err(message)
+    }
+
+    fn with_file_runs(&self, runs: u64) -> Result<Arc<core::Experiment>, core::ExperimentError> {
         let mut file = self.inner.file().clone();
         file.runs = runs;
-        file.resolve().map(Arc::new).map_err(message)
+        file.resolve().map(Arc::new)
     }
+
+    /// The fields of `pairs` set, validated.
+    fn set(
+        &self,
+        pairs: &[(String, Option<toml::Value>)],
+    ) -> Result<core::Experiment, core::ExperimentError> {
+        let borrowed: Vec<(&str, Option<toml::Value>)> =
+            pairs.iter().map(|(p, v)| (p.as_str(), v.clone())).collect();
+        self.inner.with_values(&borrowed)
+    }
+}
+
+/// What a range message of the core (`must be between 1 and 1000000, got 0`) says a value
+/// must be, without the value it was given.
+fn bound(message: Option<&str>) -> String {
+    let message = message.unwrap_or("must be in range");
+    let range = message
+        .rsplit_once(", got ")
+        .map_or(message, |(range, _)| range);
+    range.strip_prefix("must be ").unwrap_or(range).to_string()
 }
 
 #[pymethods]
@@ -91,12 +120,13 @@ impl Experiment {
             .map_err(message)
     }
 
-    /// An experiment from a TOML experiment file. Raises OSError when it cannot be read and
-    /// ValueError, with the CLI's message, when it is invalid: a TOML error names the file,
-    /// a value out of range its field.
+    /// An experiment from a TOML experiment file. Raises OSError when it cannot be read
+    /// (FileNotFoundError for a missing file, with the path in the message and `filename`)
+    /// and ValueError, with the CLI's message, when it is larger than 4 MB, not text, or
+    /// invalid: a TOML error names the file, a value out of range its field.
     #[staticmethod]
     fn from_file(path: PathBuf) -> PyResult<Self> {
-        let text = std::fs::read_to_string(&path)?;
+        let text = core::ExperimentFile::read_text(&path).map_err(read_error)?;
         // As `eventmimo run` words it: a parse error names the file, a value its field.
         let file = core::ExperimentFile::parse(&text)
             .map_err(|e| value_error(format!("{}: {e}", path.display())))?;
@@ -110,8 +140,10 @@ impl Experiment {
     /// `runs`), any field of a section (`model`, `link`, `channel`, `scenario`,
     /// `formation`, `trajectory`), or one of a scheme, sweep, figure or comparison selected by index or
     /// name (`"sweep.snr_sweep.snr_db": [0.0, 10.0]`, `"scheme.1.precoder"`); `None` resets a
-    /// field to its default. Validated exactly as in a file: raises ValueError naming the
-    /// field for an unknown field or a value out of range.
+    /// field to its default. A count may be given as a float that is a whole number (`4.0`,
+    /// as NumPy holds it); the seed takes 0 … 2⁶⁴ − 1. Validated exactly as in a file: raises
+    /// ValueError naming the field and what it takes for an unknown field, a value of the
+    /// wrong type or one out of range.
     fn with_values(&self, values: &Bound<'_, PyDict>) -> PyResult<Self> {
         let mut pairs = Vec::with_capacity(values.len());
         for (key, value) in values.iter() {
@@ -121,10 +153,36 @@ impl Experiment {
             let value = field_value(&path, &value)?;
             pairs.push((path, value));
         }
-        let borrowed: Vec<(&str, Option<toml::Value>)> =
-            pairs.iter().map(|(p, v)| (p.as_str(), v.clone())).collect();
-        self.inner
-            .with_values(&borrowed)
+        let refused = match self.set(&pairs) {
+            Ok(e) => return Ok(Self::new(e, Origin::Text)),
+            Err(e) => e,
+        };
+        // A count given as a float that is a whole number is that count: a value refused as
+        // given, and not so (or not for the same reason) as whole numbers, is taken as whole
+        // numbers. A float field keeps the floats it was given, as the file would.
+        let mut changed = false;
+        for (path, value) in &mut pairs {
+            let Some(given) = value.clone() else {
+                continue;
+            };
+            let Some(whole) = whole_numbers(&given) else {
+                continue;
+            };
+            let alone = |v: toml::Value| {
+                self.set(&[(path.clone(), Some(v))])
+                    .map(|_| ())
+                    .map_err(|e| e.to_string())
+            };
+            let as_given = alone(given);
+            if as_given.is_err() && alone(whole.clone()) != as_given {
+                *value = Some(whole);
+                changed = true;
+            }
+        }
+        if !changed {
+            return Err(message(refused));
+        }
+        self.set(&pairs)
             .map(|e| Self::new(e, Origin::Text))
             .map_err(message)
     }
@@ -134,25 +192,30 @@ impl Experiment {
     /// on the thread count. The GIL is released while Rust computes; Ctrl-C stops the run
     /// within a fraction of a second with KeyboardInterrupt. `progress=True` prints the
     /// realizations done to stderr; a callable is called as `progress(done, total)`.
-    /// Raises SimulationError when a realization fails.
+    /// `threads` is at most 4 per core this process may use (and 1024), as `--threads`.
+    /// Warns with EventmimoWarning, as the CLI does on stderr, of a Doppler past the slots'
+    /// sampling limit (before the run) and of a scheme that lost at least 99% of its
+    /// transmissions (after it). Raises ValueError naming `runs` or `threads` out of range,
+    /// before anything runs, and SimulationError when a realization fails.
     #[pyo3(signature = (runs=None, threads=None, progress=None))]
     fn run(
         &self,
         py: Python<'_>,
-        runs: Option<u64>,
-        threads: Option<usize>,
+        runs: Option<Whole>,
+        threads: Option<Whole>,
         progress: Option<Bound<'_, PyAny>>,
     ) -> PyResult<Results> {
         let experiment = self.with_runs(runs)?;
-        let threads = match threads {
-            Some(0) => return Err(value_error("threads: must be at least 1")),
-            Some(n) => n,
-            None => std::thread::available_parallelism().map_or(1, |n| n.get()),
-        };
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .map_err(|e| value_error(format!("threads: cannot start {threads}: {e}")))?;
+        let requested = threads
+            .map(|t| {
+                t.get("threads", || {
+                    bound(core::worker_threads(Some(0)).err().as_deref())
+                })
+            })
+            .transpose()?;
+        let threads =
+            core::worker_threads(requested.map(|n| usize::try_from(n).unwrap_or(usize::MAX)))
+                .map_err(|e| value_error(format!("threads: {e}")))?;
         let points: u64 = experiment
             .sweeps
             .iter()
@@ -184,6 +247,12 @@ impl Experiment {
             }
         };
         let printing = matches!(report, Some((true, _)));
+        // Every argument is checked: what the CLI warns of, then the threads start.
+        warn(py, &experiment.warnings())?;
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| value_error(format!("threads: cannot start {threads}: {e}")))?;
 
         let cancel = Arc::new(AtomicBool::new(false));
         let done = Arc::new(AtomicU64::new(0));
@@ -251,6 +320,7 @@ impl Experiment {
         if let Some((true, stderr)) = &report {
             stderr.call_method1("write", ("\n",))?;
         }
+        warn(py, &results.warnings())?;
         let total_slots = results.total_slots();
         Ok(Results::new(
             experiment,

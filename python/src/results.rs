@@ -91,11 +91,13 @@ impl Results {
     /// One sweep's table as a dict of NumPy arrays, one per column of its CSV file and in
     /// its order, one row per (point, scheme): `scheme` (str), `snr_db`, `l_max`, `runs`,
     /// `slots`, the mean, 95% half-width and median of `deviation` (eᵀPe) and `input_power`
-    /// (‖u_F‖²), `interval_slots` (ΔT/Ts), `transmissions`, `energy`, then a column per
-    /// varied field, `calibrated_l_max` where thresholds were calibrated, and `follower`
-    /// (str: `mean`, `worst`, `1`…`N`, a formation's rows per point and scheme, SPEC 12)
-    /// where a formation of several followers flies. The numbers are
-    /// the CSV's bit for bit; a field the CSV leaves empty is NaN. Counts are int64.
+    /// (‖u_F‖²), `interval_slots` (ΔT/Ts), `transmissions`, `energy`, `lost_mean` (the
+    /// lost transmissions per realization, which `transmissions` include) where the link can
+    /// lose packets, then a column per varied field, `calibrated_l_max` where thresholds
+    /// were calibrated, and `follower` (str: `mean`, `worst`, `1`…`N`, a formation's rows
+    /// per point and scheme, SPEC 12) where a formation of several followers flies. The
+    /// numbers are the CSV's bit for bit; a field the CSV leaves empty is NaN. Counts are
+    /// int64.
     fn sweep<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyDict>> {
         let sweep = &self.results.sweeps[self.sweep_index(name)?];
         let numpy = py.import("numpy")?;
@@ -234,7 +236,9 @@ impl Results {
     /// `trajectory.csv`, every figure as SVG, PNG and pgfplots `.tex`, `report.md`,
     /// `summary.json`, and the run record (so `eventmimo run --resume` continues from it).
     /// Every file is written atomically. A folder holding another experiment's results is
-    /// refused with ValueError unless `force=True`. Returns the paths of the files written.
+    /// refused with ValueError unless `force=True` (which first removes the files that
+    /// experiment wrote), as are a path that is a file and a folder another eventmimo
+    /// process writes into; each message names `dir`. Returns the paths of the files written.
     #[pyo3(signature = (dir, force=false))]
     fn write(&self, py: Python<'_>, dir: PathBuf, force: bool) -> PyResult<Vec<PathBuf>> {
         let identity = identity(self.experiment.file()).map_err(|e| value_error(e.to_string()))?;
@@ -246,9 +250,9 @@ impl Results {
         py.detach(|| {
             let (record, _) =
                 RunRecord::open(&dir, &identity, &self.experiment, mode).map_err(|e| match e {
-                    RecordError::OtherExperiment { .. } => {
-                        value_error(format!("{e}; pass force=True to replace them"))
-                    }
+                    RecordError::OtherExperiment { .. } => value_error(format!(
+                        "dir: {e}; choose another dir, or pass force=True to replace them"
+                    )),
                     RecordError::NotAFolder { .. } | RecordError::Busy(_) => {
                         value_error(format!("dir: {e}"))
                     }
