@@ -82,23 +82,71 @@ fn rician_mean_is_the_line_of_sight_and_power_is_one() {
     );
 }
 
-/// Random angles per realization: the power is still one, and the mean vanishes (the
-/// phases average out over uniformly drawn angles).
+/// `E[e^{jπ m sin θ}]` for θ uniform in [−π/2, π/2): the sine part is odd and vanishes, and
+/// the cosine part is `(1/2π)∮ cos(π m sin θ) dθ` over a whole period (sin θ takes the same
+/// values on the other half), which the trapezoidal rule on 4096 points gives to rounding
+/// (it converges geometrically for a smooth periodic integrand). This is `J₀(π m)`.
+fn mean_steering_phase(m: usize) -> f64 {
+    let points = 4096;
+    (0..points)
+        .map(|k| {
+            let theta = 2.0 * std::f64::consts::PI * k as f64 / points as f64;
+            (std::f64::consts::PI * m as f64 * theta.sin()).cos()
+        })
+        .sum::<f64>()
+        / points as f64
+}
+
+/// Random angles per realization: the power is still one, and the mean is the line of
+/// sight averaged over the angles. It does not vanish: element 0 of both arrays has phase 0
+/// at every angle, so `E[h_00] = √(K/(K+1))`; with independent uniform angles
+/// `E[h_ij] = √(K/(K+1)) E[e^{jπ i sin θ_F}] E[e^{−jπ j sin θ_L}] = √(K/(K+1)) J₀(πi) J₀(πj)`,
+/// real. Each entry's sample mean is checked per part within 5 of its standard errors, taken
+/// from that part's own sample spread over the N independent realizations (128 checks: a
+/// union bound of 128 · 5.7·10⁻⁷ < 10⁻⁴ on a false alarm).
 #[test]
-fn rician_with_random_angles_keeps_unit_power() {
+fn rician_with_random_angles_keeps_unit_power_and_the_angle_averaged_mean() {
+    let k = 10f64.powf(10.0 / 10.0);
     let mut m = model(ChannelParams {
         rician_k_db: Some(10.0),
         ..ChannelParams::default()
     });
-    let n = 5000;
+    let n = 20_000;
     let (mut power, mut h) = (0.0, zero());
+    let mut sum = [[C64::new(0.0, 0.0); 8]; 8];
+    let mut sum_sq = [[(0.0, 0.0); 8]; 8];
     for r in 0..n {
         let s = streams(r);
         m.start(&s);
         m.draw(1, &s, &mut h);
         power += h.norm_squared() / (64 * n) as f64;
+        for i in 0..8 {
+            for j in 0..8 {
+                let z = h[(i, j)];
+                sum[i][j] += z;
+                sum_sq[i][j].0 += z.re * z.re;
+                sum_sq[i][j].1 += z.im * z.im;
+            }
+        }
     }
     assert!((power - 1.0).abs() < 0.02, "{power}");
+    // The quadrature is J₀(π m): J₀(π) = −0.3042421776 (as in doppler_correlation_is_bessel_j0).
+    assert!((mean_steering_phase(1) + 0.30424217764409).abs() < 1e-12);
+    assert_eq!(mean_steering_phase(0), 1.0);
+    let los = (k / (k + 1.0)).sqrt();
+    let nf = n as f64;
+    for i in 0..8 {
+        for j in 0..8 {
+            let mean = sum[i][j] / nf;
+            let se = |sq: f64, m: f64| ((sq / nf - m * m) / nf).sqrt();
+            let (se_re, se_im) = (se(sum_sq[i][j].0, mean.re), se(sum_sq[i][j].1, mean.im));
+            let expected = los * mean_steering_phase(i) * mean_steering_phase(j);
+            assert!(
+                (mean.re - expected).abs() < 5.0 * se_re && mean.im.abs() < 5.0 * se_im,
+                "E[h_{i}{j}] = {mean} ± ({se_re}, {se_im}), expected {expected}"
+            );
+        }
+    }
 }
 
 /// Kronecker: the covariance of vec H is R_Lᵀ ⊗ R_F, entry by entry, within 5 standard
