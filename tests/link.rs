@@ -149,10 +149,28 @@ fn rician_with_random_angles_keeps_unit_power_and_the_angle_averaged_mean() {
     }
 }
 
-/// Kronecker: the covariance of vec H is R_Lᵀ ⊗ R_F, entry by entry, within 5 standard
-/// errors (a sample covariance of unit-variance complex entries has standard error ≤ 1/√N).
+/// Kronecker: `[R]_ij = ρ^{|i−j|}` (SPEC 10), written here as a product of |i−j| factors ρ,
+/// and `E[vec H vec Hᴴ] = R_Lᵀ ⊗ R_F`, whose entry at (i + 8j, k + 8l) (vec stacks the
+/// columns; row = follower antenna, column = leader antenna) is `ρ_L^{|j−l|} ρ_F^{|i−k|}`.
+/// The sample covariance of N independent channels is checked against it entry by entry,
+/// per part, and its diagonal (`E|h_ij|² = 1` at every ρ) on its own.
 #[test]
 fn kronecker_covariance_is_the_kronecker_product() {
+    let power = |rho: f64, d: usize| (0..d).fold(1.0, |acc, _| acc * rho);
+    for rho in [0.0, 0.3, 0.7, 0.95] {
+        let r = exponential_correlation(rho, 8);
+        for i in 0..8usize {
+            for j in 0..8 {
+                // powi's repeated squaring and the plain product differ by a few ulps.
+                let expected = power(rho, i.abs_diff(j));
+                assert!(
+                    (r[(i, j)] - expected).abs() <= 4.0 * f64::EPSILON,
+                    "ρ = {rho}, ({i},{j}): {} vs {expected}",
+                    r[(i, j)]
+                );
+            }
+        }
+    }
     let (rho_l, rho_f) = (0.7, 0.4);
     let mut m = model(ChannelParams {
         leader_correlation: rho_l,
@@ -169,20 +187,33 @@ fn kronecker_covariance_is_the_kronecker_product() {
         let v = DMatrix::from_column_slice(64, 1, h.as_slice());
         cov += &v * v.adjoint() / C64::new(n as f64, 0.0);
     }
-    let expected = exponential_correlation(rho_l, 8)
-        .transpose()
-        .kronecker(&exponential_correlation(rho_f, 8));
-    let se = 1.0 / (n as f64).sqrt();
-    for i in 0..64 {
-        for j in 0..64 {
-            let d = cov[(i, j)] - C64::new(expected[(i, j)], 0.0);
+    let nf = n as f64;
+    for a in 0..64usize {
+        for b in 0..64usize {
+            let (i, j, k, l) = (a % 8, a / 8, b % 8, b / 8);
+            let c = power(rho_l, j.abs_diff(l)) * power(rho_f, i.abs_diff(k));
+            // X = h_a h_b^* of circular Gaussians with unit variances and real covariance c:
+            // E|X|² = 1 + c² and E[X²] = 2c² (Isserlis), so Var Re X = (1 + c²)/2 and
+            // Var Im X = (1 − c²)/2. Six standard errors over 2·4096 checks: a union bound of
+            // 2·4096·2·10⁻⁹ < 2·10⁻⁵ on a false alarm.
+            let (se_re, se_im) = (
+                ((1.0 + c * c) / (2.0 * nf)).sqrt(),
+                ((1.0 - c * c) / (2.0 * nf)).sqrt(),
+            );
+            let d = cov[(a, b)] - C64::new(c, 0.0);
             assert!(
-                d.norm() < 5.0 * se * 2f64.sqrt(),
-                "({i},{j}): {} vs {}",
-                cov[(i, j)],
-                expected[(i, j)]
+                d.re.abs() < 6.0 * se_re && d.im.abs() <= 6.0 * se_im,
+                "({a},{b}): {} vs {c}",
+                cov[(a, b)]
             );
         }
+        // The unit diagonal: |h_a|² is exponential with mean 1 and variance 1 (standard
+        // error 1/√N), and the diagonal of a sample covariance has no imaginary part.
+        let p = cov[(a, a)];
+        assert!(
+            (p.re - 1.0).abs() < 6.0 / nf.sqrt() && p.im.abs() <= 1e-12,
+            "E|h|² at {a}: {p}"
+        );
     }
 }
 
