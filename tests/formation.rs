@@ -21,6 +21,7 @@ use eventmimo::output::csv;
 use eventmimo::plant::{STATE_DIM, StateMatrix};
 use eventmimo::precoding::multicast::MulticastPrecoder;
 use eventmimo::precoding::multicast::{Audience, Neediest, SumTrace, objective};
+use eventmimo::precoding::{LyapunovDrift, Precoder};
 use eventmimo::scenario::{LeaderInput, Scenario};
 use eventmimo::simulation::{
     LinkParams, PrecoderKind, RealizationSeed, Scheme, SimConfig, TriggerPolicy, simulate,
@@ -385,6 +386,55 @@ fn sum_trace_meets_the_budget_beats_neediest_and_random_restarts_rarely_beat_it(
     assert!(largest <= 0.10, "largest shortfall {largest}");
     assert!(beaten < cases, "{beaten} of {cases}");
     assert!(iterations > 0);
+}
+
+/// `neediest` (SPEC 12) serves the firing follower with the largest `E[L_i]`, whatever its
+/// position, and sends exactly that follower's F*: needs in no monotone order, with a
+/// silent follower needier than every firing one, so that "the smallest wins", "the first
+/// (or last) firing wins" and "firing or not" each pick another follower. Without any
+/// firing follower (a schedule that sends to all) every one counts.
+#[test]
+fn neediest_serves_the_firing_follower_with_the_largest_expected_lyapunov() {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(24);
+    let c = instance(&mut rng, 4, 3, 8);
+    let priors: Vec<Prior> = c.priors.iter().map(|p| Prior::new(*p)).collect();
+    let needs = [0.7, 2.5, 1.9, 3.1];
+    let own_fstar = |i: usize| {
+        let mut f = OMatrix::<C64, Dyn, nalgebra::Const<8>>::zeros(8);
+        LyapunovDrift
+            .precode(&c.channels[i], &priors[i], c.noise[i], c.budget, &mut f)
+            .unwrap();
+        f
+    };
+    let fstars: Vec<_> = (0..4).map(own_fstar).collect();
+    for (fired, expected) in [
+        ([true, true, true, false], 1),
+        ([true, false, true, false], 2),
+        ([false, false, true, true], 3),
+        ([true, false, false, false], 0),
+        ([false; 4], 3),
+        ([true; 4], 3),
+    ] {
+        let audience = Audience {
+            channels: &c.channels,
+            priors: &priors,
+            noise: &c.noise,
+            needs: &needs,
+            fired: &fired,
+        };
+        assert_eq!(audience.neediest(), expected, "fired {fired:?}");
+        let mut f = OMatrix::<C64, Dyn, nalgebra::Const<8>>::zeros(8);
+        let broadcast = Neediest.precode(&audience, c.budget, &mut f).unwrap();
+        assert_eq!(broadcast.served, Some(expected), "fired {fired:?}");
+        // The same computation on the same inputs: the same bits.
+        assert_eq!(f, fstars[expected], "fired {fired:?}");
+        for (i, other) in fstars.iter().enumerate().filter(|(i, _)| *i != expected) {
+            assert!(
+                (&f - other).norm() > 1e-3,
+                "F* of {i} and {expected} coincide"
+            );
+        }
+    }
 }
 
 /// The precoder's field named with exit code 2 for a file that gives a formation of
