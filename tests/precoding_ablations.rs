@@ -283,3 +283,120 @@ fn equal_power_and_aligned_water_filling_are_never_better_than_fstar() {
         }
     }
 }
+
+/// `water_filling_aligned` (SPEC 11) against a posterior worked out by hand. With a
+/// diagonal channel `H = diag(dₖ)` (or `diag(dₖ)·Wᴴ`, W the unitary DFT, whose modes are
+/// W's columns) and a diagonal prior `Σ = diag(λₖ)`, stream i is the i-th strongest channel
+/// gain πᵢ = |d| sorted, carrying the state `kᵢ` of the i-th largest λ, with the baseline's
+/// capacity powers `pᵢ = [w − σ²/πᵢ²]⁺`, `Σ pᵢ = P`. The observation is complex and the state
+/// real (SPEC 4): per real dimension the noise is σ² = σ_z²/2, so the information is
+/// `J = (2/σ_z²) Re(GᴴG)`, `G = HF`, here `J = diag(pᵢπᵢ²/σ²)` on the states `kᵢ`, and the
+/// Kalman update is `Σ⁺ = diag(1/(1/λₖ + J_kk))`. The posterior the precoder's `F` gives
+/// through that observation model, and the one the filter computes from the precoder's
+/// declared information, must both be it. The gains and variances are in different,
+/// non-monotone orders, so the baseline's pairing (stream i on state i), a reversed pairing,
+/// or powers for σ_z² in place of σ_z²/2 each give another posterior.
+#[test]
+fn aligned_water_filling_gives_the_hand_computed_posterior() {
+    use eventmimo::estimation::{Information, KalmanFilter};
+    use eventmimo::plant::StateVector;
+    let gains = [0.9, 1.7, 0.4, 1.2, 2.0, 0.15, 0.7, 1.05];
+    let phases = [0.3, -1.2, 2.5, 0.0, 1.1, -2.9, 0.7, -0.4];
+    let variances = [0.02, 0.5, 0.08, 3.0, 0.001, 1.1, 0.3, 0.15];
+    // Read off the lists above: channel modes strongest first, prior modes largest first.
+    let channel_order = [4, 1, 3, 7, 0, 6, 2, 5];
+    let prior_order = [3, 5, 1, 6, 7, 2, 0, 4];
+    assert!(channel_order.windows(2).all(|w| gains[w[0]] > gains[w[1]]));
+    assert!(
+        prior_order
+            .windows(2)
+            .all(|w| variances[w[0]] > variances[w[1]])
+    );
+    let complex_noise = 0.1; // SNR 10 dB at P_max = 1.
+    let sigma2 = complex_noise / 2.0;
+    let budget = 1.0 / 3.0;
+    // Capacity water-filling by its active set: the k strongest modes are active iff the
+    // level w = (P + Σ_{i<k} σ²/πᵢ²)/k lies above the k-th floor (and, for the largest such
+    // k, at or below the next one).
+    let floors: Vec<f64> = channel_order
+        .iter()
+        .map(|&m| sigma2 / (gains[m] * gains[m]))
+        .collect();
+    let (active, level) = (1..=8)
+        .rev()
+        .map(|k| (k, (budget + floors[..k].iter().sum::<f64>()) / k as f64))
+        .find(|&(k, w)| w > floors[k - 1])
+        .unwrap();
+    // 5 of 8 streams: the level lies between the 5th and 6th floors, the water-filling is
+    // not trivial.
+    assert_eq!(active, 5);
+    assert!(level <= floors[5]);
+    let mut posterior = StateMatrix::from_diagonal(&StateVector::from(variances));
+    for i in 0..active {
+        let information = (level - floors[i]) * gains[channel_order[i]].powi(2) / sigma2;
+        let k = prior_order[i];
+        posterior[(k, k)] = 1.0 / (1.0 / variances[k] + information);
+    }
+
+    let prior_covariance = StateMatrix::from_diagonal(&StateVector::from(variances));
+    let diagonal = DMatrix::from_fn(8, 8, |i, j| {
+        if i == j {
+            C64::from_polar(gains[i], phases[i])
+        } else {
+            C64::new(0.0, 0.0)
+        }
+    });
+    let dft = DMatrix::from_fn(8, 8, |i, j| {
+        C64::from_polar(
+            1.0 / 8f64.sqrt(),
+            -2.0 * std::f64::consts::PI * (i * j) as f64 / 8.0,
+        )
+    });
+    for (name, h) in [
+        ("diagonal", diagonal.clone()),
+        ("rotated", &diagonal * dft.adjoint()),
+    ] {
+        let prior = Prior::new(prior_covariance);
+        let mut f = Precoding::zeros(8);
+        let allocation = WaterFillingAligned
+            .precode(&h, &prior, sigma2, budget, &mut f)
+            .unwrap();
+        assert_eq!(allocation.active_streams, active, "{name}");
+        // Σ⁺ = (Σ⁻¹ + (2/σ_z²) Re(GᴴG))⁻¹ from F alone, in dense products.
+        let g = &h * &f;
+        let gram = g.adjoint() * &g;
+        let information = StateMatrix::from_fn(|i, j| 2.0 / complex_noise * gram[(i, j)].re);
+        let through_f = (prior_covariance.try_inverse().unwrap() + information)
+            .try_inverse()
+            .unwrap();
+        // Σ⁻¹ + J has condition number below 10⁴ here (entries from 1/3 to 1000), so its
+        // inverse carries a relative error below 10⁴·ε·8 ≈ 2·10⁻¹¹; the posterior's entries
+        // are at most 3.
+        let scale = 3.0;
+        assert!(
+            (through_f - posterior).abs().max() <= 1e-10 * scale,
+            "{name}: diag Σ⁺ through F {:.6?}, by hand {:.6?}",
+            through_f.diagonal().as_slice(),
+            posterior.diagonal().as_slice()
+        );
+        // The filter's update with the declared information.
+        let mut filter = KalmanFilter::new(
+            StateMatrix::identity(),
+            StateMatrix::zeros(),
+            StateVector::zeros(),
+            prior_covariance,
+        );
+        let observation = Information {
+            matrix: allocation.information,
+            vector: StateVector::zeros(),
+        };
+        filter.update(&observation, &filter.prior()).unwrap();
+        // A square-root update of a diagonal prior: a few ulps per entry.
+        assert!(
+            (filter.covariance() - posterior).abs().max() <= 1e-13 * scale,
+            "{name}: diag Σ⁺ of the filter {:.6?}, by hand {:.6?}",
+            filter.covariance().diagonal().as_slice(),
+            posterior.diagonal().as_slice()
+        );
+    }
+}
