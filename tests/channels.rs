@@ -1,8 +1,17 @@
 //! The link-model experiment end to end (SPEC 10): `experiments/channels.toml` writes its five
 //! sweeps with a column per varied field, their figures against the field, and the report's
 //! section; neutral settings written out give the paper's CSV files byte for byte; a sweep
-//! over two fields is their grid.
+//! over two fields is their grid; and a point of each sweep is what direct `simulate` calls
+//! with that link model give, the baseline's transmissions what its schedule counts.
 
+use eventmimo::link::ChannelParams;
+use eventmimo::model::Model;
+use eventmimo::scenario::Scenario;
+use eventmimo::simulation::{
+    LinkParams, PrecoderKind, RealizationSeed, Scheme, SimConfig, TriggerPolicy, simulate,
+};
+use eventmimo::trigger::DriftForm;
+use std::collections::HashMap;
 use std::path::Path;
 use std::process::Command;
 
@@ -162,4 +171,194 @@ fn two_varied_fields_make_a_grid() {
         })
         .collect();
     assert_eq!(points, expected);
+}
+
+/// A sweep table's rows as maps from column name to field: columns are found by their
+/// header, never by position (columns may be added).
+fn rows(csv: &str) -> Vec<HashMap<String, String>> {
+    let mut lines = csv.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    lines
+        .map(|l| {
+            header
+                .iter()
+                .cloned()
+                .zip(l.split(',').map(String::from))
+                .collect()
+        })
+        .collect()
+}
+
+fn number(row: &HashMap<String, String>, column: &str) -> f64 {
+    row.get(column)
+        .unwrap_or_else(|| panic!("no column {column}"))
+        .parse()
+        .unwrap()
+}
+
+/// The metrics of `scheme` over realizations `0..runs` at the stream key of point `point`
+/// of sweep `sweep` (experiment seed, sweep index in the high 32 bits and point index in the
+/// low ones: the documented key of `experiments::point_key`), by direct `simulate` calls:
+/// the mean over realizations of the mean deviation and input power, slots over
+/// transmissions, and the transmissions.
+fn direct(
+    channel: ChannelParams,
+    scheme: &Scheme,
+    (seed, sweep, point): (u64, u64, u64),
+    runs: u64,
+) -> (f64, f64, f64, u64) {
+    let mut config = SimConfig::new(
+        Model::paper(),
+        LinkParams {
+            snr_db: 10.0,
+            ..LinkParams::default()
+        },
+        Scenario::default(),
+    )
+    .unwrap();
+    config.channel = channel;
+    let (mut deviation, mut input, mut slots, mut transmissions) = (0.0, 0.0, 0, 0);
+    for realization in 0..runs {
+        let m = simulate(
+            &config,
+            scheme,
+            RealizationSeed {
+                seed,
+                point: (sweep << 32) | point,
+                realization,
+            },
+        )
+        .unwrap()
+        .metrics;
+        deviation += m.mean_deviation / runs as f64;
+        input += m.mean_input_power / runs as f64;
+        slots += m.slots;
+        transmissions += m.transmissions;
+    }
+    (
+        deviation,
+        input,
+        slots as f64 / transmissions as f64,
+        transmissions,
+    )
+}
+
+/// The slots `round(j·ΔT/T_s) < slots`, j = 0, 1, 2, … (SPEC 8), counted.
+fn periodic_transmissions(interval: f64, slots: u64) -> u64 {
+    (0..)
+        .map(|j| (j as f64 * interval).round())
+        .take_while(|&k| k < slots as f64)
+        .count() as u64
+}
+
+/// One point of each link-model sweep of `experiments/channels.toml`, as the CLI writes it,
+/// is what a loop of `simulate` calls written here gives with that link model set directly
+/// in `ChannelParams` — the proposed scheme at L_max = 1, then the baseline at the interval
+/// the proposed scheme's row reports — and at every point the baseline's transmissions are
+/// the count of its schedule at that interval (a closed form: nothing simulated). The means
+/// agree to rounding: Welford's running mean against a plain sum of 6 terms of order one
+/// differs by a few ulps, so 10⁻¹² relative; counts and intervals (ratios of the same
+/// integers) exactly. Nothing is pinned: the CSI-error point is on the Rayleigh link, and a
+/// change of the estimate changes both sides alike.
+#[test]
+fn a_point_of_each_sweep_is_its_direct_simulation() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("channels");
+    let runs = 6;
+    run(
+        Path::new("experiments/channels.toml"),
+        &out,
+        &runs.to_string(),
+    );
+    let seed = 20200315;
+    let slots = 500;
+    let rician = ChannelParams {
+        rician_k: Some(3.0),
+        ..ChannelParams::default()
+    };
+    let correlated = ChannelParams {
+        leader_correlation: 0.7,
+        follower_correlation: 0.7,
+        ..ChannelParams::default()
+    };
+    let mobile = ChannelParams {
+        doppler_hz: Some(2.0),
+        csi_delay: 1,
+        ..ChannelParams::default()
+    };
+    let estimated = ChannelParams {
+        csi_error: 0.2,
+        ..ChannelParams::default()
+    };
+    let lossy = ChannelParams {
+        erasure_probability: 0.3,
+        ..ChannelParams::default()
+    };
+    // (sweep name, its index in the file, the point's index, its field's column and value,
+    // the link model it stands for)
+    let cases = [
+        ("rician", 0, 2, "channel.rician_k", 3.0, rician),
+        ("correlation", 1, 3, "correlation", 0.7, correlated),
+        ("mobility", 2, 4, "channel.doppler_hz", 2.0, mobile),
+        ("csi_error", 3, 3, "channel.csi_error", 0.2, estimated),
+        ("erasure", 4, 3, "channel.erasure_probability", 0.3, lossy),
+    ];
+    for (sweep, index, point, field, value, channel) in cases {
+        let table = rows(&std::fs::read_to_string(out.join(format!("{sweep}.csv"))).unwrap());
+        // Every point: the baseline runs at the proposed scheme's interval of that point.
+        for pair in table.chunks(2) {
+            let (proposed, baseline) = (&pair[0], &pair[1]);
+            assert_eq!(
+                (&*proposed["scheme"], &*baseline["scheme"]),
+                ("proposed", "baseline")
+            );
+            assert_eq!(proposed[field], baseline[field]);
+            let interval = number(proposed, "interval_slots");
+            assert_eq!(
+                number(baseline, "transmissions") as u64,
+                runs * periodic_transmissions(interval, slots),
+                "{sweep} at {field} = {}: the baseline's schedule at ΔT/T_s = {interval}",
+                proposed[field]
+            );
+        }
+        let at: Vec<&HashMap<String, String>> =
+            table.iter().filter(|r| number(r, field) == value).collect();
+        assert_eq!(
+            at.len(),
+            2,
+            "{sweep}: one row per scheme at {field} = {value}"
+        );
+        let proposed = Scheme {
+            trigger: TriggerPolicy::Event {
+                l_max: 1.0,
+                drift: DriftForm::Exact,
+            },
+            precoder: PrecoderKind::LyapunovDrift,
+        };
+        let interval = number(at[0], "interval_slots");
+        let baseline = Scheme {
+            trigger: TriggerPolicy::Periodic { interval },
+            precoder: PrecoderKind::WaterFilling,
+        };
+        for (row, scheme, name) in [(at[0], proposed, "proposed"), (at[1], baseline, "baseline")] {
+            assert_eq!(row["scheme"], name);
+            let (deviation, input, interval, transmissions) =
+                direct(channel, &scheme, (seed, index, point), runs);
+            let close = |column: &str, expected: f64| {
+                let got = number(row, column);
+                assert!(
+                    (got - expected).abs() <= 1e-12 * expected.abs(),
+                    "{sweep} {name} {column}: CSV {got}, direct {expected}"
+                );
+            };
+            close("deviation_mean", deviation);
+            close("input_power_mean", input);
+            assert_eq!(number(row, "interval_slots"), interval, "{sweep} {name}");
+            assert_eq!(
+                number(row, "transmissions") as u64,
+                transmissions,
+                "{sweep} {name}"
+            );
+        }
+    }
 }
