@@ -1,11 +1,19 @@
 //! The ablation experiment end to end (SPEC 11): matched intervals land within the stated
 //! tolerance, deterministically and for any thread count; `experiments/ablations.toml` runs
-//! and writes its sweeps, figures and report section; and the paper's CSV files stay the
-//! bytes they were before the ablations existed.
+//! and writes its sweeps, figures and report section; the paper's CSV files stay the
+//! bytes they were before the ablations existed; and every row of its tables is what direct
+//! `simulate` calls of that composition give at the threshold or interval the row reports.
 
 use eventmimo::experiments::calibration::MATCH_TOLERANCE;
 use eventmimo::experiments::{Experiment, Matching, NoStore, run_experiment};
+use eventmimo::model::Model;
+use eventmimo::scenario::Scenario;
+use eventmimo::simulation::{
+    LinkParams, PrecoderKind, RealizationSeed, Scheme, SimConfig, TriggerPolicy, simulate,
+};
+use eventmimo::trigger::DriftForm;
 use sha2::{Digest, Sha256};
+use std::collections::HashMap;
 use std::process::Command;
 
 const ABLATIONS: &str = include_str!("../experiments/ablations.toml");
@@ -231,4 +239,178 @@ fn a_calibrated_scheme_replays_with_its_threshold() {
     let out = eventmimo(&refused);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--threshold"));
+}
+
+/// A sweep table's rows as maps from column name to field: columns are found by their
+/// header, never by position (columns may be added).
+fn rows(csv: &str) -> Vec<HashMap<String, String>> {
+    let mut lines = csv.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    lines
+        .map(|l| {
+            header
+                .iter()
+                .cloned()
+                .zip(l.split(',').map(String::from))
+                .collect()
+        })
+        .collect()
+}
+
+fn number(row: &HashMap<String, String>, column: &str) -> f64 {
+    row.get(column)
+        .unwrap_or_else(|| panic!("no column {column}"))
+        .parse()
+        .unwrap()
+}
+
+/// The composition each scheme of `experiments/ablations.toml` names, written out here from
+/// the file's `[[scheme]]` list: its trigger at threshold `l_max` (or, if periodic, at
+/// `interval`) and its precoder.
+fn composition(name: &str, l_max: f64, interval: f64) -> Scheme {
+    let event = |drift| TriggerPolicy::Event { l_max, drift };
+    let periodic = TriggerPolicy::Periodic { interval };
+    let (trigger, precoder) = match name {
+        "proposed" => (event(DriftForm::Exact), PrecoderKind::LyapunovDrift),
+        "event_water_filling" => (event(DriftForm::Exact), PrecoderKind::WaterFilling),
+        "event_water_filling_aligned" => {
+            (event(DriftForm::Exact), PrecoderKind::WaterFillingAligned)
+        }
+        "event_equal_power" => (event(DriftForm::Exact), PrecoderKind::EqualPower),
+        "event_widely_linear" => (event(DriftForm::Exact), PrecoderKind::WidelyLinear),
+        "event_paper_drift" => (event(DriftForm::Paper), PrecoderKind::LyapunovDrift),
+        "threshold" => (
+            TriggerPolicy::Threshold { l_max },
+            PrecoderKind::LyapunovDrift,
+        ),
+        "estimation_error" => (
+            TriggerPolicy::EstimationError { l_max },
+            PrecoderKind::LyapunovDrift,
+        ),
+        "periodic" => (periodic, PrecoderKind::LyapunovDrift),
+        "baseline" => (periodic, PrecoderKind::WaterFilling),
+        other => panic!("unknown scheme {other}"),
+    };
+    Scheme { trigger, precoder }
+}
+
+/// The slots `round(j·ΔT/T_s) < slots`, j = 0, 1, 2, … (SPEC 8), counted.
+fn periodic_transmissions(interval: f64, slots: u64) -> u64 {
+    (0..)
+        .map(|j| (j as f64 * interval).round())
+        .take_while(|&k| k < slots as f64)
+        .count() as u64
+}
+
+/// Every row of both ablation tables as the CLI writes them (4 realizations a point) is what
+/// a loop of `simulate` calls written here gives for that row's composition — the trigger
+/// and precoder its name stands for in the file, at the row's SNR, at its `calibrated_l_max`
+/// where it has one (else the point's `L_max`), a periodic scheme at the proposed scheme's
+/// interval of the point — on the streams of the point (experiment seed; sweep index in the
+/// high 32 bits of the key, point index in the low ones). A periodic scheme's transmissions
+/// are also counted from its schedule alone. In the SNR sweep every threshold-type scheme
+/// other than the proposed one is calibrated, so its reported threshold is the one that
+/// produced its reported numbers. (Whether a calibration met its tolerance is
+/// `calibrated_intervals_match_within_the_tolerance_on_any_thread_count`'s, at 50
+/// realizations: at 4, a jump of the interval may straddle the target.) Means agree to rounding (Welford's running mean against a
+/// plain sum of 4 terms: 10⁻¹² relative), intervals and counts exactly.
+#[test]
+fn every_row_is_its_composition_simulated_directly() {
+    let tmp = tempfile::tempdir().unwrap();
+    let runs = 4u64;
+    let out = eventmimo(&[
+        "run",
+        "experiments/ablations.toml",
+        "--runs",
+        &runs.to_string(),
+        "--out",
+        tmp.path().to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (seed, slots) = (20200315u64, 500u64);
+    let mut calibrated = 0;
+    for (index, sweep) in [(0u64, "ablation_snr"), (1, "ablation_pareto")] {
+        let table =
+            rows(&std::fs::read_to_string(tmp.path().join(format!("{sweep}.csv"))).unwrap());
+        assert_eq!(table.len() % 10, 0);
+        for (point, at) in table.chunks(10).enumerate() {
+            assert_eq!(at[0]["scheme"], "proposed");
+            let reference = number(&at[0], "interval_slots");
+            for row in at {
+                let name = row["scheme"].as_str();
+                let threshold = match row["calibrated_l_max"].as_str() {
+                    "" => number(row, "l_max"),
+                    value => {
+                        calibrated += 1;
+                        value.parse().unwrap()
+                    }
+                };
+                if sweep == "ablation_snr" {
+                    let threshold_type = !matches!(name, "proposed" | "periodic" | "baseline");
+                    assert_eq!(
+                        row["calibrated_l_max"].is_empty(),
+                        !threshold_type,
+                        "{name}"
+                    );
+                }
+                let scheme = composition(name, threshold, reference);
+                let config = SimConfig::new(
+                    Model::paper(),
+                    LinkParams {
+                        snr_db: number(row, "snr_db"),
+                        ..LinkParams::default()
+                    },
+                    Scenario::default(),
+                )
+                .unwrap();
+                let (mut deviation, mut input, mut total_slots, mut transmissions) =
+                    (0.0, 0.0, 0, 0);
+                for realization in 0..runs {
+                    let m = simulate(
+                        &config,
+                        &scheme,
+                        RealizationSeed {
+                            seed,
+                            point: (index << 32) | point as u64,
+                            realization,
+                        },
+                    )
+                    .unwrap()
+                    .metrics;
+                    deviation += m.mean_deviation / runs as f64;
+                    input += m.mean_input_power / runs as f64;
+                    total_slots += m.slots;
+                    transmissions += m.transmissions;
+                }
+                let what = format!("{sweep} point {point} {name}");
+                for (column, direct) in [("deviation_mean", deviation), ("input_power_mean", input)]
+                {
+                    let got = number(row, column);
+                    assert!(
+                        (got - direct).abs() <= 1e-12 * direct.abs(),
+                        "{what} {column}: CSV {got}, direct {direct}"
+                    );
+                }
+                assert_eq!(number(row, "transmissions") as u64, transmissions, "{what}");
+                assert_eq!(
+                    number(row, "interval_slots"),
+                    total_slots as f64 / transmissions as f64,
+                    "{what}"
+                );
+                if matches!(name, "periodic" | "baseline") {
+                    assert_eq!(
+                        transmissions,
+                        runs * periodic_transmissions(reference, slots),
+                        "{what}: the schedule at ΔT/T_s = {reference}"
+                    );
+                }
+            }
+        }
+    }
+    // ablation_snr: 7 calibrated schemes at 4 points; ablation_pareto: estimation_error at 6.
+    assert_eq!(calibrated, 7 * 4 + 6);
 }
