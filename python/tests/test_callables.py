@@ -164,6 +164,13 @@ def over_budget(H, Sigma, s2, power):
     return 1.01 * numpy_water_filling(H, Sigma, s2, power)
 
 
+def over_budget_by_a_millionth(H, Sigma, s2, power):
+    """tr(F^H F) = (1 + 1e-6) P_max/q: far above the check's slack of 1e-9 (the rounding of an
+    exact water-fill is a few ulps), far below the 1.01x case (2% more power), which a slack
+    of up to 2% would let through."""
+    return np.sqrt(1 + 1e-6) * numpy_water_filling(H, Sigma, s2, power)
+
+
 def wrong_shape(H, Sigma, s2, power):
     return numpy_water_filling(H, Sigma, s2, power)[:, :7]
 
@@ -190,6 +197,7 @@ def raises(H, Sigma, s2, power):
     "precoder, error, pattern",
     [
         (over_budget, ValueError, r"precoder, slot \d+: power budget: tr\(FᴴF\) = .* exceeds P_max/q"),
+        (over_budget_by_a_millionth, ValueError, r"precoder, slot \d+: power budget: tr\(FᴴF\) = .* exceeds P_max/q"),
         (wrong_shape, ValueError, r"precoder, slot \d+: shape: .*\(8, 7\).*N_L × 8 = 8 × 8"),
         (not_finite, ValueError, r"precoder, slot \d+: finite"),
         (not_an_array, ValueError, r"precoder, slot \d+: type: the precoder returned str"),
@@ -211,6 +219,20 @@ def test_a_broken_precoder_is_stopped_with_a_clear_error(precoder, error, patter
         assert any("in slot" in note for note in caught.value.__notes__)
     # Nothing is left half-done: the same call with a correct precoder runs.
     eventmimo.simulate(scheme="baseline", precoder=numpy_water_filling)
+
+
+def test_a_precoder_within_the_budgets_slack_runs():
+    """The other side of the budget check: tr(F^H F) = (1 + 1e-10) P_max/q is rounding, within
+    the documented slack of 1e-9, and runs to the end (a check without slack would refuse
+    an exact water-fill that lands an ulp above the budget)."""
+
+    def scaled(H, Sigma, s2, power):
+        return np.sqrt(1 + 1e-10) * numpy_water_filling(H, Sigma, s2, power)
+
+    run = eventmimo.simulate(scheme="baseline", precoder=scaled)
+    # Every scheduled transmission went through: the periodic schedule does not depend on F.
+    built_in = eventmimo.simulate(scheme="baseline")
+    assert run.metrics["transmissions"] == built_in.metrics["transmissions"] > 0
 
 
 def test_a_broken_trigger_is_stopped_with_a_clear_error():
