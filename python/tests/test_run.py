@@ -136,7 +136,9 @@ def test_to_pandas_is_the_sweep_and_pandas_stays_optional(paper8, monkeypatch):
 def test_summary_and_progress(paper8):
     summary = paper8.summary
     assert summary["runs"] == 8 and summary["experiment"] == "paper"
-    assert summary["total_slots"] == 105000
+    # 13 points × 8 realizations × 500 slots of the proposed scheme, the baseline and the
+    # baseline's two runs beside its matched interval, and the traced realization's 2 × 500.
+    assert summary["total_slots"] == 13 * 8 * 4 * 500 + 2 * 500
     calls = []
     eventmimo.paper().with_values({"scenario.horizon": 5.0}).run(
         runs=3, progress=lambda done, total: calls.append((done, total))
