@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The whole test suite, one command (the README's): the Rust tests, and once the slow ones
-# (`#[ignore]`: the closed-loop equivalence of spectral sampling); the Python package in a
+# (`#[ignore]`: the closed-loop equivalence of spectral sampling, the coverage of the
+# verdicts' intervals); the Python package in a
 # fresh virtual environment with pytest and the quickstart (scripts/test-python.sh); every
 # pgfplots figure that `reproduce` and the ablation experiment write, compiled with
 # pdflatex; and the paper's experiment as a 4-shard, 2-stage array job on a real local Slurm
@@ -33,6 +34,9 @@ cargo test --release
 
 log "the slow tests, once: dense and spectral sampling agree in the closed loop (issue 14)"
 cargo test --release --test spectral -- --ignored
+
+log "the slow tests, once: the verdicts' intervals cover a large run's margin (issue 24)"
+cargo test --release --test verdicts -- --ignored
 
 log "Python: pip install . in a fresh virtual environment, pytest, the quickstart"
 scripts/test-python.sh
