@@ -101,7 +101,7 @@ pub fn describe(e: &Experiment) -> String {
     let slots = e.scenario.slots(e.model.params().sample_time);
     let _ = writeln!(
         t,
-        "# experiment \"{}\": valid; {} slots per realization, {} slots in all (not counting the searches of calibrated thresholds)",
+        "# experiment \"{}\": valid; {} slots per realization, {} slots in all (not counting the searches of calibrated thresholds nor the runs beside matched intervals)",
         e.name,
         slots,
         e.total_slots()

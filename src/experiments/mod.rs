@@ -141,7 +141,7 @@ impl Experiment {
     }
 
     /// Total slots the final runs of the experiment simulate (all sweeps, schemes and
-    /// realizations, and the trajectory), not counting the evaluations of calibrations.
+    /// realizations, and the trajectory), not counting the evaluations of calibrations nor the runs beside matched intervals.
     pub fn total_slots(&self) -> u64 {
         let per_run = self.scenario.slots(self.model.params().sample_time);
         let points: u64 = self.sweeps.iter().map(|s| s.points.len() as u64).sum();
