@@ -27,7 +27,7 @@
 //! where resolved** when none is contradicted, and **does not hold** when one is. Claim 4
 //! compares pooled intervals (`ΔT/Ts` of 25 000 slots per point), which carry no interval.
 
-pub use super::sensitivity::paired_margin;
+pub use super::sensitivity::{Outcome, paired_margin};
 use super::{SchemeResult, SweepResult};
 use crate::simulation::RunMetrics;
 
@@ -35,17 +35,6 @@ use crate::simulation::RunMetrics;
 pub const LOW_SNR_DB: f64 = 5.0;
 /// High SNR for claims 2 and 3, in dB.
 pub const HIGH_SNR_DB: f64 = 20.0;
-
-/// The verdict on one margin at one point.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Outcome {
-    /// The 95% interval of the margin lies above zero.
-    Supported,
-    /// The interval contains zero (or there is too little data for one).
-    Unresolved,
-    /// The interval lies below zero.
-    Contradicted,
-}
 
 /// The verdict on a claim.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -10,8 +10,7 @@
 //! Both schemes of a realization share its plant noise and channels, so the margin's variance
 //! is that of a paired difference, far below that of either scheme alone.
 
-use super::claims::Outcome;
-use super::sensitivity::paired_margin;
+use super::sensitivity::{Outcome, paired_margin};
 use super::{Experiment, PointResult, SchemeResult, SweepResult};
 use crate::simulation::RunMetrics;
 

@@ -31,11 +31,21 @@
 //! reference's interval (SPEC 11) has the same kind of uncertainty, which this does not
 //! count: its verdicts remain conditional on the calibrated threshold.
 
-use super::claims::Outcome;
 use super::stats::Accumulator;
 use super::{SchemeResult, units::PointTotals};
 use crate::simulation::RunMetrics;
 use serde::{Deserialize, Serialize};
+
+/// The verdict on one margin at one point.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    /// The 95% interval of the margin lies above zero.
+    Supported,
+    /// The interval contains zero (or there is too little data for one).
+    Unresolved,
+    /// The interval lies below zero.
+    Contradicted,
+}
 
 /// The half-width of the central difference, in standard errors of the estimated interval:
 /// wide enough that the difference is not lost in the realizations' noise, narrow enough
