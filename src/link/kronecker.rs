@@ -72,6 +72,29 @@ where
 
     fn draw(&mut self, slot: u64, streams: &Streams, h: &mut ChannelMatrix<NF, NL>) {
         self.white.draw(slot, streams, h);
+        self.correlate(h);
+    }
+
+    /// The white model's perturbed draw seen through the arrays: the correlations are
+    /// long-term knowledge, so the perturbation acts on the white process alone.
+    fn draw_perturbed(
+        &mut self,
+        slot: u64,
+        streams: &Streams,
+        h: &mut ChannelMatrix<NF, NL>,
+        perturb: impl FnMut(&mut ChannelMatrix<NF, NL>),
+    ) {
+        self.white.draw_perturbed(slot, streams, h, perturb);
+        self.correlate(h);
+    }
+}
+
+impl<C, NF: Dim, NL: Dim> Kronecker<C, NF, NL>
+where
+    DefaultAllocator: Allocator<NF, NF> + Allocator<NL, NL> + Allocator<NF, NL>,
+{
+    /// `H = R_F^{1/2} H_w R_L^{1/2}` in place, `h` holding `H_w`; a side of ρ = 0 is skipped.
+    fn correlate(&mut self, h: &mut ChannelMatrix<NF, NL>) {
         let (rows, cols) = h.shape();
         if let Some(rf) = &self.follower_root {
             // scratch = R_F^{1/2} H.

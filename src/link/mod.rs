@@ -103,6 +103,25 @@ where
 
     /// Writes the channel of slot `slot` into `h`.
     fn draw(&mut self, slot: u64, streams: &Streams, h: &mut ChannelMatrix<NF, NL>);
+
+    /// Writes into `h` the channel of slot `slot` composed from `perturb(X_slot)` instead of
+    /// the white scattered process `X_slot` (SPEC 10): each layer over the white process
+    /// ([`Rician`], [`Kronecker`]) delegates inward and then applies itself to what comes
+    /// back. The leader's estimate ([`Csi`]) is the model applied to its estimate of `X`,
+    /// since the layers are long-term knowledge. By default a model is its own white process:
+    /// its whole draw, perturbed.
+    fn draw_perturbed(
+        &mut self,
+        slot: u64,
+        streams: &Streams,
+        h: &mut ChannelMatrix<NF, NL>,
+        mut perturb: impl FnMut(&mut ChannelMatrix<NF, NL>),
+    ) where
+        Self: Sized,
+    {
+        self.draw(slot, streams, h);
+        perturb(h);
+    }
 }
 
 /// The paper's Rayleigh fading: i.i.d. `CN(0, 1)` entries, independent across slots, each

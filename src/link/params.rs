@@ -280,6 +280,20 @@ where
             Scattered::TimeCorrelated(m) => m.draw(slot, streams, h),
         }
     }
+
+    /// Either process is white: its draw of slot `slot`, perturbed.
+    fn draw_perturbed(
+        &mut self,
+        slot: u64,
+        streams: &Streams,
+        h: &mut ChannelMatrix<NF, NL>,
+        perturb: impl FnMut(&mut ChannelMatrix<NF, NL>),
+    ) {
+        match self {
+            Scattered::Independent(m) => m.draw_perturbed(slot, streams, h, perturb),
+            Scattered::TimeCorrelated(m) => m.draw_perturbed(slot, streams, h, perturb),
+        }
+    }
 }
 
 /// The composed fading model of an experiment's `[channel]` section: Rician over Kronecker
@@ -299,5 +313,16 @@ where
 
     fn draw(&mut self, slot: u64, streams: &Streams, h: &mut ChannelMatrix<NF, NL>) {
         self.0.draw(slot, streams, h);
+    }
+
+    /// The layers' own composition of the perturbed white process.
+    fn draw_perturbed(
+        &mut self,
+        slot: u64,
+        streams: &Streams,
+        h: &mut ChannelMatrix<NF, NL>,
+        perturb: impl FnMut(&mut ChannelMatrix<NF, NL>),
+    ) {
+        self.0.draw_perturbed(slot, streams, h, perturb);
     }
 }

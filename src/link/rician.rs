@@ -85,6 +85,30 @@ where
 
     fn draw(&mut self, slot: u64, streams: &Streams, h: &mut ChannelMatrix<NF, NL>) {
         self.scattered.draw(slot, streams, h);
+        self.add_line_of_sight(h);
+    }
+
+    /// The scattered model's perturbed draw with this realization's line of sight: the
+    /// angles are long-term knowledge, so a perturbation of the white process leaves it be.
+    fn draw_perturbed(
+        &mut self,
+        slot: u64,
+        streams: &Streams,
+        h: &mut ChannelMatrix<NF, NL>,
+        perturb: impl FnMut(&mut ChannelMatrix<NF, NL>),
+    ) {
+        self.scattered.draw_perturbed(slot, streams, h, perturb);
+        self.add_line_of_sight(h);
+    }
+}
+
+impl<C, NF: Dim, NL: Dim> Rician<C, NF, NL>
+where
+    DefaultAllocator: Allocator<NF, NL>,
+{
+    /// `H = √(K/(K+1)) a_F a_Lᴴ + √(1/(K+1)) H_s` in place, `h` holding `H_s`; K = 0 leaves
+    /// it untouched.
+    fn add_line_of_sight(&self, h: &mut ChannelMatrix<NF, NL>) {
         if self.k == 0.0 {
             return;
         }
