@@ -5,7 +5,8 @@
 //! ```text
 //! H_k = √(K/(K+1)) a_F a_Lᴴ + √(1/(K+1)) R_F^{1/2} X_{k+d} R_L^{1/2}
 //! X: i.i.d. CN(0,1) per slot, or Gauss–Markov with ρ (or ρ = J₀(2π f_D T_s))
-//! Ĥ_k from X_k (delay d) with error σ_e²;  transmissions lost by Bernoulli(p) or Gilbert–Elliott
+//! Ĥ_k: the same with X̂_k for X_{k+d}, X̂_k the MMSE estimate of X_k of error σ_e² (see Csi)
+//! transmissions lost by Bernoulli(p) or Gilbert–Elliott
 //! ```
 
 use super::erasure::{Erasures, GilbertElliott};
