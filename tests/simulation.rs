@@ -315,3 +315,137 @@ fn a_lost_transmission_spends_energy_and_leaves_the_estimate() {
         trace.iter().filter(|r| r.lost).count() as u64
     );
 }
+
+/// The slot loop precodes for the leader's channel knowledge and transmits through the true
+/// channel (SPEC 10): on a Rician, correlated link with imperfect CSI, fresh and outdated, the
+/// channel every precoding is given is `Csi::estimate` of its slot, bit for bit (from a fresh
+/// model on the realization's streams, against the true channel the loop drew), and not the
+/// true channel; with perfect CSI it is the true channel.
+#[test]
+fn the_precoder_is_given_the_leaders_estimate_of_the_channel() {
+    use eventmimo::estimation::Prior;
+    use eventmimo::link::{C64, ChannelMatrix, ChannelModel, ChannelParams, PrecoderMatrix};
+    use eventmimo::precoding::{Allocation, Precoder, PrecodingError};
+    use eventmimo::simulation::{PrecoderKind, simulate_with};
+    use eventmimo::streams::Streams;
+    use eventmimo::trigger::PeriodicSchedule;
+    use nalgebra::{Dyn, U8};
+
+    /// Records the slot and value of every plain draw (the loop's true channels), and
+    /// forwards the perturbed draws (the estimates) to the model it wraps.
+    struct Drawn<C> {
+        inner: C,
+        draws: Vec<(u64, ChannelMatrix<U8, U8>)>,
+    }
+    impl<C: ChannelModel<U8, U8>> ChannelModel<U8, U8> for Drawn<C> {
+        fn start(&mut self, s: &Streams) {
+            self.inner.start(s);
+        }
+        fn draw(&mut self, slot: u64, s: &Streams, h: &mut ChannelMatrix<U8, U8>) {
+            self.inner.draw(slot, s, h);
+            self.draws.push((slot, *h));
+        }
+        fn draw_perturbed(
+            &mut self,
+            slot: u64,
+            s: &Streams,
+            h: &mut ChannelMatrix<U8, U8>,
+            perturb: impl FnMut(&mut ChannelMatrix<U8, U8>),
+        ) {
+            self.inner.draw_perturbed(slot, s, h, perturb);
+        }
+    }
+    impl<C> ChannelModel<Dyn, Dyn> for Drawn<C> {
+        fn draw(&mut self, _: u64, _: &Streams, _: &mut ChannelMatrix<Dyn, Dyn>) {
+            unreachable!("8×8 arrays")
+        }
+    }
+    /// The built-in precoder, recording every channel it is given.
+    struct Given {
+        channels: Vec<ChannelMatrix<U8, U8>>,
+    }
+    impl Precoder<U8, U8> for Given {
+        fn precode(
+            &mut self,
+            h: &ChannelMatrix<U8, U8>,
+            prior: &Prior,
+            noise_variance: f64,
+            power: f64,
+            f: &mut PrecoderMatrix<U8>,
+        ) -> Result<Allocation, PrecodingError> {
+            self.channels.push(*h);
+            PrecoderKind::WaterFilling.precode(h, prior, noise_variance, power, f)
+        }
+    }
+    impl Precoder<Dyn, Dyn> for Given {
+        fn precode(
+            &mut self,
+            _: &ChannelMatrix<Dyn, Dyn>,
+            _: &Prior,
+            _: f64,
+            _: f64,
+            _: &mut PrecoderMatrix<Dyn>,
+        ) -> Result<Allocation, PrecodingError> {
+            unreachable!("8×8 arrays")
+        }
+    }
+
+    let link = |csi_error, csi_delay| ChannelParams {
+        rician_k: Some(3.0),
+        leader_correlation: 0.7,
+        follower_correlation: 0.5,
+        time_correlation: Some(0.9),
+        csi_error,
+        csi_delay,
+        ..ChannelParams::default()
+    };
+    let seed = 8;
+    for params in [link(0.0, 0), link(0.3, 0), link(0.3, 2)] {
+        let config = SimConfig::paper(10.0).with_channel(params).unwrap();
+        let fading = || params.fading(0.1, config.slots(), U8, U8);
+        let mut channel = Drawn {
+            inner: fading(),
+            draws: Vec::new(),
+        };
+        let mut precoder = Given {
+            channels: Vec::new(),
+        };
+        let mut trigger = PeriodicSchedule::new(3.0).unwrap();
+        let run = simulate_with(
+            &config,
+            &mut precoder,
+            &mut trigger,
+            &mut channel,
+            seed,
+            false,
+        )
+        .unwrap();
+        assert_eq!(
+            precoder.channels.len() as u64,
+            run.metrics.transmissions,
+            "{params:?}"
+        );
+        assert_eq!(channel.draws.len(), precoder.channels.len(), "{params:?}");
+        let csi = params.csi();
+        let streams = Streams::new(seed.into());
+        let mut model = fading();
+        model.start(&streams);
+        let mut estimate = ChannelMatrix::<U8, U8>::zeros();
+        let bits = |h: &ChannelMatrix<U8, U8>| -> Vec<(u64, u64)> {
+            h.iter()
+                .map(|z: &C64| (z.re.to_bits(), z.im.to_bits()))
+                .collect()
+        };
+        for ((true_slot, h), given) in channel.draws.iter().zip(&precoder.channels) {
+            let slot = true_slot - csi.delay;
+            assert_eq!(csi.true_slot(slot), *true_slot);
+            if csi.perfect() {
+                assert_eq!(bits(given), bits(h), "{params:?}, slot {slot}");
+                continue;
+            }
+            csi.estimate(slot, &mut model, &streams, h, &mut estimate);
+            assert_eq!(bits(given), bits(&estimate), "{params:?}, slot {slot}");
+            assert!((given - h).norm() > 0.1, "{params:?}, slot {slot}");
+        }
+    }
+}

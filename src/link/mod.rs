@@ -109,7 +109,7 @@ where
     /// ([`Rician`], [`Kronecker`]) delegates inward and then applies itself to what comes
     /// back. The leader's estimate ([`Csi`]) is the model applied to its estimate of `X`,
     /// since the layers are long-term knowledge. By default a model is its own white process:
-    /// its whole draw, perturbed.
+    /// its whole draw, perturbed; a model that wraps another forwards this to it.
     fn draw_perturbed(
         &mut self,
         slot: u64,
