@@ -33,6 +33,41 @@ fn zero() -> ChannelMatrix<U8, U8> {
     ChannelMatrix::<U8, U8>::zeros()
 }
 
+/// The half-wavelength ULA response `a(θ)_m = e^{jπ m sin θ}` at angles where it is known:
+/// broadside (θ = 0) is 1 on every element; at 30° the phase steps by π/2 an element
+/// (1, j, −1, −j, 1); at −90° by −π; to 1e-15 a phase of a few π (the rounding of `sin` and
+/// of `π m sin θ`).
+#[test]
+fn steering_is_the_half_wavelength_array_response() {
+    let i = C64::new(0.0, 1.0);
+    let close = |a: C64, b: C64| (a - b).norm() < 1e-15 * 8.0;
+    for m in 0..8 {
+        assert_eq!(
+            steering(0.0, m),
+            C64::new(1.0, 0.0),
+            "broadside, element {m}"
+        );
+    }
+    let thirty = 30f64.to_radians();
+    for (m, expected) in [
+        (0, 1.0.into()),
+        (1, i),
+        (2, -C64::from(1.0)),
+        (3, -i),
+        (4, 1.0.into()),
+    ] {
+        assert!(
+            close(steering(thirty, m), expected),
+            "30°, element {m}: {}",
+            steering(thirty, m)
+        );
+    }
+    let endfire = (-90f64).to_radians();
+    for (m, expected) in [(1, -C64::from(1.0)), (2, 1.0.into()), (3, -C64::from(1.0))] {
+        assert!(close(steering(endfire, m), expected), "−90°, element {m}");
+    }
+}
+
 /// Rician with fixed angles: the mean is the line-of-sight term √(K/(K+1)) a_F a_Lᴴ and
 /// E|h|² = 1, per entry, over 20 000 realizations (standard errors: √((1/(K+1))/(2N)) per
 /// part of the mean, and the sample power's, from |h|²'s own spread).
@@ -766,6 +801,73 @@ fn csi_estimate_of_the_paper_link_keeps_its_bits() {
                             && new.im.to_bits() == old.im.to_bits(),
                         "{params:?}, realization {r}, slot {slot}, entry {a}: {new} vs {old}"
                     );
+                }
+            }
+        }
+    }
+}
+
+/// The layers compose the white process as SPEC 10 writes them, entry by entry: the channel
+/// is `√(K/(K+1)) a_F a_Lᴴ + √(1/(K+1)) R_F^{1/2} X R_L^{1/2}` of the white draw `X` (the
+/// model at K = 0 and ρ = 0 on the same streams), and the leader's estimate is the same of
+/// the white estimate `X̂` (that model's estimate, the former formula bit for bit, tested
+/// above), with the roots from their own eigendecomposition here; to 1e-12, the rounding of
+/// two 8-term sums of unit-size terms. With a delay too: the estimate is of the white draw of
+/// slot k.
+#[test]
+fn the_layers_compose_the_white_draw_and_the_white_estimate() {
+    let root = |rho: f64| {
+        let eigen = exponential_correlation(rho, 8).symmetric_eigen();
+        let roots = eigen.eigenvalues.map(|l| l.max(0.0).sqrt());
+        (&eigen.eigenvectors * DMatrix::from_diagonal(&roots) * eigen.eigenvectors.transpose())
+            .map(|x| C64::new(x, 0.0))
+    };
+    let (k, rho_l, rho_f): (f64, f64, f64) = (3.0, 0.7, 0.5);
+    let (leader, follower) = (20f64.to_radians(), (-35f64).to_radians());
+    let (root_l, root_f) = (root(rho_l), root(rho_f));
+    let los = DMatrix::from_fn(8, 8, |i, j| {
+        steering(follower, i) * steering(leader, j).conj() * (k / (k + 1.0)).sqrt()
+    });
+    let compose = |white: &ChannelMatrix<U8, U8>| {
+        let white = DMatrix::from_column_slice(8, 8, white.as_slice());
+        &los + &root_f * white * &root_l * C64::new((1.0 / (k + 1.0)).sqrt(), 0.0)
+    };
+    for (time_correlation, csi_delay) in [(None, 0), (Some(0.9), 2)] {
+        let white_params = ChannelParams {
+            time_correlation,
+            csi_error: 0.3,
+            csi_delay,
+            ..ChannelParams::default()
+        };
+        let params = ChannelParams {
+            rician_k: Some(k),
+            leader_angle_deg: Some(20.0),
+            follower_angle_deg: Some(-35.0),
+            leader_correlation: rho_l,
+            follower_correlation: rho_f,
+            ..white_params
+        };
+        let csi = params.csi();
+        let (mut white, mut composed) = (model(white_params), model(params));
+        let (mut x, mut x_hat, mut h, mut h_hat) = (zero(), zero(), zero(), zero());
+        for r in 0..20 {
+            let s = streams(r);
+            white.start(&s);
+            composed.start(&s);
+            for slot in [0, 9, 40] {
+                white.draw(csi.true_slot(slot), &s, &mut x);
+                csi.estimate(slot, &mut white, &s, &x, &mut x_hat);
+                composed.draw(csi.true_slot(slot), &s, &mut h);
+                csi.estimate(slot, &mut composed, &s, &h, &mut h_hat);
+                for (got, white, what) in [(&h, &x, "H"), (&h_hat, &x_hat, "Ĥ")] {
+                    let expected = compose(white);
+                    for (a, (g, e)) in got.iter().zip(expected.iter()).enumerate() {
+                        assert!(
+                            (g - e).norm() < 1e-12,
+                            "{what}, {time_correlation:?}, realization {r}, slot {slot}, \
+                             entry {a}: {g} vs {e}"
+                        );
+                    }
                 }
             }
         }
