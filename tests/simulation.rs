@@ -317,10 +317,10 @@ fn a_lost_transmission_spends_energy_and_leaves_the_estimate() {
 }
 
 /// The slot loop precodes for the leader's channel knowledge and transmits through the true
-/// channel (SPEC 10): on a Rician, correlated link with imperfect CSI, fresh and outdated, the
-/// channel every precoding is given is `Csi::estimate` of its slot, bit for bit (from a fresh
-/// model on the realization's streams, against the true channel the loop drew), and not the
-/// true channel; with perfect CSI it is the true channel.
+/// channel (SPEC 10): on a Rician, correlated, time-correlated link with an estimation error,
+/// a delay or both, the channel every precoding is given is `Csi::estimate` of its slot, bit
+/// for bit (from a fresh model on the realization's streams, against the true channel the loop
+/// drew), and not the true channel; with perfect CSI it is the true channel.
 #[test]
 fn the_precoder_is_given_the_leaders_estimate_of_the_channel() {
     use eventmimo::estimation::Prior;
@@ -331,8 +331,9 @@ fn the_precoder_is_given_the_leaders_estimate_of_the_channel() {
     use eventmimo::trigger::PeriodicSchedule;
     use nalgebra::{Dyn, U8};
 
-    /// Records the slot and value of every plain draw (the loop's true channels), and
-    /// forwards the perturbed draws (the estimates) to the model it wraps.
+    /// Records the slot and value of every plain draw (the loop's true channels, and an
+    /// outdated estimate without error), and forwards the perturbed draws (the estimates with
+    /// an error) to the model it wraps.
     struct Drawn<C> {
         inner: C,
         draws: Vec<(u64, ChannelMatrix<U8, U8>)>,
@@ -400,7 +401,14 @@ fn the_precoder_is_given_the_leaders_estimate_of_the_channel() {
         ..ChannelParams::default()
     };
     let seed = 8;
-    for params in [link(0.0, 0), link(0.3, 0), link(0.3, 2)] {
+    // Whether each link is the leader's perfect knowledge, written out: the loop's branch
+    // must not be checked by the predicate it branches on.
+    for (params, perfect) in [
+        (link(0.0, 0), true),
+        (link(0.3, 0), false),
+        (link(0.0, 2), false),
+        (link(0.3, 2), false),
+    ] {
         let config = SimConfig::paper(10.0).with_channel(params).unwrap();
         let fading = || params.fading(0.1, config.slots(), U8, U8);
         let mut channel = Drawn {
@@ -425,8 +433,19 @@ fn the_precoder_is_given_the_leaders_estimate_of_the_channel() {
             run.metrics.transmissions,
             "{params:?}"
         );
-        assert_eq!(channel.draws.len(), precoder.channels.len(), "{params:?}");
+        // An outdated estimate without error is a plain draw too, after the true channel's.
+        let draws_per_transmission = if !perfect && params.csi_error == 0.0 {
+            2
+        } else {
+            1
+        };
+        assert_eq!(
+            channel.draws.len(),
+            draws_per_transmission * precoder.channels.len(),
+            "{params:?}"
+        );
         let csi = params.csi();
+        assert_eq!(csi.perfect(), perfect, "{params:?}");
         let streams = Streams::new(seed.into());
         let mut model = fading();
         model.start(&streams);
@@ -436,10 +455,11 @@ fn the_precoder_is_given_the_leaders_estimate_of_the_channel() {
                 .map(|z: &C64| (z.re.to_bits(), z.im.to_bits()))
                 .collect()
         };
-        for ((true_slot, h), given) in channel.draws.iter().zip(&precoder.channels) {
+        let true_channels = channel.draws.iter().step_by(draws_per_transmission);
+        for ((true_slot, h), given) in true_channels.zip(&precoder.channels) {
             let slot = true_slot - csi.delay;
             assert_eq!(csi.true_slot(slot), *true_slot);
-            if csi.perfect() {
+            if perfect {
                 assert_eq!(bits(given), bits(h), "{params:?}, slot {slot}");
                 continue;
             }
