@@ -1,4 +1,4 @@
-//! The calibration search behind the default scenario (docs/scenario.md).
+//! The calibration search behind the default scenario (guide/src/scenario.md).
 //!
 //! The paper does not give the leader's path. This searches a grid of scenarios and scores
 //! each by how far the *proposed* scheme lands from the paper's own curves for it — ΔT/Ts

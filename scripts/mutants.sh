@@ -17,6 +17,6 @@ for kind in caught missed timeout unviable; do
     printf '%-9s %s\n' "$kind" "$( [ -f "$out/$kind.txt" ] && wc -l < "$out/$kind.txt" || echo 0)"
 done
 if [ -s "$out/missed.txt" ]; then
-    echo; echo "missed (each must be killed by a test or justified in docs/mutants.md):"
+    echo; echo "missed (each must be killed by a test or justified in guide/src/testing.md):"
     cat "$out/missed.txt"
 fi

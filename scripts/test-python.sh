@@ -2,7 +2,8 @@
 # The Python package (SPEC 14) as a user gets it: a fresh virtual environment, the README's
 # install line (`pip install .`), then pytest (python/tests: bit-identity with the CLI,
 # NumPy precoders inside the Rust loop, Ctrl-C, errors, the type stubs against the module
-# with mypy's stubtest) and the quickstart example.
+# with mypy's stubtest), every Python block of the README and the guide, and the quickstart
+# example.
 #
 #   scripts/test-python.sh      (EVENTMIMO_VENV=DIR keeps the environment elsewhere)
 set -euo pipefail
@@ -34,9 +35,16 @@ log "pytest"
 # From outside the source tree, so that `import eventmimo` is the installed package.
 (cd "$VENV" && "$PY" -m pytest -q -p no:cacheprovider "$ROOT/python/tests")
 
-log "examples/python/quickstart.py"
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
+log "the Python blocks of the README and the guide"
+python3 scripts/check-guide.py --python-blocks "$out/blocks" >/dev/null
+for block in "$out"/blocks/*.py; do
+    (cd "$VENV" && "$PY" "$block" >/dev/null) ||
+        { echo "test-python.sh: the block $(basename "$block" .py) (FILE_N: the Nth python block of FILE) fails" >&2; exit 1; }
+done
+
+log "examples/python/quickstart.py"
 (cd "$VENV" && "$PY" "$ROOT/examples/python/quickstart.py" --runs 8 --out "$out" >/dev/null)
 [ -s "$out/fig3a.png" ] || { echo "test-python.sh: the quickstart wrote no figure" >&2; exit 1; }
 log "passed"

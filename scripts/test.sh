@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# The whole test suite, one command (the README's): the Rust tests, and once the slow ones
-# (`#[ignore]`: the closed-loop equivalence of spectral sampling, the coverage of the
-# verdicts' intervals); the Python package in a
+# The whole test suite, one command (the README's): the Rust tests (with the guide's Rust
+# blocks as doctests), and once the slow ones (`#[ignore]`: the closed-loop equivalence of
+# spectral sampling, the coverage of the verdicts' intervals); the guide, built with mdBook
+# and checked against the code (scripts/check-guide.py); the Python package in a
 # fresh virtual environment with pytest and the quickstart (scripts/test-python.sh); every
 # pgfplots figure that `reproduce` and the ablation experiment write, compiled with
 # pdflatex; and the paper's experiment as a 4-shard, 2-stage array job on a real local Slurm
@@ -32,13 +33,22 @@ need() {
 log "cargo test --release"
 cargo test --release
 
-log "the slow tests, once: dense and spectral sampling agree in the closed loop (issue 14)"
+log "the slow tests, once: dense and spectral sampling agree in the closed loop"
 cargo test --release --test spectral -- --ignored
 
-log "the slow tests, once: the verdicts' intervals cover a large run's margin (issue 24)"
+log "the slow tests, once: the verdicts' intervals cover a large run's margin"
 cargo test --release --test verdicts -- --ignored
 
-log "Python: pip install . in a fresh virtual environment, pytest, the quickstart"
+log "the guide: mdbook build, then every link, named path, experiment block and the README's figure"
+if ! command -v mdbook >/dev/null; then
+    log "installing mdbook (cargo install mdbook)"
+    cargo install mdbook --locked --version 0.5.4 --quiet
+fi
+cargo build --release -q
+mdbook build guide
+scripts/check-guide.py target/release/eventmimo
+
+log "Python: pip install . in a fresh virtual environment, pytest, the README's and the guide's blocks, the quickstart"
 scripts/test-python.sh
 
 log "LaTeX: every pgfplots figure of the paper and of the ablations"

@@ -48,3 +48,11 @@ pub mod trigger;
 
 #[cfg(test)]
 mod test_support;
+
+/// The guide's Rust examples (`guide/src/`), compiled and run as doctests, so that what the
+/// guide shows a newcomer builds against the crate as it is.
+#[cfg(doctest)]
+mod guide {
+    #[doc = include_str!("../guide/src/architecture.md")]
+    struct Architecture;
+}

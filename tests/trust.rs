@@ -577,7 +577,7 @@ fn a_sweep_over_a_string_field_is_refused_saying_what_can_be_varied() {
     );
     // The documents say exactly this.
     let docs = std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/experiment-format.md"),
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("guide/src/experiment-file.md"),
     )
     .unwrap();
     assert!(docs.contains("Exactly these can be varied: the number fields of those five sections"));

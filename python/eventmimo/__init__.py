@@ -12,7 +12,7 @@ The Rust core is the single implementation; this package calls it. ::
 Bad input raises ValueError naming the field or argument (an unreadable file OSError naming
 its path); what the CLI warns of on stderr is an EventmimoWarning, a RuntimeWarning.
 
-Experiment files and every field: docs/experiment-format.md.
+Experiment files and every field: the guide, guide/src/experiment-file.md.
 """
 
 from ._eventmimo import (
