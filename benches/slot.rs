@@ -1,4 +1,4 @@
-//! Benchmarks of the simulation's cost (issue "Speed"): a slot without transmission, a slot
+//! Benchmarks of the simulation's cost: a slot without transmission, a slot
 //! with each precoder, their parts (decompositions, filter steps, random numbers), one
 //! 600-slot realization of each scheme, and one sweep point with 50 realizations. Run:
 //! `cargo bench --bench slot`.
@@ -130,7 +130,7 @@ fn slot_with_transmission(b: Bencher, precoder: PrecoderKind) {
         .bench(|| simulate(&c, &s, black_box(1)).unwrap());
 }
 
-/// A slot that transmits, with the channel drawn whole or as its singular values (issue 14).
+/// A slot that transmits, with the channel drawn whole or as its singular values.
 #[divan::bench(args = [PrecoderKind::LyapunovDrift, PrecoderKind::WaterFilling])]
 fn slot_with_spectral_transmission(b: Bencher, precoder: PrecoderKind) {
     let c = config_sampled(60.0, Sampling::Spectral);
@@ -245,7 +245,7 @@ mod transmission_parts {
     }
 
     /// A spectral draw and the prior's eigenmodes: what a transmitting slot of the proposed
-    /// scheme spends on its three eigenvalue problems (issue 14).
+    /// scheme spends on its three eigenvalue problems.
     #[divan::bench]
     fn spectrum_and_prior_eigenmodes(b: Bencher) {
         let (_, filter, _) = parts();
@@ -338,7 +338,7 @@ mod random_numbers {
         }
     }
 
-    /// One slot's spectrally sampled channel (issue 14): 15 Gamma variates and the root-free
+    /// One slot's spectrally sampled channel: 15 Gamma variates and the root-free
     /// eigenvalue iteration, from an xoshiro256++ generator.
     #[divan::bench]
     fn spectral_draw(b: Bencher) {

@@ -156,7 +156,7 @@ fn link_models_allocate_nothing_per_slot() {
     }
 }
 
-/// Spectral sampling (issue 14) allocates nothing either: whole realizations of every
+/// Spectral sampling allocates nothing either: whole realizations of every
 /// precoder on the paper's 8×8 arrays, with the channel drawn as its singular values, make
 /// no allocation at all (the model's scratch is on the stack), with erasures too.
 #[test]

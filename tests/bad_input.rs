@@ -1,5 +1,5 @@
 //! Every kind of bad input gets a clear error that names the offending field, exit code 2,
-//! and leaves the output folder untouched (issue "Robustness").
+//! and leaves the output folder untouched.
 
 use eventmimo::experiments::PAPER_EXPERIMENT;
 use std::path::Path;
@@ -685,7 +685,7 @@ fn bad_varied_fields() {
     );
 }
 
-/// Spectral sampling (issue 14) where its law argument fails — a link model that is not
+/// Spectral sampling where its law argument fails — a link model that is not
 /// i.i.d. Rayleigh, or imperfect CSI — and an unknown sampling name: exit 2, naming
 /// `link.sampling` and the `[channel]` field that conflicts.
 #[test]

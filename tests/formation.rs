@@ -1,4 +1,4 @@
-//! A formation of N followers (SPEC 12, issue 13):
+//! A formation of N followers (SPEC 12):
 //! - one follower in a follower list is the paper's experiment, byte for byte;
 //! - two followers on the same streams behave identically;
 //! - every follower's filter is consistent in the model-matched setting (NEES ~ χ²);

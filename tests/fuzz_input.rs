@@ -1,5 +1,5 @@
-//! Random and mutated experiment files never make the parser, the validator or a run panic
-//! (issue "Robustness"): every input is either an experiment or an error.
+//! Random and mutated experiment files never make the parser, the validator or a run panic:
+//! every input is either an experiment or an error.
 
 use eventmimo::experiments::{ExperimentFile, PAPER_EXPERIMENT, run_point};
 use proptest::prelude::*;

@@ -1,4 +1,4 @@
-//! Spectral sampling (issue 14) is equal in law to the dense channel, tested rather than
+//! Spectral sampling is equal in law to the dense channel, tested rather than
 //! assumed: the squared singular values have the known moments of a complex Wishart matrix
 //! and the dense path's law (two-sample Kolmogorov–Smirnov on the extremes); the precoders on
 //! `diag(Π)` deliver what they deliver on any `UΠVᴴ`; the closed loop agrees with the dense

@@ -1,5 +1,5 @@
 //! Stress: long gaps, degenerate arrays, extreme SNR and thresholds all finish with finite
-//! metrics and symmetric positive semidefinite covariances (issue "Robustness").
+//! metrics and symmetric positive semidefinite covariances.
 
 use eventmimo::model::Model;
 use eventmimo::plant::{STATE_DIM, StateMatrix};

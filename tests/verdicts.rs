@@ -1,4 +1,4 @@
-//! Honest verdicts (issue 24, point 18): the paired margins behind the claims and the
+//! Honest verdicts: the paired margins behind the claims and the
 //! comparisons count the uncertainty of the matched baseline's interval, which is the
 //! proposed scheme's *estimated* mean interval. Their 95% intervals, over repeated seeds,
 //! cover the margin of a large run at least 93% of the time; the intervals conditional on

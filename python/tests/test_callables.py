@@ -267,7 +267,7 @@ def test_modes_are_decompositions():
 
 
 def test_spectral_sampling_runs_built_in_precoders_and_refuses_a_python_one():
-    """Spectral sampling (issue 14) stands for the channel only for a precoder of the form
+    """Spectral sampling stands for the channel only for a precoder of the form
     F = V·M: the built-in ones run on it, a NumPy precoder (which may use H in any way) is
     refused with a ValueError naming link.sampling, and so is a link model it cannot stand for."""
     exp = eventmimo.paper().with_values({"link.sampling": "spectral"})

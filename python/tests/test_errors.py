@@ -1,4 +1,4 @@
-"""Errors in the user's terms (issue 24): a formation's built-in schemes run from `simulate`,
+"""Errors in the user's terms: a formation's built-in schemes run from `simulate`,
 a bad value says what its field takes, a bad argument is a ValueError naming it, a file that
 cannot be read names its path; and a run's bounds, warnings and loss column as the CLI's."""
 
