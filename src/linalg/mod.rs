@@ -22,14 +22,15 @@
 //! dense solvers would first re-reduce `T` (already tridiagonal) and rotate rows.
 
 mod aberth;
+mod complex;
 mod root_free;
 mod side_by_side;
 
 pub use aberth::spectrum_eigenvalues;
+pub use complex::C64;
 pub use root_free::tridiagonal_eigenvalues;
 pub use side_by_side::tridiagonal_eigen_pair;
 
-use crate::link::C64;
 use crate::plant::{STATE_DIM, StateMatrix, StateVector};
 use nalgebra::allocator::Allocator;
 use nalgebra::{DefaultAllocator, Dim, OMatrix, OVector, SMatrix, U1};

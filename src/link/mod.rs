@@ -39,16 +39,16 @@ pub use params::{ChannelError, ChannelParams, Fading, FadingAllocator, Scattered
 pub use rician::{Rician, steering};
 pub use spectral::{Sampling, SpectralRayleigh, squared_singular_values};
 
+pub use crate::linalg::C64;
+
 use crate::estimation::Information;
 use crate::plant::{STATE_DIM, StateMatrix, StateVector};
 use crate::streams::{Purpose, Streams};
 use nalgebra::allocator::Allocator;
-use nalgebra::{Complex, Const, DefaultAllocator, Dim, DimDiff, DimSub, OMatrix, OVector, U1};
+use nalgebra::{Const, DefaultAllocator, Dim, DimDiff, DimSub, OMatrix, OVector, U1};
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-/// A complex number in double precision.
-pub type C64 = Complex<f64>;
 /// The state dimension as a type-level dimension.
 pub type StateDim = Const<STATE_DIM>;
 /// A channel matrix `H ∈ ℂ^{N_F×N_L}`.
