@@ -479,8 +479,9 @@ pub fn svg(fig: &Figure) -> Result<String, String> {
     Ok(text)
 }
 
-/// Writes `NAME.svg`, `NAME.png` and `NAME.tex` into `dir`, each atomically.
-pub fn write_figure(dir: &Path, fig: &Figure) -> Result<(), OutputError> {
+/// Writes the drawings `NAME.svg` and `NAME.png` into `dir`, each atomically (the pgfplots
+/// `NAME.tex` is [`super::pgfplots`]'s; [`super::write_all`] writes all three).
+pub fn write_drawings(dir: &Path, fig: &Figure) -> Result<(), OutputError> {
     let drawing_error = |path: &Path, message: String| OutputError {
         path: path.to_path_buf(),
         source: std::io::Error::other(message),
@@ -497,10 +498,5 @@ pub fn write_figure(dir: &Path, fig: &Figure) -> Result<(), OutputError> {
         let _ = std::fs::remove_file(&tmp);
         return Err(drawing_error(&png_path, m));
     }
-    commit(&tmp, &png_path)?;
-
-    write_atomic(
-        &dir.join(format!("{}.tex", fig.name)),
-        super::pgfplots::pgfplots(fig).as_bytes(),
-    )
+    commit(&tmp, &png_path)
 }

@@ -164,7 +164,11 @@ pub fn write_all(
         }
     }
     for fig in &figures {
-        figures::write_figure(dir, fig)?;
+        figures::write_drawings(dir, fig)?;
+        write_atomic(
+            &dir.join(format!("{}.tex", fig.name)),
+            pgfplots::pgfplots(fig).as_bytes(),
+        )?;
         for ext in ["svg", "png", "tex"] {
             written.push(dir.join(format!("{}.{ext}", fig.name)));
         }
