@@ -12,30 +12,70 @@
 //! paper's fair comparison, SPEC 8), and a threshold-type scheme its `L_max`, calibrated so
 //! that its interval equals the other's (SPEC 11, [`calibration`]); all schemes of a
 //! realization share its plant noise and per-slot channels.
+//!
+//! A run reads one way, each stage a file that calls only the ones below it:
+//!
+//! ```text
+//! run.rs      run_experiment → run_sweep → run_point, then the trajectory (traced.rs)
+//!   plan.rs     an experiment → its units, per point in two stages (units::point_units)
+//!   execute.rs  a unit → its realizations' metrics (units::run_unit)
+//!   reduce.rs   a point's units → its statistics (units::assemble)
+//! output/     the statistics → CSV tables, figures, report
+//! ```
+//!
+//! Beside them lie the data they pass: the file and its resolution (`file/`, `spec.rs`), the units'
+//! vocabulary (`work.rs`), the results (`results.rs`) and a failed realization
+//! (`failure.rs`).
 
 pub mod calibration;
 pub mod claims;
 pub mod comparisons;
 mod describe;
+mod execute;
+mod failure;
 mod file;
 pub mod json_float;
-mod monte_carlo;
 pub mod overrides;
+mod plan;
+mod reduce;
 pub mod reference;
+mod results;
+mod run;
 pub mod sensitivity;
 mod spec;
 pub mod stats;
-pub mod units;
+mod traced;
 pub mod verify;
 pub mod warnings;
+mod work;
 
 pub use describe::describe;
+pub use execute::Progress;
+pub use failure::{FailedRealization, RunError};
 pub use file::{ExperimentError, ExperimentFile, MAX_FILE_BYTES, ReadError};
-pub use monte_carlo::{
-    FailedRealization, FollowerRow, FollowerSummary, NoStore, PointResult, PointStore, Progress,
-    Replay, RunError, RunFailure, SchemeResult, SweepResult, Trace, TracedRun, point_key,
-    resolve_scheme, run_point, run_sweep, run_traced, run_trajectory,
+pub use plan::point_key;
+pub use results::{FollowerRow, FollowerSummary, PointResult, SchemeResult, SweepResult, Trace};
+pub use run::{
+    ExperimentResults, NoStore, PointStore, RunFailure, run_experiment, run_point, run_sweep,
 };
+pub use traced::{Replay, TracedRun, resolve_scheme, run_traced, run_trajectory};
+
+/// The work of an experiment split into deterministic units (SPEC 13), so that any split
+/// over shards — one machine or a cluster — gives the results of one run, byte for byte:
+/// the units of an experiment (`plan.rs`), how one runs (`execute.rs`), and how a point is
+/// assembled from its units' results (`reduce.rs`).
+///
+/// A unit's realizations run on the same (seed, point, realization) streams as always, and a
+/// point is assembled from its units' metrics in realization order with the same reduction,
+/// so sharding changes no number. The traced realization of Fig. 2 is one realization per
+/// scheme; whoever assembles the results runs it.
+pub mod units {
+    pub use super::execute::run_unit;
+    pub use super::plan::{BLOCK, all_units, expected_schemes, point_units, shard_units};
+    pub use super::reduce::assemble;
+    pub use super::work::{PointTotals, SchemeTotals, Unit, UnitResult, UnitScheme, Work};
+}
+
 pub use spec::{
     ComparisonSpec, Environment, FigureSpec, FigureX, FigureY, IntervalSpec, Matching, Point,
     SchemeSpec, Sweep, TrajectorySpec, TriggerSpec,
@@ -109,13 +149,6 @@ impl Experiment {
         &self.file
     }
 
-    /// The configuration of one realization at `point` of the experiment's own model, link,
-    /// link models and scenario (a point of a sweep that varies fields has its own; see
-    /// [`Sweep::environments`]): what [`run_traced`] runs.
-    pub fn config(&self, point: &Point) -> crate::simulation::SimConfig {
-        monte_carlo::config_at(self, point, None)
-    }
-
     /// The paper's experiment ([`PAPER_EXPERIMENT`]).
     pub fn paper() -> Self {
         Self::from_toml(PAPER_EXPERIMENT).expect("the embedded paper experiment is valid")
@@ -172,51 +205,4 @@ pub fn worker_threads(requested: Option<usize>) -> Result<usize, String> {
              process may use), got {n}"
         )),
     }
-}
-
-/// All results of one experiment run.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ExperimentResults {
-    /// One per sweep, in order.
-    pub sweeps: Vec<SweepResult>,
-    /// The traced realization, one trace per scheme.
-    pub trajectory: Option<Vec<Trace>>,
-}
-
-impl ExperimentResults {
-    /// Slots simulated to produce these results, the evaluations of calibrations and the
-    /// runs beside matched intervals included.
-    pub fn total_slots(&self) -> u64 {
-        let sweeps: u64 = self
-            .sweeps
-            .iter()
-            .flat_map(|s| &s.points)
-            .flat_map(|p| &p.schemes)
-            .map(|s| s.slots + s.extra_slots())
-            .sum();
-        let traces: u64 = self
-            .trajectory
-            .iter()
-            .flatten()
-            .map(|t| t.records.len() as u64)
-            .sum();
-        sweeps + traces
-    }
-}
-
-/// Runs every sweep and the trajectory of `experiment` on the current rayon pool, taking
-/// finished points from `store` and recording new ones there; `progress` is told how many
-/// realizations finished.
-pub fn run_experiment(
-    experiment: &Experiment,
-    progress: &dyn Progress,
-    store: &dyn PointStore,
-) -> Result<ExperimentResults, RunFailure> {
-    let sweeps = (0..experiment.sweeps.len())
-        .map(|i| run_sweep(experiment, i, progress, store))
-        .collect::<Result<_, _>>()?;
-    Ok(ExperimentResults {
-        sweeps,
-        trajectory: monte_carlo::trajectory(experiment, &progress.cancel())?,
-    })
 }

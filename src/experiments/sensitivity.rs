@@ -202,7 +202,7 @@ mod tests {
             ..crate::experiments::Experiment::paper().schemes[0].clone()
         };
         let scheme = crate::simulation::Scheme::proposed(1.0);
-        super::super::monte_carlo::reduce(&spec, &scheme, &realizations, None)
+        super::super::reduce::reduce(&spec, &scheme, &realizations, None)
     }
 
     fn totals(realizations: &[RunMetrics]) -> PointTotals {

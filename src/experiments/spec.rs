@@ -295,3 +295,11 @@ pub struct ComparisonSpec {
     /// The scheme it is compared with.
     pub than: usize,
 }
+
+/// The interval `ΔT/T_s` a scheme runs with, if periodic (SPEC 8).
+pub(super) fn periodic_interval(scheme: &Scheme) -> Option<f64> {
+    match scheme.trigger {
+        TriggerPolicy::Periodic { interval } => Some(interval),
+        _ => None,
+    }
+}
