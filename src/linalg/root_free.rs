@@ -19,7 +19,7 @@
 //! while `1/r` is, and each step waits on one addition, one division and one product
 //! (dsterf's has two divisions and four products in its chain).
 
-use super::{MAX_SWEEPS, NoConvergence, symmetric_2x2};
+use super::ql::{MAX_SWEEPS, NoConvergence, symmetric_2x2};
 
 /// The eigenvalues (unsorted, into `d`) of the symmetric tridiagonal matrix with diagonal `d`
 /// and squared off-diagonal `e2` (`e2[i] = eᵢ²` couples `i` and `i + 1`, all `≥ 0`;

@@ -7,7 +7,7 @@
 //! loop { rotate(first); rotate(second) }      each result bit for bit alone's
 //! ```
 
-use super::{NoConvergence, QlLane};
+use super::ql::{NoConvergence, QlLane};
 use nalgebra::allocator::Allocator;
 use nalgebra::{DefaultAllocator, Dim, OMatrix};
 
