@@ -387,7 +387,7 @@ pub fn simulate<'py>(
                     err
                 }
                 // Bad input that only the parts reveal: spectral sampling with a precoder
-                // of one's own (issue 14).
+                // or channel model of one's own, which need the whole channel matrix.
                 _ if matches!(e, SimError::Config(_)) => value_error(e.to_string()),
                 _ if e == SimError::Cancelled => pyo3::exceptions::PyKeyboardInterrupt::new_err(()),
                 _ => simulation_error(py, &failure(e), &origin, &toml),

@@ -85,7 +85,7 @@ impl PriorModes {
         let mut filled = 0;
         let groups = uncoupled_groups(covariance);
         // Two blocks of half the states each (the UAV's two axes) are decomposed side by
-        // side, so that their latency-bound QL iterations overlap (issue 14).
+        // side, so that their latency-bound QL iterations overlap (`linalg::tridiagonal_eigen_pair`).
         const HALF: usize = STATE_DIM / 2;
         if groups[0].len == HALF && groups[1].len == HALF {
             block_pair_modes::<HALF>(covariance, &groups, &mut values, &mut vectors)?;

@@ -1,4 +1,4 @@
-//! Formation: one leader broadcasting to N followers in a star (SPEC 12, issue 13).
+//! Formation: one leader broadcasting to N followers in a star (SPEC 12).
 //!
 //! ```text
 //! follower i:  e_i = x_{F,i} − C x_L − s̄_i,   y_i = H_i F x_L + z_i,   z_i ~ CN(0, σ_i² I)

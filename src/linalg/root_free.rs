@@ -1,6 +1,6 @@
 //! The eigenvalues alone of a symmetric tridiagonal matrix given by its diagonal and the
 //! squares of its off-diagonal: the root-free QL iteration of Pal, Walker and Kahan (LAPACK
-//! `dsterf`), for spectral sampling (issue 14), which needs a channel's squared singular
+//! `dsterf`), for spectral sampling ([`crate::link::Sampling::Spectral`]), which needs a channel's squared singular
 //! values and none of its vectors.
 //!
 //! ```text

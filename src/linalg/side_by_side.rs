@@ -1,4 +1,4 @@
-//! Independent latency-bound iterations run side by side (issue 14): the QL iteration waits,
+//! Independent latency-bound iterations run side by side: the QL iteration waits,
 //! step after step, on one division or square root, so a core that steps two of them in
 //! turn finishes them in little more than the time of the longer. A transmitting slot of the
 //! proposed precoder has such a pair: the prior covariance's two axis blocks.
@@ -15,8 +15,8 @@ use nalgebra::{DefaultAllocator, Dim, OMatrix};
 /// side by side: each step of the loop makes one rotation of each, so that the two chains of
 /// dependent rotations (the iteration's cost: it is latency-bound) overlap instead of
 /// following one another. Each result is [`super::tridiagonal_eigen`]'s, bit for bit. The
-/// covariance's two axis blocks are such a pair (issue 14). Tested in the parent module
-/// against each problem alone (`a_pair_side_by_side_is_each_alone`).
+/// covariance's two axis blocks are such a pair ([`crate::estimation::PriorModes`]). Tested in
+/// `ql.rs` against each problem alone (`a_pair_side_by_side_is_each_alone`).
 pub fn tridiagonal_eigen_pair<R1: Dim, C1: Dim, R2: Dim, C2: Dim>(
     first: (&mut [f64], &mut [f64], &mut OMatrix<f64, R1, C1>),
     second: (&mut [f64], &mut [f64], &mut OMatrix<f64, R2, C2>),

@@ -19,7 +19,7 @@
 //! channel knowledge ([`Csi`]) and erasures ([`Erasures`]) — compose; [`ChannelParams`] is
 //! the experiment file's `[channel]` section and builds the composed [`Fading`] model. Each
 //! draws from a stream of its own and is neutral by default. [`Sampling::Spectral`] draws the
-//! i.i.d. Rayleigh channel as its singular values alone ([`SpectralRayleigh`], issue 14),
+//! i.i.d. Rayleigh channel as its singular values alone ([`SpectralRayleigh`]),
 //! equal in law for every built-in precoder.
 
 pub mod bridge;

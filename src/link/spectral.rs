@@ -1,4 +1,4 @@
-//! Spectral sampling of the i.i.d. Rayleigh link (issue 14): the channel of a slot drawn as
+//! Spectral sampling of the i.i.d. Rayleigh link (`link.sampling = "spectral"`): the channel of a slot drawn as
 //! its singular values alone, `H ≐ diag(Π)`, without forming `H`.
 //!
 //! ```text
@@ -36,7 +36,7 @@ use rand::Rng;
 use rand_distr::{Distribution, Exp1, Open01, StandardNormal};
 use serde::{Deserialize, Serialize};
 
-/// How a transmitting slot's channel is drawn (issue 14): `dense`, the `N_F×N_L` matrix of
+/// How a transmitting slot's channel is drawn (`link.sampling`): `dense`, the `N_F×N_L` matrix of
 /// i.i.d. `CN(0, 1)` entries (SPEC 4, the default), or `spectral`, its singular values alone
 /// (module docs), equal in law for every built-in precoder and far cheaper.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]

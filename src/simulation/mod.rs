@@ -65,7 +65,7 @@ pub struct LinkParams {
     /// The bound `q ≥ ‖x_L‖²` that scales the per-transmission budget `tr(FᴴF) ≤ P_max/q`.
     pub state_bound: f64,
     /// How a transmitting slot's channel is drawn: the full matrix (the default) or its
-    /// singular values alone (issue 14), where that is equal in law.
+    /// singular values alone ([`crate::link::Sampling`]), where that is equal in law.
     #[serde(skip_serializing_if = "Sampling::is_dense")]
     pub sampling: Sampling,
 }

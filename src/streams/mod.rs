@@ -65,7 +65,7 @@ pub enum Purpose {
     /// The nodes of a Gilbert–Elliott loss chain (positioned by node).
     ErasureProcess,
     /// The singular values of a spectrally sampled i.i.d. Rayleigh channel (positioned by
-    /// slot; issue 14's `sampling = "spectral"`).
+    /// slot; `link.sampling = "spectral"`).
     ChannelSpectrum,
     /// A purpose of one's own (a user's model), numbered.
     Custom(u16),

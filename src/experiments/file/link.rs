@@ -18,7 +18,7 @@ pub struct LinkSection {
     /// `q`.
     pub state_bound: f64,
     /// How the channel is drawn: `"dense"` (the default) or `"spectral"`, its singular
-    /// values alone, where that is equal in law (issue 14; [`crate::link::Sampling`]).
+    /// values alone, where that is equal in law ([`crate::link::Sampling`]).
     #[serde(skip_serializing_if = "Sampling::is_dense")]
     pub sampling: Sampling,
 }

@@ -1,7 +1,8 @@
 //! The eigenvalues of a small symmetric tridiagonal (2 ≤ n ≤ 8) all at once, one per lane:
 //! the Aberth–Ehrlich iteration on the characteristic polynomial, evaluated at every lane in
 //! lockstep by the three-term recurrence, then certified by Sturm counts of the same
-//! recurrence (issue 14: a spectral draw's eigenvalues, latency-bound in the root-free QL).
+//! recurrence: a spectral draw's eigenvalues ([`crate::link::Sampling::Spectral`]), which the
+//! root-free QL finds one after another, each step waiting on the last.
 //!
 //! ```text
 //! p₀ = 1, p₁ = d₀ − x, p_k = (d_{k−1} − x) p_{k−1} − e²_{k−2} p_{k−2}         p_n = det(T − x)
@@ -42,7 +43,7 @@ const EXTREME: (f64, f64) = (1e-290, 1e290);
 
 /// The eigenvalues (unsorted, into `d`) of the symmetric tridiagonal with diagonal `d` and
 /// squared off-diagonal `e2`, as [`tridiagonal_eigenvalues`] takes them (`e2` is scratch):
-/// a spectral draw's eigenvalues (issue 14). For `2 ≤ n ≤ 8` all at once, one per lane, by
+/// a spectral draw's eigenvalues ([`crate::link::Sampling::Spectral`]). For `2 ≤ n ≤ 8` all at once, one per lane, by
 /// the Aberth–Ehrlich iteration on `det(T − x)` (the three-term recurrence and its
 /// derivative), then certified by Sturm counts: each value is returned only if exactly the
 /// right number of eigenvalues lies below `x_j − τ` and below `x_j + τ`, `τ = 8εG` (`G`
