@@ -16,7 +16,7 @@
 //! straddle the target; the search then stops where the bracket cannot shrink and keeps the
 //! closest evaluation, reporting that the tolerance was missed.
 
-use super::RunError;
+use super::failure::RunError;
 use crate::simulation::RunMetrics;
 use serde::{Deserialize, Serialize};
 

@@ -1,6 +1,10 @@
 //! A run: the Monte Carlo over realizations at each sweep point (SPEC 9), plan → execute →
 //! reduce, point by point.
 //!
+//! Takes an [`Experiment`] and the points already finished ([`PointStore`]); gives its
+//! [`ExperimentResults`], the statistics of every point of every sweep and the traces of
+//! the traced realization, which the outputs ([`crate::output`]) write.
+//!
 //! ```text
 //! for each sweep, for each point: its units (plan), stage 1 before stage 2 (execute),
 //! assembled (reduce); then the traced realization of Fig. 2
@@ -9,9 +13,8 @@
 //! Each point runs in two stages: first the schemes that depend on no other, then the
 //! matched ones, which need their reference's average interval over all realizations of the
 //! point — a periodic scheme copies it, a threshold-type scheme calibrates its `L_max` to it
-//! ([`super::calibration`]). Finished points are taken from and recorded in a
-//! [`PointStore`], so an interrupted run resumes; the outputs ([`crate::output`]) write what
-//! it gives.
+//! ([`super::calibration`]). Finished points are taken from and recorded in the store, so
+//! an interrupted run resumes with the missing points only.
 
 use super::Experiment;
 use super::execute::{Progress, run_unit};
