@@ -1,6 +1,6 @@
 //! The eigenvalues alone of a symmetric tridiagonal matrix given by its diagonal and the
 //! squares of its off-diagonal: the root-free QL iteration of Pal, Walker and Kahan (LAPACK
-//! `dsterf`), for spectral sampling (issue 14), which needs a channel's squared singular
+//! `dsterf`), for spectral sampling ([`crate::link::Sampling::Spectral`]), which needs a channel's squared singular
 //! values and none of its vectors.
 //!
 //! ```text
@@ -19,7 +19,7 @@
 //! while `1/r` is, and each step waits on one addition, one division and one product
 //! (dsterf's has two divisions and four products in its chain).
 
-use super::{MAX_SWEEPS, NoConvergence, symmetric_2x2};
+use super::ql::{MAX_SWEEPS, NoConvergence, symmetric_2x2};
 
 /// The eigenvalues (unsorted, into `d`) of the symmetric tridiagonal matrix with diagonal `d`
 /// and squared off-diagonal `e2` (`e2[i] = eᵢ²` couples `i` and `i + 1`, all `≥ 0`;
