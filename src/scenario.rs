@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 /// The leader's path and the filter's start (SPEC 3). The defaults are the calibrated
-/// scenario of `docs/scenario.md` (also in `experiments/paper.toml`).
+/// scenario of `guide/src/scenario.md` (also in `experiments/paper.toml`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Scenario {

@@ -502,7 +502,7 @@ fn estimate_moments(params: ChannelParams, truth: Truth, n: u64) -> EstimateMome
     moments
 }
 
-/// Asserts the docs' MMSE law of the estimate (docs/experiment-format.md, `csi_error`):
+/// Asserts the docs' MMSE law of the estimate (guide/src/experiment-file.md, `csi_error`):
 /// `E = H − Ĥ = √(1/(K+1)) R_F^{1/2} (X − X̂) R_L^{1/2}` with `X − X̂ ~ CN(0, σ_e²)` i.i.d.
 /// and independent of `X̂`, so `E` has zero mean, `E[vec E vec Eᴴ] = v · R_Lᵀ ⊗ R_F` with
 /// `v = σ_e²/(K+1)` its power per entry, and `E` is uncorrelated with `Ĥ` and with the line

@@ -20,7 +20,7 @@ const POLL: Duration = Duration::from_millis(20);
 const PRINT_EVERY: Duration = Duration::from_millis(500);
 
 /// An experiment: model, link, link models, scenario, schemes, sweeps and figures, resolved
-/// and validated exactly as `eventmimo run` resolves a file (docs/experiment-format.md).
+/// and validated exactly as `eventmimo run` resolves a file (guide/src/experiment-file.md).
 /// Immutable: `with_values` returns a new one.
 #[pyclass(frozen, module = "eventmimo")]
 #[derive(Clone)]

@@ -6,6 +6,10 @@ use crate::experiments::claims::{self, Claim};
 use crate::experiments::reference::lookup;
 use crate::experiments::{Experiment, FigureX, SweepResult};
 use crate::experiments::{calibration, comparisons};
+use crate::link::ChannelParams;
+use crate::model::Model;
+use crate::scenario::Scenario;
+use crate::simulation::LinkParams;
 use std::fmt::Write as _;
 
 /// The calibration targets of the reproduction (issue "Reproduce the paper"): the proposed
@@ -33,9 +37,15 @@ impl Calibration {
     }
 }
 
-/// The calibration of the proposed scheme against Fig. 3a and 3c; `None` without an SNR
-/// sweep with a `proposed` scheme.
-pub fn calibration(results: &[SweepResult]) -> Option<Calibration> {
+/// The calibration of the proposed scheme against Fig. 3a and 3c; `None` unless the
+/// experiment flies the paper's system (its model, link, channel and scenario; either
+/// sampling, which has the same law) and has an SNR sweep with a `proposed` scheme. On
+/// another system the paper's curves are no target: a 4×4 link with line of sight is not
+/// expected to land on them, and saying it misses them would mislead.
+pub fn calibration(experiment: &Experiment, results: &[SweepResult]) -> Option<Calibration> {
+    if !flies_the_papers_system(experiment) {
+        return None;
+    }
     let (snr, _) = claims::paper_sweeps(results);
     let snr = snr?;
     let (dev_ref, int_ref) = (
@@ -64,6 +74,21 @@ pub fn calibration(results: &[SweepResult]) -> Option<Calibration> {
         interval: interval?,
         deviation: deviation?,
     })
+}
+
+/// Whether the experiment's system is the paper's (SPEC 1–4): what the scenario was
+/// calibrated for ([`calibration`]).
+fn flies_the_papers_system(experiment: &Experiment) -> bool {
+    let paper = LinkParams {
+        snr_db: experiment.link.snr_db,
+        sampling: experiment.link.sampling,
+        ..LinkParams::default()
+    };
+    experiment.model.params() == Model::paper().params()
+        && experiment.link == paper
+        && experiment.channel == ChannelParams::default()
+        && experiment.scenario == Scenario::default()
+        && experiment.formation.as_ref().is_none_or(|f| f.is_single())
 }
 
 fn num(v: f64) -> String {
@@ -101,12 +126,12 @@ pub fn report(experiment: &Experiment, results: &[SweepResult]) -> String {
             );
         }
     }
-    if let Some(c) = calibration(results) {
+    if let Some(c) = calibration(experiment, results) {
         let _ = writeln!(t, "## Calibration of the scenario\n");
         let _ = writeln!(
             t,
             "The paper does not give the leader's path; ours was chosen once so that the proposed scheme \
-             lands at the paper's operating point (docs/scenario.md). Worst ratios over Fig. 3, ours/paper:\n\n\
+             lands at the paper's operating point (guide/src/scenario.md). Worst ratios over Fig. 3, ours/paper:\n\n\
              - ΔT/Ts: {:.3} at {:.2} dB (target: within ±{:.0}%)\n\
              - mean eᵀPe: {:.3} at {:.2} dB (target: within a factor {})\n\n\
              Both targets {}.\n",
@@ -416,4 +441,38 @@ fn write_differences(t: &mut String, experiment: &Experiment, results: &[SweepRe
          precoders use the real-valued observation of a real state, with noise σ_z²/2 per real dimension. \
          The paper's own results may rest on its printed forms.\n"
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn with(path: &str, value: toml::Value) -> Experiment {
+        Experiment::paper()
+            .with_values(&[(path, Some(value))])
+            .unwrap()
+    }
+
+    /// The scenario's calibration is against the paper's curves, so it is reported for the
+    /// paper's system only — under either sampling, which has the same law — and for no
+    /// other link, channel, plant, path or formation.
+    #[test]
+    fn the_calibration_is_reported_for_the_papers_system_only() {
+        assert!(flies_the_papers_system(&Experiment::paper()));
+        assert!(flies_the_papers_system(&with(
+            "link.sampling",
+            "spectral".into()
+        )));
+        assert!(flies_the_papers_system(&with("seed", 7.into())));
+        for (path, value) in [
+            ("link.leader_antennas", toml::Value::from(4)),
+            ("link.max_power", 2.0.into()),
+            ("channel.rician_k", 3.0.into()),
+            ("channel.erasure_probability", 0.1.into()),
+            ("scenario.horizon", 30.0.into()),
+            ("model.state_weight", 5.0.into()),
+        ] {
+            assert!(!flies_the_papers_system(&with(path, value)), "{path}");
+        }
+    }
 }

@@ -39,7 +39,7 @@ enum Command {
     /// Reproduce the paper's Section IV (Figs. 2–4) from the embedded experiment
     /// experiments/paper.toml, and compare with the paper's numbers.
     Reproduce(RunOptions),
-    /// Run an experiment file (the format of experiments/paper.toml, docs/experiment-format.md).
+    /// Run an experiment file (the format of experiments/paper.toml, guide/src/experiment-file.md).
     Run {
         /// The experiment file (TOML).
         file: PathBuf,
@@ -428,7 +428,7 @@ pub(crate) fn print_summary(
             );
         }
     }
-    if let Some(c) = report::calibration(&results.sweeps) {
+    if let Some(c) = report::calibration(experiment, &results.sweeps) {
         let _ = writeln!(
             out,
             "calibration: worst ΔT/Ts ratio {:.3} ({:.2} dB), worst eᵀPe ratio {:.3} ({:.2} dB): {}",

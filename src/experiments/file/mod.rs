@@ -1,5 +1,5 @@
 //! The experiment file: TOML as the user writes it, and its resolution into a validated
-//! [`Experiment`]. Every field is documented in `docs/experiment-format.md`.
+//! [`Experiment`]. Every field is documented in `guide/src/experiment-file.md`.
 //!
 //! Parsing is strict (`deny_unknown_fields`: a misspelt key is an error, not a silent
 //! default); every missing field takes the paper's value. Resolution checks every value

@@ -51,7 +51,7 @@ fn whole_number(leaf: Option<&str>) -> String {
     }
 }
 
-/// What serde calls the type a field expects, in the words of docs/experiment-format.md;
+/// What serde calls the type a field expects, in the words of guide/src/experiment-file.md;
 /// `None` for words that are already the file's (a type's own `expecting`, which begins
 /// with an article) or that are not understood (left as serde says them).
 fn takes(expected: &str, leaf: Option<&str>) -> Option<String> {
