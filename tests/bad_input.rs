@@ -686,8 +686,9 @@ fn bad_varied_fields() {
 }
 
 /// Spectral sampling where its law argument fails — a link model that is not
-/// i.i.d. Rayleigh, or imperfect CSI — and an unknown sampling name: exit 2, naming
-/// `link.sampling` and the `[channel]` field that conflicts.
+/// i.i.d. Rayleigh, imperfect CSI, a precoder not of the form `V·M(Π, Σ)` — and an unknown
+/// sampling name: exit 2, naming `link.sampling` and the `[channel]` field that conflicts,
+/// or the scheme.
 #[test]
 fn spectral_sampling_on_a_link_it_cannot_stand_for() {
     let spectral = edit("[link]", "state_bound", "3.0\nsampling = \"spectral\"");
@@ -708,5 +709,12 @@ fn spectral_sampling_on_a_link_it_cannot_stand_for() {
         "unknown sampling",
         &edit("[link]", "state_bound", "3.0\nsampling = \"fast\""),
         &["sampling", "fast"],
+    );
+    // sum_trace's F is not of the form V·M(Π, Σ): refused when the file is read, naming
+    // the scheme, not at the run's first transmission.
+    rejects(
+        "sum_trace",
+        &spectral.replace("precoder = \"water_filling\"", "precoder = \"sum_trace\""),
+        &["scheme[1].precoder", "sum_trace", "sampling = \"dense\""],
     );
 }

@@ -197,6 +197,7 @@ impl ExperimentFile {
         };
         check_references(&experiment)?;
         check_formation_precoders(&experiment)?;
+        check_spectral_precoders(&experiment)?;
         Ok(experiment)
     }
 }
@@ -276,6 +277,30 @@ fn check_formation_precoders(experiment: &Experiment) -> Result<(), ExperimentEr
                 format!(
                     "\"{}\" serves one follower; a formation of several takes neediest, \
                      sum_trace or water_filling (on the stacked channel)",
+                    s.precoder.name()
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Spectral sampling stands for the channel only for a precoder of the form `F = V·M(Π, Σ)`
+/// (`crate::link::Sampling`): every closed-form built-in one, not `sum_trace`, whose local
+/// method uses `H` in any way. Refused when the file is read, naming the scheme, rather than
+/// at the first transmission of a run.
+fn check_spectral_precoders(experiment: &Experiment) -> Result<(), ExperimentError> {
+    use crate::precoding::Precoder;
+    if experiment.link.sampling != crate::link::Sampling::Spectral {
+        return Ok(());
+    }
+    for (i, s) in experiment.schemes.iter().enumerate() {
+        if !Precoder::<nalgebra::U8, nalgebra::U8>::singular_value_form(&s.precoder) {
+            return Err(field_error(
+                format!("scheme[{i}].precoder"),
+                format!(
+                    "\"{}\" may use the channel in any way, and link.sampling = \"spectral\" \
+                     draws its singular values only: give it sampling = \"dense\"",
                     s.precoder.name()
                 ),
             ));
