@@ -46,7 +46,7 @@ pub struct SchemeResult {
     /// A matched periodic scheme's runs beside its matched interval, which the paired
     /// verdicts use to count that interval's uncertainty ([`super::sensitivity`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub sensitivity: Option<super::sensitivity::Sensitivity>,
+    pub sensitivity: Option<super::work::Sensitivity>,
 }
 
 /// One follower's (or the worst follower's) statistics over the realizations of a point.

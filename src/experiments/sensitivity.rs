@@ -31,10 +31,11 @@
 //! reference's interval (SPEC 11) has the same kind of uncertainty, which this does not
 //! count: its verdicts remain conditional on the calibrated threshold.
 
+pub use super::work::{STEP, Sensitivity, intervals};
+
+use super::SchemeResult;
 use super::stats::Accumulator;
-use super::{SchemeResult, units::PointTotals};
 use crate::simulation::RunMetrics;
-use serde::{Deserialize, Serialize};
 
 /// The verdict on one margin at one point.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -47,42 +48,8 @@ pub enum Outcome {
     Contradicted,
 }
 
-/// The half-width of the central difference, in standard errors of the estimated interval:
-/// wide enough that the difference is not lost in the realizations' noise, narrow enough
-/// that the margin is close to linear over it (Δ̂ lies within ±2 standard errors of Δ in
-/// 95% of runs).
-pub const STEP: f64 = 2.0;
-
-/// A matched scheme's runs beside its matched interval, from which a verdict measures how
-/// its margins move with the interval.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Sensitivity {
-    /// The reference scheme's index, whose realizations gave the interval.
-    pub reference: usize,
-    /// The estimated interval Δ̂ the scheme ran with.
-    pub interval: f64,
-    /// The intervals of the two runs beside it, Δ̂ ∓ [`STEP`] standard errors (the lower one
-    /// at least 1 slot).
-    pub lower_interval: f64,
-    /// See [`Self::lower_interval`].
-    pub upper_interval: f64,
-    /// The metrics of each realization at the lower interval, in realization order.
-    pub lower: Vec<RunMetrics>,
-    /// The same at the upper interval.
-    pub upper: Vec<RunMetrics>,
-}
-
-/// The intervals `(Δ̂, Δ̂₋, Δ̂₊)` at which a scheme matched to `reference` runs, from the
-/// reference's totals at the point; `None` when the interval has no spread to measure (the
-/// reference never sent, sent equally often in every realization, or ran one realization).
-pub fn intervals(totals: &PointTotals, reference: usize) -> Option<(f64, f64, f64)> {
-    let interval = totals.interval(reference)?;
-    let se = totals.interval_error(reference)?;
-    let step = STEP * se;
-    (step > 0.0 && step.is_finite())
-        .then(|| (interval, (interval - step).max(1.0), interval + step))
-}
-
+// The slopes are the verdict's business, so they live here beside `paired_margin`; the
+// data they read is the work's (`super::work`).
 impl Sensitivity {
     /// The three secant slopes `∂θ/∂Δ` of a margin `f(r, metrics)` (linear in this scheme's
     /// metrics) over the runs at Δ̂₋, Δ̂ (`center`, the scheme's own realizations) and Δ̂₊:
@@ -181,7 +148,7 @@ pub fn paired_margin(
 mod tests {
     use super::*;
     use crate::experiments::stats::t_quantile_975;
-    use crate::experiments::units::{Unit, UnitResult, UnitScheme, Work};
+    use crate::experiments::units::{PointTotals, Unit, UnitResult, UnitScheme, Work};
 
     fn metrics(slots: u64, transmissions: u64, deviation: f64, input: f64) -> RunMetrics {
         RunMetrics {

@@ -4,7 +4,6 @@
 //! [`super::reduce`]) speak it; a sharded run writes it to its unit files.
 
 use super::calibration::Calibration;
-use super::sensitivity::Sensitivity;
 use crate::simulation::RunMetrics;
 use serde::{Deserialize, Serialize};
 
@@ -208,4 +207,40 @@ impl PointTotals {
         let mean_sent = t.transmissions as f64 / r;
         Some((spread / (r * (r - 1.0))).sqrt() / mean_sent)
     }
+}
+
+/// The half-width of the central difference, in standard errors of the estimated interval:
+/// wide enough that the difference is not lost in the realizations' noise, narrow enough
+/// that the margin is close to linear over it (Δ̂ lies within ±2 standard errors of Δ in
+/// 95% of runs).
+pub const STEP: f64 = 2.0;
+
+/// A matched scheme's runs beside its matched interval, from which a verdict measures how
+/// its margins move with the interval ([`super::sensitivity`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Sensitivity {
+    /// The reference scheme's index, whose realizations gave the interval.
+    pub reference: usize,
+    /// The estimated interval Δ̂ the scheme ran with.
+    pub interval: f64,
+    /// The intervals of the two runs beside it, Δ̂ ∓ [`STEP`] standard errors (the lower one
+    /// at least 1 slot).
+    pub lower_interval: f64,
+    /// See [`Self::lower_interval`].
+    pub upper_interval: f64,
+    /// The metrics of each realization at the lower interval, in realization order.
+    pub lower: Vec<RunMetrics>,
+    /// The same at the upper interval.
+    pub upper: Vec<RunMetrics>,
+}
+
+/// The intervals `(Δ̂, Δ̂₋, Δ̂₊)` at which a scheme matched to `reference` runs, from the
+/// reference's totals at the point; `None` when the interval has no spread to measure (the
+/// reference never sent, sent equally often in every realization, or ran one realization).
+pub fn intervals(totals: &PointTotals, reference: usize) -> Option<(f64, f64, f64)> {
+    let interval = totals.interval(reference)?;
+    let se = totals.interval_error(reference)?;
+    let step = STEP * se;
+    (step > 0.0 && step.is_finite())
+        .then(|| (interval, (interval - step).max(1.0), interval + step))
 }
