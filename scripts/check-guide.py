@@ -8,6 +8,8 @@
 - every repository path the README or a chapter names in backquotes (`src/…`, `tests/…`,
   `experiments/…`, `scripts/…`, …) exists;
 - every ```toml,check block is an experiment that `eventmimo check` accepts;
+- the columns the experiment file's reference gives for a sweep's CSV and the trajectory
+  are those `eventmimo reproduce` writes;
 - the README's figure is the one `eventmimo reproduce` draws, byte for byte.
 
     scripts/check-guide.py BIN        (BIN: the eventmimo binary, e.g. target/release/eventmimo)
@@ -132,6 +134,13 @@ def check_experiments(binary, failures):
         out = Path(tmp) / "reproduce"
         subprocess.run([binary, "reproduce", "--out", str(out)], check=True,
                        capture_output=True)
+        # The CSV headers the reference documents are the ones `reproduce` writes.
+        reference = (GUIDE / "src/experiment-file.md").read_text(encoding="utf-8")
+        for csv in ("snr_sweep.csv", "trajectory.csv"):
+            header = (out / csv).read_text().splitlines()[0]
+            if f"`{header}`" not in reference:
+                failures.append(f"guide/src/experiment-file.md: does not give {csv}'s columns "
+                                f"as `reproduce` writes them: `{header}`")
         drawn = out / Path(FIGURE).name
         if drawn.read_bytes() != (ROOT / FIGURE).read_bytes():
             failures.append(f"{FIGURE} is not the figure `reproduce` draws; copy {drawn.name} "
