@@ -351,4 +351,111 @@ mod tests {
         assert!((back - mean).abs() < 1e-15);
         assert!((ci_back.unwrap() - wanted).abs() < 1e-12 * wanted);
     }
+
+    /// The verdict is the side of zero the 95% interval lies on: supported above,
+    /// contradicted below, unresolved when it holds zero (with a mean on either side of
+    /// it) or when one realization gives no interval.
+    #[test]
+    fn the_verdict_is_the_side_of_zero_the_interval_lies_on() {
+        let verdict = |margins: &[f64]| {
+            let proposed: Vec<RunMetrics> =
+                margins.iter().map(|_| metrics(500, 40, 1.0, 2.0)).collect();
+            let baseline: Vec<RunMetrics> = margins
+                .iter()
+                .map(|d| metrics(500, 45, 1.0 + d, 2.0))
+                .collect();
+            let schemes = vec![result("proposed", proposed), result("baseline", baseline)];
+            paired_margin(&schemes, 0, 1, |p, b| b.mean_deviation - p.mean_deviation)
+        };
+        for (margins, wanted) in [
+            (&[1.0, 1.1, 0.9, 1.05][..], Outcome::Supported),
+            (&[-1.0, -1.1, -0.9, -1.05][..], Outcome::Contradicted),
+            (&[0.5, -0.3, 0.4, -0.2][..], Outcome::Unresolved),
+            (&[-0.5, 0.3, -0.4, 0.2][..], Outcome::Unresolved),
+        ] {
+            let (mean, ci, outcome) = verdict(margins);
+            let ci = ci.unwrap();
+            assert!(
+                ci > 0.0 && (mean.abs() > ci) == (wanted != Outcome::Unresolved),
+                "{mean} {ci}"
+            );
+            assert_eq!(outcome, wanted, "{margins:?}: {mean} ± {ci}");
+        }
+        for d in [1.0, -1.0] {
+            let (mean, ci, outcome) = verdict(&[d]);
+            assert_eq!((mean, ci, outcome), (d, None, Outcome::Unresolved));
+        }
+    }
+
+    /// Each secant is measured over its own span, Δ̂ − Δ̂₋, Δ̂₊ − Δ̂ or Δ̂₊ − Δ̂₋, and the widest
+    /// of the three intervals counts: on uneven spans (2 slots below Δ̂, 3 above), with the
+    /// margin's step below Δ̂, above it, or on both sides with the margin's realizations
+    /// falling as the reference's influence rises (so that a slope below both secants would
+    /// widen the interval), the half-width is the one written out here.
+    #[test]
+    fn each_secant_is_taken_over_its_own_span() {
+        let sent = [40u64, 47, 51, 44, 39, 55];
+        let proposed: Vec<RunMetrics> = sent
+            .iter()
+            .enumerate()
+            .map(|(i, &t)| metrics(500, t, 1.0 + 0.1 * i as f64, 2.0))
+            .collect();
+        let interval = 3000.0 / sent.iter().sum::<u64>() as f64;
+        let (lower, upper) = (interval - 2.0, interval + 3.0);
+        let mean_sent = sent.iter().sum::<u64>() as f64 / 6.0;
+        let u: Vec<f64> = sent
+            .iter()
+            .map(|&t| (500.0 - interval * t as f64) / mean_sent)
+            .collect();
+        let sd = |v: &[f64]| {
+            let mu = v.iter().sum::<f64>() / v.len() as f64;
+            (v.iter().map(|x| (x - mu).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
+        };
+        let t = t_quantile_975(5);
+        let margin = |p: &RunMetrics, b: &RunMetrics| b.mean_deviation - p.mean_deviation;
+        let uncorrelated: Vec<f64> = (0..6).map(|i| 1.5 + 0.07 * (i * i) as f64).collect();
+        // m_r ≈ −2 u_r: the interval is narrowest at a slope of about 2.
+        let falling: Vec<f64> = (0..6)
+            .map(|r| proposed[r].mean_deviation - 2.0 * u[r] + 0.05 * (r % 2) as f64)
+            .collect();
+        for (what, baseline, below, above) in [
+            ("a step below", &uncorrelated, -0.4, 0.0),
+            ("a step above", &uncorrelated, 0.0, 0.4),
+            ("rising on both sides", &falling, -0.6, 1.3),
+        ] {
+            let runs = |shift: f64| -> Vec<RunMetrics> {
+                baseline
+                    .iter()
+                    .map(|&d| metrics(500, 45, d + shift, 3.0))
+                    .collect()
+            };
+            let mut b = result("baseline", runs(0.0));
+            b.sensitivity = Some(Sensitivity {
+                reference: 0,
+                interval,
+                lower_interval: lower,
+                upper_interval: upper,
+                lower: runs(below),
+                upper: runs(above),
+            });
+            let schemes = vec![result("proposed", proposed.clone()), b];
+            let (_, ci, _) = paired_margin(&schemes, 0, 1, margin);
+            let m: Vec<f64> = (0..6)
+                .map(|r| baseline[r] - proposed[r].mean_deviation)
+                .collect();
+            let slopes = [-below / 2.0, above / 3.0, (above - below) / 5.0];
+            let widest = slopes
+                .iter()
+                .map(|g| {
+                    let psi: Vec<f64> = (0..6).map(|r| m[r] + g * u[r]).collect();
+                    t * sd(&psi) / 6f64.sqrt()
+                })
+                .fold(0.0, f64::max);
+            let ci = ci.unwrap();
+            assert!(
+                (ci - widest).abs() < 1e-12 * widest,
+                "{what}: {ci} {widest}"
+            );
+        }
+    }
 }
