@@ -569,4 +569,48 @@ mod tests {
         check_folder(Path::new("relative-new-folder")).unwrap();
         assert!(!tmp.path().join("new").exists());
     }
+
+    /// A point file that is there but cannot be read (here, bytes that are no UTF-8) is
+    /// rejected with the reason, as a damaged one is: only a missing file is "not yet run".
+    #[test]
+    fn an_unreadable_point_is_rejected_not_taken_for_missing() {
+        let experiment = small();
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("out");
+        let (record, _) = RunRecord::open(&dir, "b\ne", &experiment, OpenMode::Fresh).unwrap();
+        fs::write(record.path(0, 1), [0xff, 0xfe, 0x00, 0x80]).unwrap();
+        let why = record.read(0, 1).unwrap_err();
+        assert!(why.starts_with("unreadable"), "{why}");
+        assert_eq!(record.read(0, 2), Ok(None));
+        drop(record);
+        let (_, opened) = RunRecord::open(&dir, "b\ne", &experiment, OpenMode::Resume).unwrap();
+        assert_eq!(opened.finished, 0);
+        assert_eq!(opened.rejected.len(), 1, "{:?}", opened.rejected);
+        assert!(opened.rejected[0].0.ends_with("points/0-1.json"));
+    }
+
+    /// Opening the record of the same experiment by the same build keeps the outputs its
+    /// manifest lists, fresh or resumed (the run writes them over); another build's or
+    /// another experiment's (forced) are removed first.
+    #[test]
+    fn the_same_experiments_outputs_stay_until_written_over() {
+        let experiment = small();
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("out");
+        let csv = dir.join("snr_sweep.csv");
+        let (record, _) = RunRecord::open(&dir, "b\ne", &experiment, OpenMode::Fresh).unwrap();
+        fs::write(&csv, "x").unwrap();
+        drop(record);
+        for mode in [OpenMode::Resume, OpenMode::Fresh, OpenMode::Force] {
+            let (record, _) = RunRecord::open(&dir, "b\ne", &experiment, mode).unwrap();
+            assert!(csv.exists(), "{mode:?}");
+            drop(record);
+        }
+        let (record, _) = RunRecord::open(&dir, "c\ne", &experiment, OpenMode::Resume).unwrap();
+        assert!(!csv.exists(), "another build's outputs go");
+        fs::write(&csv, "x").unwrap();
+        drop(record);
+        let (_, _) = RunRecord::open(&dir, "c\nf", &experiment, OpenMode::Force).unwrap();
+        assert!(!csv.exists(), "another experiment's outputs go");
+    }
 }
