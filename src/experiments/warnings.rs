@@ -129,3 +129,81 @@ fn point_label(fields: &[String], point: &super::Point) -> String {
     }
     parts.join(", ")
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::link::GilbertElliott;
+
+    /// A link can lose packets by a Bernoulli probability above 0, or by a Gilbert–Elliott
+    /// chain that loses in its good state, its bad state or both; a chain that loses in
+    /// neither, and a perfect link, cannot (the sweep's CSV then has no `lost_mean`).
+    #[test]
+    fn a_link_can_lose_by_either_model_and_in_either_state() {
+        let perfect = ChannelParams::default();
+        assert!(!can_lose(&perfect));
+        assert!(can_lose(&ChannelParams {
+            erasure_probability: 1e-9,
+            ..perfect
+        }));
+        let chain = |loss_good: f64, loss_bad: f64| ChannelParams {
+            gilbert_elliott: Some(GilbertElliott {
+                good_to_bad: 0.1,
+                bad_to_good: 0.3,
+                loss_good,
+                loss_bad,
+            }),
+            ..perfect
+        };
+        for (good, bad, loses) in [
+            (0.0, 0.0, false),
+            (0.0, 1.0, true),
+            (0.0, 1e-9, true),
+            (0.2, 0.0, true),
+            (1e-9, 0.0, true),
+            (0.2, 0.5, true),
+        ] {
+            assert_eq!(can_lose(&chain(good, bad)), loses, "{good} {bad}");
+        }
+    }
+
+    /// A scheme warns at a point where it lost at least 99% of its transmissions, there only:
+    /// not at 98%, not for a single loss, and not where it never sent.
+    #[test]
+    fn a_scheme_warns_where_it_lost_at_least_99_percent_of_what_it_sent() {
+        let mut experiment = Experiment::paper();
+        experiment.runs = 2;
+        experiment.scenario.horizon = 2.0;
+        let point = super::super::run_point(&experiment, 0, 0, &|_: u64| {}).unwrap();
+        let warned = |transmissions: u64, lost: u64| {
+            let mut p = point.clone();
+            let r = &mut p.schemes[1];
+            r.transmissions = transmissions;
+            r.realizations[0].lost = lost;
+            r.realizations[1].lost = 0;
+            let results = ExperimentResults {
+                sweeps: vec![super::super::SweepResult {
+                    name: "snr_sweep".into(),
+                    fields: Vec::new(),
+                    points: vec![p],
+                    lossy: true,
+                }],
+                trajectory: None,
+            };
+            results.warnings()
+        };
+        let w = warned(100, 99);
+        assert_eq!(w.len(), 1, "{w:?}");
+        assert!(
+            w[0].contains("scheme \"baseline\" lost at least 99%") && w[0].contains("(99.0%)"),
+            "{w:?}"
+        );
+        for (transmissions, lost) in [(100, 98), (100, 1), (1000, 1), (0, 0)] {
+            assert_eq!(
+                warned(transmissions, lost),
+                Vec::<String>::new(),
+                "{lost} of {transmissions}"
+            );
+        }
+    }
+}
