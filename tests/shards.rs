@@ -448,6 +448,13 @@ fn a_merge_names_missing_and_foreign_units_and_refuses() {
         message.contains(&format!("{name} (not a sealed")),
         "{message}"
     );
+    // Bytes that are no text at all: unreadable, named, never taken for a missing unit.
+    std::fs::write(units_dir(&dir).join(name), [0xff, 0xfe, 0x00, 0x80]).unwrap();
+    let message = refused(&["merge", out]);
+    assert!(
+        message.contains(&format!("{name} (unreadable")),
+        "{message}"
+    );
     // Sealed anew, with values no run of this experiment gives: only their checks can tell.
     for (what, field, value, wanted) in [
         ("slots", "slots", serde_json::json!(5000), "5000 slots"),

@@ -567,3 +567,76 @@ pub fn merge(dir: &Path) -> Result<Merged, ClusterError> {
         lock,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn listing(dir: &Path) -> Vec<String> {
+        let mut names: Vec<String> = walk(dir);
+        names.sort();
+        names
+    }
+
+    fn walk(dir: &Path) -> Vec<String> {
+        let mut names = Vec::new();
+        for e in std::fs::read_dir(dir).unwrap() {
+            let path = e.unwrap().path();
+            names.push(path.display().to_string());
+            if path.is_dir() {
+                names.extend(walk(&path));
+            }
+        }
+        names
+    }
+
+    /// A folder whose record is another experiment's — a longer identity, a shorter one that
+    /// is no beginning of ours, or one that differs inside — is refused before the lock or
+    /// anything else is created in it.
+    #[test]
+    fn another_experiments_record_is_refused_before_anything_is_written() {
+        let identity = "build 1\nname = \"a\"\nseed = 1\n";
+        for found in [
+            "build 1\nname = \"a\"\nseed = 1\nruns = 5\n",
+            "build 2\n",
+            "build 1\nname = \"b\"\nseed = 1\n",
+        ] {
+            let tmp = tempfile::tempdir().unwrap();
+            let record = tmp.path().join(RECORD_DIR);
+            std::fs::create_dir_all(&record).unwrap();
+            std::fs::write(record.join(IDENTITY), found).unwrap();
+            let before = listing(tmp.path());
+            match claim(tmp.path(), identity, "a shard") {
+                Err(ClusterError::Input(why)) => {
+                    assert!(why.contains("another experiment"), "{found:?}: {why}")
+                }
+                other => panic!("{found:?}: {other:?}"),
+            }
+            assert_eq!(listing(tmp.path()), before, "{found:?}");
+        }
+    }
+
+    /// Another shard's identity still being written (a beginning of ours, where there are no
+    /// hard links to write it at once) is waited for, not refused: the claim succeeds once it
+    /// is whole.
+    #[test]
+    fn an_identity_being_written_by_another_shard_is_waited_for() {
+        let identity = "build 1\nname = \"a\"\nseed = 1\nruns = 5\n";
+        let tmp = tempfile::tempdir().unwrap();
+        let record = tmp.path().join(RECORD_DIR);
+        std::fs::create_dir_all(&record).unwrap();
+        let path = record.join(IDENTITY);
+        std::fs::write(&path, &identity[..12]).unwrap();
+        let writer = {
+            let path = path.clone();
+            std::thread::spawn(move || {
+                std::thread::sleep(std::time::Duration::from_millis(150));
+                std::fs::write(&path, identity).unwrap();
+            })
+        };
+        let lock = claim(tmp.path(), identity, "a shard");
+        writer.join().unwrap();
+        assert!(lock.is_ok(), "{:?}", lock.err());
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), identity);
+    }
+}
