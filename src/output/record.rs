@@ -613,4 +613,56 @@ mod tests {
         let (_, _) = RunRecord::open(&dir, "c\nf", &experiment, OpenMode::Force).unwrap();
         assert!(!csv.exists(), "another experiment's outputs go");
     }
+
+    /// A path whose status cannot be read for another reason than its absence (here, a
+    /// symbolic link that points at itself) is refused with that reason, not walked past
+    /// to a folder above it.
+    #[cfg(unix)]
+    #[test]
+    fn a_path_that_cannot_be_examined_is_not_an_output_folder() {
+        let tmp = tempfile::tempdir().unwrap();
+        let looped = tmp.path().join("loop");
+        std::os::unix::fs::symlink(&looped, &looped).unwrap();
+        for dir in [looped.clone(), looped.join("out")] {
+            match check_folder(&dir) {
+                Err(RecordError::NotAFolder { why, .. }) => {
+                    assert!(why.contains("symbolic links"), "{}: {why}", dir.display())
+                }
+                other => panic!("{}: {other:?}", dir.display()),
+            }
+        }
+    }
+
+    /// `--force` removes only what lies inside the folder: a manifest entry that climbs out
+    /// of it (`..`) or is absolute is passed over, and a listed output that cannot be removed
+    /// (here, a folder where a file was listed) fails the opening, naming it, rather than
+    /// staying beside the new run's outputs.
+    #[test]
+    fn force_removes_nothing_outside_the_folder_and_fails_on_what_it_cannot_remove() {
+        let experiment = small();
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("out");
+        let (record, _) = RunRecord::open(&dir, "b\nA", &experiment, OpenMode::Fresh).unwrap();
+        let outside = tmp.path().join("outside.csv");
+        let absolute = tmp.path().join("absolute.csv");
+        fs::create_dir_all(dir.join("sub")).unwrap();
+        for f in [&outside, &absolute] {
+            fs::write(f, "x").unwrap();
+        }
+        let names = [
+            "../outside.csv".to_string(),
+            "sub/../../outside.csv".to_string(),
+            absolute.display().to_string(),
+        ];
+        add_to_manifest(&dir, &names).unwrap();
+        drop(record);
+        let (record, _) = RunRecord::open(&dir, "b\nB", &experiment, OpenMode::Force).unwrap();
+        assert!(outside.exists() && absolute.exists());
+        drop(record);
+        fs::create_dir_all(dir.join("report.md")).unwrap();
+        match RunRecord::open(&dir, "b\nC", &experiment, OpenMode::Force) {
+            Err(RecordError::Io(e)) => assert!(e.path.ends_with("out/report.md"), "{e}"),
+            other => panic!("{other:?}"),
+        }
+    }
 }
