@@ -537,10 +537,13 @@ fn a_resubmitted_shard_redoes_only_what_is_missing() {
         again.contains("stage 1: 0 units computed, 13 already there"),
         "{again}"
     );
+    // The one unit's slots: 4 realizations of 500 slots, and as many at each of the two
+    // intervals beside its matched one.
     assert!(
-        again.contains("stage 2: 1 units computed, 12 already there"),
+        again.contains("stage 2: 1 units computed, 12 already there, 6000 slots"),
         "{again}"
     );
+    assert!(again.contains("13 already there, 0 slots"), "{again}");
     assert_eq!(
         std::fs::read(units_dir(Path::new(out)).join(name)).unwrap(),
         before
@@ -641,4 +644,44 @@ l_max = 1.0
         .next()
         .unwrap();
     assert_eq!(row[column].parse::<f64>().unwrap(), mean, "{row:?}");
+}
+
+/// A stage-1 totals file that is not its unit's — another unit's file under its name, or
+/// its schemes edited and sealed anew — is passed over for the unit's own file: stage 2
+/// runs at the intervals of the plain run, to its bytes.
+#[test]
+fn stage_two_passes_over_totals_that_are_not_their_units() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = paper();
+    let plain = tmp.path().join("plain");
+    ok(&[
+        "run",
+        &file,
+        "--runs",
+        "4",
+        "--out",
+        plain.to_str().unwrap(),
+    ]);
+    for what in ["moved", "edited"] {
+        let dir = tmp.path().join(what);
+        let out = dir.to_str().unwrap();
+        let shard = |stage: &str| {
+            ok(&[
+                "run", &file, "--runs", "4", "--out", out, "--shard", "1/1", "--stage", stage,
+            ])
+        };
+        shard("1");
+        let totals = dir.join(".eventmimo/totals");
+        let target = totals.join("s1-0-0-r0.json");
+        if what == "edited" {
+            let mut t = unsealed(&std::fs::read(&target).unwrap());
+            t["totals"]["schemes"][0]["scheme"] = serde_json::json!(1);
+            std::fs::write(&target, sealed(&t)).unwrap();
+        } else {
+            std::fs::copy(totals.join("s1-0-1-r0.json"), &target).unwrap();
+        }
+        shard("2");
+        ok(&["merge", out]);
+        assert_same_outputs(&plain, &dir, what);
+    }
 }
