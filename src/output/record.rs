@@ -569,4 +569,100 @@ mod tests {
         check_folder(Path::new("relative-new-folder")).unwrap();
         assert!(!tmp.path().join("new").exists());
     }
+
+    /// A point file that is there but cannot be read (here, bytes that are no UTF-8) is
+    /// rejected with the reason, as a damaged one is: only a missing file is "not yet run".
+    #[test]
+    fn an_unreadable_point_is_rejected_not_taken_for_missing() {
+        let experiment = small();
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("out");
+        let (record, _) = RunRecord::open(&dir, "b\ne", &experiment, OpenMode::Fresh).unwrap();
+        fs::write(record.path(0, 1), [0xff, 0xfe, 0x00, 0x80]).unwrap();
+        let why = record.read(0, 1).unwrap_err();
+        assert!(why.starts_with("unreadable"), "{why}");
+        assert_eq!(record.read(0, 2), Ok(None));
+        drop(record);
+        let (_, opened) = RunRecord::open(&dir, "b\ne", &experiment, OpenMode::Resume).unwrap();
+        assert_eq!(opened.finished, 0);
+        assert_eq!(opened.rejected.len(), 1, "{:?}", opened.rejected);
+        assert!(opened.rejected[0].0.ends_with("points/0-1.json"));
+    }
+
+    /// Opening the record of the same experiment by the same build keeps the outputs its
+    /// manifest lists, fresh or resumed (the run writes them over); another build's or
+    /// another experiment's (forced) are removed first.
+    #[test]
+    fn the_same_experiments_outputs_stay_until_written_over() {
+        let experiment = small();
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("out");
+        let csv = dir.join("snr_sweep.csv");
+        let (record, _) = RunRecord::open(&dir, "b\ne", &experiment, OpenMode::Fresh).unwrap();
+        fs::write(&csv, "x").unwrap();
+        drop(record);
+        for mode in [OpenMode::Resume, OpenMode::Fresh, OpenMode::Force] {
+            let (record, _) = RunRecord::open(&dir, "b\ne", &experiment, mode).unwrap();
+            assert!(csv.exists(), "{mode:?}");
+            drop(record);
+        }
+        let (record, _) = RunRecord::open(&dir, "c\ne", &experiment, OpenMode::Resume).unwrap();
+        assert!(!csv.exists(), "another build's outputs go");
+        fs::write(&csv, "x").unwrap();
+        drop(record);
+        let (_, _) = RunRecord::open(&dir, "c\nf", &experiment, OpenMode::Force).unwrap();
+        assert!(!csv.exists(), "another experiment's outputs go");
+    }
+
+    /// A path whose status cannot be read for another reason than its absence (here, a
+    /// symbolic link that points at itself) is refused with that reason, not walked past
+    /// to a folder above it.
+    #[cfg(unix)]
+    #[test]
+    fn a_path_that_cannot_be_examined_is_not_an_output_folder() {
+        let tmp = tempfile::tempdir().unwrap();
+        let looped = tmp.path().join("loop");
+        std::os::unix::fs::symlink(&looped, &looped).unwrap();
+        for dir in [looped.clone(), looped.join("out")] {
+            match check_folder(&dir) {
+                Err(RecordError::NotAFolder { why, .. }) => {
+                    assert!(why.contains("symbolic links"), "{}: {why}", dir.display())
+                }
+                other => panic!("{}: {other:?}", dir.display()),
+            }
+        }
+    }
+
+    /// `--force` removes only what lies inside the folder: a manifest entry that climbs out
+    /// of it (`..`) or is absolute is passed over, and a listed output that cannot be removed
+    /// (here, a folder where a file was listed) fails the opening, naming it, rather than
+    /// staying beside the new run's outputs.
+    #[test]
+    fn force_removes_nothing_outside_the_folder_and_fails_on_what_it_cannot_remove() {
+        let experiment = small();
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("out");
+        let (record, _) = RunRecord::open(&dir, "b\nA", &experiment, OpenMode::Fresh).unwrap();
+        let outside = tmp.path().join("outside.csv");
+        let absolute = tmp.path().join("absolute.csv");
+        fs::create_dir_all(dir.join("sub")).unwrap();
+        for f in [&outside, &absolute] {
+            fs::write(f, "x").unwrap();
+        }
+        let names = [
+            "../outside.csv".to_string(),
+            "sub/../../outside.csv".to_string(),
+            absolute.display().to_string(),
+        ];
+        add_to_manifest(&dir, &names).unwrap();
+        drop(record);
+        let (record, _) = RunRecord::open(&dir, "b\nB", &experiment, OpenMode::Force).unwrap();
+        assert!(outside.exists() && absolute.exists());
+        drop(record);
+        fs::create_dir_all(dir.join("report.md")).unwrap();
+        match RunRecord::open(&dir, "b\nC", &experiment, OpenMode::Force) {
+            Err(RecordError::Io(e)) => assert!(e.path.ends_with("out/report.md"), "{e}"),
+            other => panic!("{other:?}"),
+        }
+    }
 }
