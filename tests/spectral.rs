@@ -436,7 +436,7 @@ fn a_few_hundred_realizations_agree_between_dense_and_spectral() {
 /// deviation, input power, transmissions and energy agree between dense and spectral
 /// sampling within 3 paired standard errors (the same realization keys: plant noise shared,
 /// channels drawn independently by the two paths). Slow: `cargo test --release --test
-/// spectral -- --ignored` (about 20 s on 2 threads); `scripts/test.sh` runs it once.
+/// spectral -- --ignored` (about 5 s on 2 threads); `scripts/test.sh` runs it once.
 #[test]
 #[ignore = "slow: run with --ignored (scripts/test.sh does)"]
 fn closed_loop_metrics_agree_between_dense_and_spectral() {

@@ -53,7 +53,7 @@ fn conditional_half_width(p: &PointResult, metric: Metric) -> f64 {
 /// count of covering intervals is binomial, with a standard deviation of 1.3% at 95%, so
 /// 93% is 1.5 standard deviations below the nominal level.
 #[test]
-#[ignore = "about a minute: 130 000 realizations; run by scripts/test.sh"]
+#[ignore = "about 20 s on 2 cores: 130 000 realizations; run by scripts/test.sh"]
 fn matched_margins_cover_the_large_runs_margin() {
     let large = point(20_000, 987_654_321);
     let truth: Vec<f64> = METRICS
