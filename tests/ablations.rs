@@ -13,8 +13,11 @@ use eventmimo::simulation::{
 };
 use eventmimo::trigger::DriftForm;
 use sha2::{Digest, Sha256};
-use std::collections::HashMap;
 use std::process::Command;
+
+#[path = "common/table.rs"]
+mod table;
+use table::{number, periodic_transmissions, rows};
 
 const ABLATIONS: &str = include_str!("../experiments/ablations.toml");
 
@@ -241,29 +244,6 @@ fn a_calibrated_scheme_replays_with_its_threshold() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("--threshold"));
 }
 
-/// A sweep table's rows as maps from column name to field: columns are found by their
-/// header, never by position (columns may be added).
-fn rows(csv: &str) -> Vec<HashMap<String, String>> {
-    let mut lines = csv.lines();
-    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
-    lines
-        .map(|l| {
-            header
-                .iter()
-                .cloned()
-                .zip(l.split(',').map(String::from))
-                .collect()
-        })
-        .collect()
-}
-
-fn number(row: &HashMap<String, String>, column: &str) -> f64 {
-    row.get(column)
-        .unwrap_or_else(|| panic!("no column {column}"))
-        .parse()
-        .unwrap()
-}
-
 /// The composition each scheme of `experiments/ablations.toml` names, written out here from
 /// the file's `[[scheme]]` list: its trigger at threshold `l_max` (or, if periodic, at
 /// `interval`) and its precoder.
@@ -292,14 +272,6 @@ fn composition(name: &str, l_max: f64, interval: f64) -> Scheme {
         other => panic!("unknown scheme {other}"),
     };
     Scheme { trigger, precoder }
-}
-
-/// The slots `round(j·ΔT/T_s) < slots`, j = 0, 1, 2, … (SPEC 8), counted.
-fn periodic_transmissions(interval: f64, slots: u64) -> u64 {
-    (0..)
-        .map(|j| (j as f64 * interval).round())
-        .take_while(|&k| k < slots as f64)
-        .count() as u64
 }
 
 /// Every row of both ablation tables as the CLI writes them (4 realizations a point) is what

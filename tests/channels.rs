@@ -15,6 +15,10 @@ use std::collections::HashMap;
 use std::path::Path;
 use std::process::Command;
 
+#[path = "common/table.rs"]
+mod table;
+use table::{number, periodic_transmissions, rows};
+
 fn eventmimo(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_eventmimo"))
         .args(args)
@@ -173,29 +177,6 @@ fn two_varied_fields_make_a_grid() {
     assert_eq!(points, expected);
 }
 
-/// A sweep table's rows as maps from column name to field: columns are found by their
-/// header, never by position (columns may be added).
-fn rows(csv: &str) -> Vec<HashMap<String, String>> {
-    let mut lines = csv.lines();
-    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
-    lines
-        .map(|l| {
-            header
-                .iter()
-                .cloned()
-                .zip(l.split(',').map(String::from))
-                .collect()
-        })
-        .collect()
-}
-
-fn number(row: &HashMap<String, String>, column: &str) -> f64 {
-    row.get(column)
-        .unwrap_or_else(|| panic!("no column {column}"))
-        .parse()
-        .unwrap()
-}
-
 /// The metrics of `scheme` over realizations `0..runs` at the stream key of point `point`
 /// of sweep `sweep` (experiment seed, sweep index in the high 32 bits and point index in the
 /// low ones: the documented key of `experiments::point_key`), by direct `simulate` calls:
@@ -241,14 +222,6 @@ fn direct(
         slots as f64 / transmissions as f64,
         transmissions,
     )
-}
-
-/// The slots `round(j·ΔT/T_s) < slots`, j = 0, 1, 2, … (SPEC 8), counted.
-fn periodic_transmissions(interval: f64, slots: u64) -> u64 {
-    (0..)
-        .map(|j| (j as f64 * interval).round())
-        .take_while(|&k| k < slots as f64)
-        .count() as u64
 }
 
 /// One point of each link-model sweep of `experiments/channels.toml`, as the CLI writes it,
