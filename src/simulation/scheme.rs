@@ -92,6 +92,28 @@ pub enum PrecoderKind {
 }
 
 impl PrecoderKind {
+    /// Every built-in precoder, in the order the docs list them.
+    pub const ALL: [PrecoderKind; 7] = [
+        PrecoderKind::LyapunovDrift,
+        PrecoderKind::WaterFilling,
+        PrecoderKind::WidelyLinear,
+        PrecoderKind::EqualPower,
+        PrecoderKind::WaterFillingAligned,
+        PrecoderKind::Neediest,
+        PrecoderKind::SumTrace,
+    ];
+
+    /// The built-in precoder of this name in experiment files; `None` for any other name
+    /// (a precoder of one's own, or a typo).
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.name() == name)
+    }
+
+    /// The built-in precoders' names, comma-separated, for a message that lists them.
+    pub fn names() -> String {
+        Self::ALL.map(|k| k.name()).join(", ")
+    }
+
     /// The precoder's name in experiment files.
     pub fn name(self) -> &'static str {
         match self {
@@ -229,5 +251,22 @@ where
     /// method is not claimed to be.
     fn singular_value_form(&self) -> bool {
         *self != PrecoderKind::SumTrace
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The names are serde's: a file that names a precoder and `from_name` agree on every one.
+    #[test]
+    fn every_builtin_name_is_its_serde_name_and_round_trips() {
+        for kind in PrecoderKind::ALL {
+            let serde_name = serde_json::to_value(kind).unwrap();
+            assert_eq!(serde_name.as_str(), Some(kind.name()));
+            assert_eq!(PrecoderKind::from_name(kind.name()), Some(kind));
+        }
+        assert_eq!(PrecoderKind::from_name("strongest"), None);
+        assert!(PrecoderKind::names().starts_with("lyapunov_drift, water_filling"));
     }
 }
