@@ -39,6 +39,7 @@ pub mod linalg;
 pub mod link;
 pub mod model;
 pub mod output;
+pub mod parts;
 pub mod plant;
 pub mod precoding;
 pub mod scenario;

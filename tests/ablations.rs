@@ -198,6 +198,7 @@ fn every_composition_is_a_valid_scheme() {
             TriggerSpec::Threshold => "threshold",
             TriggerSpec::EstimationError => "estimation_error",
             TriggerSpec::Periodic(_) => "periodic",
+            TriggerSpec::Own(_) => panic!("{t} is a built-in trigger"),
         };
         assert_eq!(kind, t);
     }

@@ -138,7 +138,7 @@ fn link_models_allocate_nothing_per_slot() {
             };
             let config = SimConfig::new(eventmimo::model::Model::paper(), link, scenario)
                 .unwrap()
-                .with_channel(channel)
+                .with_channel(channel.clone())
                 .unwrap();
             let mut transmissions = 0;
             let n = allocations_during(|| {
@@ -181,7 +181,7 @@ fn spectral_sampling_allocates_nothing() {
     ] {
         let config = SimConfig::new(eventmimo::model::Model::paper(), link, scenario)
             .unwrap()
-            .with_channel(channel)
+            .with_channel(channel.clone())
             .unwrap();
         for precoder in [
             PrecoderKind::LyapunovDrift,

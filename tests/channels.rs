@@ -316,7 +316,7 @@ fn a_point_of_each_sweep_is_its_direct_simulation() {
         for (row, scheme, name) in [(at[0], proposed, "proposed"), (at[1], baseline, "baseline")] {
             assert_eq!(row["scheme"], name);
             let (deviation, input, interval, transmissions) =
-                direct(channel, &scheme, (seed, index, point), runs);
+                direct(channel.clone(), &scheme, (seed, index, point), runs);
             let close = |column: &str, expected: f64| {
                 let got = number(row, column);
                 assert!(

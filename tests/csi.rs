@@ -103,7 +103,7 @@ impl EstimateMoments {
 /// the error taken against the channel `truth` says.
 fn estimate_moments(params: ChannelParams, truth: Truth, n: u64) -> EstimateMoments {
     let csi = params.csi();
-    let mut m = model(params);
+    let mut m = model(params.clone());
     // The line of sight of each realization: a Rician layer over anything draws the same
     // angles from the same streams as the composed model's.
     let angles = params
@@ -272,7 +272,7 @@ fn csi_estimate_of_a_rician_link_is_the_mmse_one() {
         csi_error: sigma_e2,
         ..ChannelParams::default()
     };
-    let moments = estimate_moments(params, Truth::Sent, 20_000);
+    let moments = estimate_moments(params.clone(), Truth::Sent, 20_000);
     assert_mmse_law(
         &moments,
         k,
@@ -292,7 +292,7 @@ fn csi_estimate_of_a_rician_link_with_random_angles_is_the_mmse_one() {
         csi_error: sigma_e2,
         ..ChannelParams::default()
     };
-    let moments = estimate_moments(params, Truth::Sent, 20_000);
+    let moments = estimate_moments(params.clone(), Truth::Sent, 20_000);
     assert_mmse_law(
         &moments,
         k,
@@ -315,7 +315,7 @@ fn csi_estimate_of_a_correlated_link_is_the_mmse_one() {
         csi_error: sigma_e2,
         ..ChannelParams::default()
     };
-    let moments = estimate_moments(params, Truth::Sent, 20_000);
+    let moments = estimate_moments(params.clone(), Truth::Sent, 20_000);
     assert_mmse_law(
         &moments,
         0.0,
@@ -355,7 +355,7 @@ fn csi_estimate_of_a_rician_correlated_link_is_the_mmse_one() {
         csi_error: sigma_e2,
         ..ChannelParams::default()
     };
-    let moments = estimate_moments(params, Truth::Sent, 20_000);
+    let moments = estimate_moments(params.clone(), Truth::Sent, 20_000);
     let v = sigma_e2 / (k + 1.0);
     assert_mmse_law(&moments, k, v, &kronecker_correlation(rho_l, rho_f));
     // Closed form, as in the correlated test, scaled by 1/(K+1).
@@ -385,14 +385,14 @@ fn outdated_csi_estimates_the_channel_d_slots_before() {
         csi_delay: delay,
         ..ChannelParams::default()
     };
-    let estimated = estimate_moments(params, Truth::Estimated, 20_000);
+    let estimated = estimate_moments(params.clone(), Truth::Estimated, 20_000);
     assert_mmse_law(
         &estimated,
         k,
         sigma_e2 / (k + 1.0),
         &kronecker_correlation(0.0, 0.0),
     );
-    let sent = estimate_moments(params, Truth::Sent, 20_000);
+    let sent = estimate_moments(params.clone(), Truth::Sent, 20_000);
     let expected = (2.0 - sigma_e2 - 2.0 * rho.powi(delay as i32) * (1.0 - sigma_e2)) / (k + 1.0);
     // |E_ij|² ~ expected · Exp(1): standard error expected/√n.
     let se = expected / sent.n.sqrt();
@@ -430,7 +430,7 @@ fn csi_estimate_of_the_paper_link_keeps_its_bits() {
         gauss_markov(0.0, 2),
     ] {
         let csi = params.csi();
-        let mut m = model(params);
+        let mut m = model(params.clone());
         let (mut h, mut hat, mut old) = (zero(), zero(), zero());
         for r in 0..50 {
             let s = streams(r);
@@ -503,10 +503,10 @@ fn the_layers_compose_the_white_draw_and_the_white_estimate() {
             follower_angle_deg: Some(-35.0),
             leader_correlation: rho_l,
             follower_correlation: rho_f,
-            ..white_params
+            ..white_params.clone()
         };
         let csi = params.csi();
-        let (mut white, mut composed) = (model(white_params), model(params));
+        let (mut white, mut composed) = (model(white_params), model(params.clone()));
         let (mut x, mut x_hat, mut h, mut h_hat) = (zero(), zero(), zero(), zero());
         for r in 0..20 {
             let s = streams(r);

@@ -471,7 +471,7 @@ fn both_schemes_see_one_time_correlated_channel() {
         time_correlation: Some(0.95),
         ..ChannelParams::default()
     };
-    let config = SimConfig::paper(5.0).with_channel(params).unwrap();
+    let config = SimConfig::paper(5.0).with_channel(params.clone()).unwrap();
     let fading = || Recording {
         inner: params.fading(0.1, 500, U8, U8),
         seen: Vec::new(),

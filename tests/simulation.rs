@@ -218,6 +218,7 @@ fn simulate_with_built_in_parts_equals_simulate() {
                     let mut t = PeriodicSchedule::new(interval).unwrap();
                     simulate_with(&c, &mut precoder, &mut t, &mut RayleighFading, 9, true)
                 }
+                TriggerPolicy::Own { .. } => unreachable!("the compositions are built in"),
             }
             .unwrap();
             assert_eq!(run, expected, "{scheme:?}");
@@ -409,7 +410,7 @@ fn the_precoder_is_given_the_leaders_estimate_of_the_channel() {
         (link(0.0, 2), false),
         (link(0.3, 2), false),
     ] {
-        let config = SimConfig::paper(10.0).with_channel(params).unwrap();
+        let config = SimConfig::paper(10.0).with_channel(params.clone()).unwrap();
         let fading = || params.fading(0.1, config.slots(), U8, U8);
         let mut channel = Drawn {
             inner: fading(),

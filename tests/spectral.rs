@@ -261,7 +261,9 @@ fn spectral_sampling_is_refused_where_the_law_argument_fails() {
         ),
     ];
     for (field, channel) in models {
-        let error = spectral_config(10.0).with_channel(channel).unwrap_err();
+        let error = spectral_config(10.0)
+            .with_channel(channel.clone())
+            .unwrap_err();
         let ConfigError::Link { field: named, .. } = &error else {
             panic!("{field}: {error}")
         };

@@ -241,7 +241,8 @@ impl Results {
     /// process writes into; each message names `dir`. Returns the paths of the files written.
     #[pyo3(signature = (dir, force=false))]
     fn write(&self, py: Python<'_>, dir: PathBuf, force: bool) -> PyResult<Vec<PathBuf>> {
-        let identity = identity(self.experiment.file()).map_err(|e| value_error(e.to_string()))?;
+        let identity = identity(self.experiment.file(), &self.experiment.part_ids())
+            .map_err(|e| value_error(e.to_string()))?;
         let mode = if force {
             OpenMode::Force
         } else {

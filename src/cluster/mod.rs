@@ -109,14 +109,20 @@ struct TotalsFile {
     totals: PointTotals,
 }
 
-/// The identity text of an experiment as run: the build ([`crate::BUILD`]) and the file as
-/// resolved options left it (with `--runs`). Equal texts mean the same experiment, computed
-/// by the same code.
-pub fn identity(file: &ExperimentFile) -> Result<String, ClusterError> {
+/// The identity text of an experiment as run: the build ([`crate::BUILD`]), the parts of
+/// one's own it uses (name, version, source hash: [`crate::experiments::Experiment::part_ids`])
+/// and the file as resolved options left it (with `--runs`). Equal texts mean the same
+/// experiment, computed by the same code; an experiment without parts of one's own has the
+/// identity it always had.
+pub fn identity(
+    file: &ExperimentFile,
+    parts: &[crate::parts::PartId],
+) -> Result<String, ClusterError> {
     let text = toml::to_string(file)
         .map_err(|e| ClusterError::Input(format!("cannot serialise the experiment: {e}")))?;
+    let parts: String = parts.iter().map(|p| p.identity_line() + "\n").collect();
     Ok(format!(
-        "# eventmimo {}: the experiment whose results this folder holds\n{text}",
+        "# eventmimo {}: the experiment whose results this folder holds\n{parts}{text}",
         crate::BUILD
     ))
 }

@@ -157,7 +157,7 @@ pub fn describe(e: &Experiment) -> String {
         let mut channel = toml::Table::new();
         channel.insert(
             "channel".into(),
-            toml::Value::try_from(e.channel).expect("the channel parameters serialise"),
+            toml::Value::try_from(&e.channel).expect("the channel parameters serialise"),
         );
         let _ = write!(
             t,
@@ -208,7 +208,7 @@ pub fn describe(e: &Experiment) -> String {
         }
     }
 
-    for scheme in &e.schemes {
+    for (index, scheme) in e.schemes.iter().enumerate() {
         let _ = writeln!(t, "\n[[scheme]]\nname = \"{}\"", scheme.name);
         let trigger = match scheme.trigger {
             TriggerSpec::Event { drift } => {
@@ -220,6 +220,10 @@ pub fn describe(e: &Experiment) -> String {
             }
             TriggerSpec::Threshold => "trigger = \"threshold\"".into(),
             TriggerSpec::EstimationError => "trigger = \"estimation_error\"".into(),
+            TriggerSpec::Own(i) => format!(
+                "trigger = \"{}\"   # of one's own, with the point's L_max",
+                e.own_names().triggers[i]
+            ),
             TriggerSpec::Periodic(IntervalSpec::Slots(v)) => {
                 format!("trigger = \"periodic\"\ninterval = {}", num(v))
             }
@@ -236,7 +240,7 @@ pub fn describe(e: &Experiment) -> String {
                 e.schemes[r].name
             );
         }
-        let _ = writeln!(t, "precoder = \"{}\"", scheme.precoder.name());
+        let _ = writeln!(t, "precoder = \"{}\"", e.precoder_name(index));
     }
 
     for (k, sweep) in e.sweeps.iter().enumerate() {

@@ -36,6 +36,7 @@ mod failure;
 mod file;
 pub mod json_float;
 pub mod overrides;
+mod own;
 mod plan;
 mod reduce;
 pub mod reference;
@@ -52,7 +53,11 @@ mod work;
 pub use describe::describe;
 pub use execute::Progress;
 pub use failure::{FailedRealization, RunError};
-pub use file::{ExperimentError, ExperimentFile, MAX_FILE_BYTES, ReadError};
+pub use file::{
+    ExperimentError, ExperimentFile, MAX_FILE_BYTES, OwnNames, ReadError, SchemeSection,
+    TriggerKind,
+};
+pub use own::Registry;
 pub use plan::point_key;
 pub use results::{FollowerRow, FollowerSummary, PointResult, SchemeResult, SweepResult, Trace};
 pub use run::{
@@ -123,6 +128,12 @@ pub struct Experiment {
     pub comparisons: Vec<ComparisonSpec>,
     /// The file it was resolved from, for [`Experiment::with_values`].
     file: ExperimentFile,
+    /// The names of the parts of one's own the file uses ([`crate::parts`]).
+    own: OwnNames,
+    /// The parts the program registered ([`Experiment::with_precoder`] and the like).
+    registry: Registry,
+    /// `[channel] model = "trace"`: the file's matrices as the channel.
+    trace: Option<crate::parts::Registered<crate::parts::MakeChannel>>,
 }
 
 impl Experiment {
@@ -141,7 +152,14 @@ impl Experiment {
     ) -> Result<Self, ExperimentError> {
         let pairs: Vec<(&str, Option<&toml::Value>)> =
             values.iter().map(|(p, v)| (*p, v.as_ref())).collect();
-        overrides::with_any_values(&self.file, &pairs)?.resolve()
+        self.with_file(&overrides::with_any_values(&self.file, &pairs)?)
+    }
+
+    /// `file` resolved, with the parts of one's own registered with this experiment.
+    pub fn with_file(&self, file: &ExperimentFile) -> Result<Self, ExperimentError> {
+        let mut experiment = file.resolve()?;
+        experiment.registry = self.registry.clone();
+        Ok(experiment)
     }
 
     /// The file the experiment was resolved from (with any values set since).

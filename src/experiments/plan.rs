@@ -115,11 +115,17 @@ pub(super) fn config_at(
     environment: Option<&Arc<Environment>>,
 ) -> SimConfig {
     let (model, link, channel, scenario, formation) = match environment {
-        Some(e) => (&e.model, e.link, e.channel, e.scenario, &e.formation),
+        Some(e) => (
+            &e.model,
+            e.link,
+            e.channel.clone(),
+            e.scenario,
+            &e.formation,
+        ),
         None => (
             &experiment.model,
             experiment.link,
-            experiment.channel,
+            experiment.channel.clone(),
             experiment.scenario,
             &experiment.formation,
         ),
@@ -134,6 +140,9 @@ pub(super) fn config_at(
         scenario,
         cancel: Default::default(),
         formation: formation.clone(),
+        // Checked before a run starts (`Experiment::check_parts`); a part still missing
+        // fails its realizations, naming it.
+        parts: experiment.parts().ok().flatten(),
     }
 }
 

@@ -36,6 +36,10 @@ impl SchemeSpec {
             },
             TriggerSpec::Threshold => TriggerPolicy::Threshold { l_max: p.l_max },
             TriggerSpec::EstimationError => TriggerPolicy::EstimationError { l_max: p.l_max },
+            TriggerSpec::Own(index) => TriggerPolicy::Own {
+                index,
+                l_max: p.l_max,
+            },
             TriggerSpec::Periodic(IntervalSpec::Slots(interval)) => {
                 TriggerPolicy::Periodic { interval }
             }
@@ -69,6 +73,9 @@ pub enum TriggerSpec {
     EstimationError,
     /// Periodic transmission.
     Periodic(IntervalSpec),
+    /// A trigger of one's own with the point's `L_max` (the registered trigger with this
+    /// index, [`crate::parts`]).
+    Own(usize),
 }
 
 /// How a scheme's interval or threshold is tied to another scheme at the same point.

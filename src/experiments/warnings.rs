@@ -50,7 +50,11 @@ impl Experiment {
     /// Warnings about the experiment's settings, before it runs: each Doppler frequency past
     /// the sampling limit, with the correlation it gives.
     pub fn warnings(&self) -> Vec<String> {
-        let mut links = vec![("the experiment".to_string(), self.channel, &self.model)];
+        let mut links = vec![(
+            "the experiment".to_string(),
+            self.channel.clone(),
+            &self.model,
+        )];
         for sweep in &self.sweeps {
             for (point, e) in sweep.points.iter().zip(&sweep.environments) {
                 let at = format!(
@@ -58,7 +62,7 @@ impl Experiment {
                     sweep.name,
                     point_label(&sweep.fields, point)
                 );
-                links.push((at, e.channel, &e.model));
+                links.push((at, e.channel.clone(), &e.model));
             }
         }
         let mut out: Vec<String> = Vec::new();
@@ -144,7 +148,7 @@ mod tests {
         assert!(!can_lose(&perfect));
         assert!(can_lose(&ChannelParams {
             erasure_probability: 1e-9,
-            ..perfect
+            ..perfect.clone()
         }));
         let chain = |loss_good: f64, loss_bad: f64| ChannelParams {
             gilbert_elliott: Some(GilbertElliott {
@@ -153,7 +157,7 @@ mod tests {
                 loss_good,
                 loss_bad,
             }),
-            ..perfect
+            ..perfect.clone()
         };
         for (good, bad, loses) in [
             (0.0, 0.0, false),

@@ -35,7 +35,7 @@ pub use csi::Csi;
 pub use erasure::{Erasures, GilbertElliott};
 pub use gauss_markov::{GaussMarkov, GaussMarkovLaw, doppler_correlation};
 pub use kronecker::{Kronecker, exponential_correlation};
-pub use params::{ChannelError, ChannelParams, Fading, FadingAllocator, Scattered};
+pub use params::{ChannelError, ChannelParams, Fading, FadingAllocator, Scattered, TRACE};
 pub use rician::{Rician, steering};
 pub use spectral::{Sampling, SpectralRayleigh, squared_singular_values};
 

@@ -30,10 +30,23 @@ pub struct ChannelError {
     pub message: String,
 }
 
+/// The name of the channel model that plays a file of matrices ([`ChannelParams::file`]).
+pub const TRACE: &str = "trace";
+
 /// The link models (SPEC 10), as the `[channel]` section of an experiment file.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ChannelParams {
+    /// Where the scattered channel comes from (issue 26): absent, the composed fading model
+    /// of the fields below; `"trace"`, the matrices of [`Self::file`]; any other name, a
+    /// channel model the program registered ([`crate::parts`]). Erasures and the leader's
+    /// CSI apply on top of every source.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub model: Option<String>,
+    /// With `model = "trace"`: the `.npz` (or `.npy`) file of complex128 `H` of shape
+    /// (realizations, slots, N_F, N_L), relative to the experiment file's folder.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub file: Option<String>,
     /// Rician factor K ≥ 0 (linear); 0 is Rayleigh.
     pub rician_k: Option<f64>,
     /// Rician factor in dB, instead of `rician_k`.
@@ -82,6 +95,7 @@ impl ChannelParams {
     /// Checks every field, naming the offending one; `sample_time` is the model's `T_s`.
     pub fn validate(&self, sample_time: f64) -> Result<(), ChannelError> {
         let err = |field, message: String| Err(ChannelError { field, message });
+        self.validate_source()?;
         if self.rician_k.is_some() && self.rician_k_db.is_some() {
             return err(
                 "rician_k_db",
@@ -136,7 +150,12 @@ impl ChannelParams {
             );
         }
         in_unit("csi_error", self.csi_error, true)?;
-        if self.csi_delay > 0 && self.time_correlation(sample_time).is_none() {
+        // A model of one's own or a trace has its own correlation in time, which the
+        // delayed estimate reads as it is.
+        if self.csi_delay > 0
+            && self.model.is_none()
+            && self.time_correlation(sample_time).is_none()
+        {
             return err(
                 "csi_delay",
                 "an outdated estimate needs time correlation (time_correlation or doppler_hz)"
@@ -169,6 +188,77 @@ impl ChannelParams {
             }
         }
         Ok(())
+    }
+
+    /// The model's name unless it is the composed fading model ([`Self::model`]).
+    pub fn source(&self) -> Option<&str> {
+        self.model.as_deref()
+    }
+
+    /// `model` and `file` agree, and a channel that is not the composed fading model has
+    /// none of its layers' fields: they would be silently ignored.
+    fn validate_source(&self) -> Result<(), ChannelError> {
+        let err = |field, message: String| Err(ChannelError { field, message });
+        match (self.model.as_deref(), &self.file) {
+            (Some(TRACE), None) => {
+                return err(
+                    "file",
+                    "model = \"trace\" reads its matrices from a file: give file = \"….npz\""
+                        .into(),
+                );
+            }
+            (Some(TRACE), Some(_)) | (None, None) => {}
+            (_, Some(_)) => {
+                return err("file", "a file of channels needs model = \"trace\"".into());
+            }
+            (Some(name), None) => {
+                if name.is_empty() || name.len() > 64 || name.chars().any(char::is_control) {
+                    return err(
+                        "model",
+                        "must be a name of 1 to 64 printable characters".into(),
+                    );
+                }
+            }
+        }
+        let Some(model) = &self.model else {
+            return Ok(());
+        };
+        let neutral = Self::default();
+        let layers = [
+            ("rician_k", self.rician_k != neutral.rician_k),
+            ("rician_k_db", self.rician_k_db != neutral.rician_k_db),
+            (
+                "leader_angle_deg",
+                self.leader_angle_deg != neutral.leader_angle_deg,
+            ),
+            (
+                "follower_angle_deg",
+                self.follower_angle_deg != neutral.follower_angle_deg,
+            ),
+            (
+                "leader_correlation",
+                self.leader_correlation != neutral.leader_correlation,
+            ),
+            (
+                "follower_correlation",
+                self.follower_correlation != neutral.follower_correlation,
+            ),
+            (
+                "time_correlation",
+                self.time_correlation != neutral.time_correlation,
+            ),
+            ("doppler_hz", self.doppler_hz != neutral.doppler_hz),
+        ];
+        match layers.into_iter().find(|(_, set)| *set) {
+            Some((field, _)) => err(
+                field,
+                format!(
+                    "shapes the built-in fading model; the channel of model = \"{model}\" is \
+                     taken as it comes (CSI and erasures still apply)"
+                ),
+            ),
+            None => Ok(()),
+        }
     }
 
     /// The Rician factor K, linear.

@@ -63,7 +63,9 @@ impl Sampling {
         if self.is_dense() {
             return None;
         }
-        let reason = if channel.k_factor() > 0.0 {
+        let reason = if channel.model.is_some() {
+            "channel.model: a channel from a file or of one's own is not known to be i.i.d. Rayleigh"
+        } else if channel.k_factor() > 0.0 {
             "channel.rician_k: a line-of-sight component makes H's law depend on more than its singular values"
         } else if channel.leader_correlation > 0.0 {
             "channel.leader_correlation: correlated antennas make H's law depend on more than its singular values"

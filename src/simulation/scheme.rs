@@ -45,6 +45,15 @@ pub enum TriggerPolicy {
         /// The average interval in slots, at least 1.
         interval: f64,
     },
+    /// A trigger of one's own ([`crate::parts`]): the configuration's registered trigger
+    /// `index`, built with threshold `l_max` (the point's, or a calibrated one).
+    #[serde(skip)]
+    Own {
+        /// Its index in [`crate::parts::Parts::triggers`].
+        index: usize,
+        /// The threshold it is built with, `≥ 0`.
+        l_max: f64,
+    },
 }
 
 impl TriggerPolicy {
@@ -54,7 +63,8 @@ impl TriggerPolicy {
         match *self {
             TriggerPolicy::Event { l_max, .. }
             | TriggerPolicy::Threshold { l_max }
-            | TriggerPolicy::EstimationError { l_max } => Some(l_max),
+            | TriggerPolicy::EstimationError { l_max }
+            | TriggerPolicy::Own { l_max, .. } => Some(l_max),
             TriggerPolicy::Periodic { .. } => None,
         }
     }
@@ -65,6 +75,7 @@ impl TriggerPolicy {
             TriggerPolicy::Event { drift, .. } => TriggerPolicy::Event { l_max, drift },
             TriggerPolicy::Threshold { .. } => TriggerPolicy::Threshold { l_max },
             TriggerPolicy::EstimationError { .. } => TriggerPolicy::EstimationError { l_max },
+            TriggerPolicy::Own { index, .. } => TriggerPolicy::Own { index, l_max },
             periodic @ TriggerPolicy::Periodic { .. } => periodic,
         }
     }
@@ -89,6 +100,10 @@ pub enum PrecoderKind {
     /// A formation's local minimum of `Σ_i tr Σ_{i,k|k}` from the best single-follower F*
     /// (SPEC 12); with one follower, that method on its own trace.
     SumTrace,
+    /// A precoder of one's own ([`crate::parts`]): the configuration's registered precoder
+    /// with this index.
+    #[serde(skip)]
+    Own(usize),
 }
 
 impl PrecoderKind {
@@ -124,6 +139,8 @@ impl PrecoderKind {
             PrecoderKind::WaterFillingAligned => "water_filling_aligned",
             PrecoderKind::Neediest => "neediest",
             PrecoderKind::SumTrace => "sum_trace",
+            // The experiment knows its name ([`crate::experiments::Experiment::precoder_name`]).
+            PrecoderKind::Own(_) => "own",
         }
     }
 }
@@ -162,20 +179,24 @@ impl Scheme {
 
     /// Checks the scheme's parameters, naming the offending one.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        self.instantiate().map(|_| ())
+        match self.trigger {
+            TriggerPolicy::Own { l_max, .. } => check_l_max(l_max),
+            _ => self.instantiate().map(|_| ()),
+        }
+    }
+
+    /// Whether a part is one of one's own, built from the configuration's registered
+    /// [`crate::parts::Parts`] rather than from this value.
+    pub fn has_own_parts(&self) -> bool {
+        matches!(self.precoder, PrecoderKind::Own(_))
+            || matches!(self.trigger, TriggerPolicy::Own { .. })
     }
 
     /// The run-time trigger of the policy, checked: what the slot loop runs for this scheme,
     /// and what [`super::simulate_custom`] takes to pair it with a precoder of one's own.
     pub fn instantiate(&self) -> Result<AnyTrigger, ConfigError> {
-        // An infinite threshold never sends: the calibrated match of a scheme that never did.
-        if let Some(l_max) = self.trigger.l_max()
-            && (l_max.is_nan() || l_max < 0.0)
-        {
-            return Err(ConfigError::Scheme {
-                field: "l_max",
-                message: format!("must be a number ≥ 0 (or infinite: never), got {l_max}"),
-            });
+        if let Some(l_max) = self.trigger.l_max() {
+            check_l_max(l_max)?;
         }
         Ok(match self.trigger {
             TriggerPolicy::Event { l_max, drift } => {
@@ -191,8 +212,27 @@ impl Scheme {
                     field: "interval",
                     message: format!("must be ≥ 1 slot (or infinite: never), got {interval}"),
                 })?,
+            TriggerPolicy::Own { .. } => {
+                return Err(ConfigError::Scheme {
+                    field: "trigger",
+                    message: "a trigger of one's own is built from the registered parts of the \
+                              configuration (crate::parts), not from the scheme alone"
+                        .into(),
+                });
+            }
         })
     }
+}
+
+/// An infinite threshold never sends: the calibrated match of a scheme that never did.
+fn check_l_max(l_max: f64) -> Result<(), ConfigError> {
+    if l_max.is_nan() || l_max < 0.0 {
+        return Err(ConfigError::Scheme {
+            field: "l_max",
+            message: format!("must be a number ≥ 0 (or infinite: never), got {l_max}"),
+        });
+    }
+    Ok(())
 }
 
 /// The run-time trigger of a [`TriggerPolicy`] (enum dispatch: no allocation, no `dyn`).
@@ -244,13 +284,18 @@ where
             // The neediest of one follower is that follower: F*.
             PrecoderKind::Neediest => LyapunovDrift.precode(h, prior, sigma2, p, f),
             PrecoderKind::SumTrace => SumTrace::default().precode(h, prior, sigma2, p, f),
+            // The slot loop builds one's own from the registered parts; the index alone
+            // cannot precode.
+            PrecoderKind::Own(_) => Err(PrecodingError::Rejected(
+                "a precoder of one's own is built from the configuration's registered parts",
+            )),
         }
     }
 
     /// Every closed-form built-in precoder has the form `V·M(Π, Σ)`; `sum_trace`'s local
-    /// method is not claimed to be.
+    /// method is not claimed to be, nor is a precoder of one's own.
     fn singular_value_form(&self) -> bool {
-        *self != PrecoderKind::SumTrace
+        !matches!(self, PrecoderKind::SumTrace | PrecoderKind::Own(_))
     }
 }
 

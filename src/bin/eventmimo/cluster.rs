@@ -55,7 +55,7 @@ pub(crate) fn shard(
     stage: Option<u8>,
 ) -> Result<(), Failure> {
     let (file, experiment) = with_runs(file, options.runs)?;
-    let identity = identity(&file)?;
+    let identity = identity(&file, &experiment.part_ids())?;
     let (pool, threads) = pool(options.threads)?;
     let start = Instant::now();
     for current in stage.map_or(vec![1, 2], |s| vec![s]) {
@@ -197,7 +197,7 @@ pub(crate) fn slurm(
     submit: bool,
 ) -> Result<(), Failure> {
     let (file, experiment) = with_runs(file, options.runs)?;
-    let identity = identity(&file)?;
+    let identity = identity(&file, &experiment.part_ids())?;
     let absolute = |p: &Path, flag: &str| {
         std::path::absolute(p).map_err(|e| Failure::Input(format!("{flag}: {}: {e}", p.display())))
     };

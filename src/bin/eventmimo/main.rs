@@ -248,8 +248,14 @@ pub(crate) fn parse(text: &str, origin: &str) -> Result<ExperimentFile, Failure>
     ExperimentFile::parse(text).map_err(|e| Failure::Input(format!("{origin}: {e}")))
 }
 
+/// The file resolved; a part of one's own it names must be registered by a program, which
+/// the CLI is not, so such a name is refused here, naming its field.
 pub(crate) fn resolve(file: &ExperimentFile) -> Result<Experiment, Failure> {
-    file.resolve().map_err(|e| Failure::Input(e.to_string()))
+    let experiment = file.resolve().map_err(|e| Failure::Input(e.to_string()))?;
+    experiment
+        .check_parts()
+        .map_err(|e| Failure::Input(e.to_string()))?;
+    Ok(experiment)
 }
 
 fn check(file: &ExperimentFile) -> Result<(), Failure> {
@@ -296,7 +302,8 @@ fn run(
     })?;
     let threads = threads(options.threads)?;
     // The experiment as run identifies the record: another experiment's results are kept.
-    let identity = identity(&file).map_err(|e| Failure::Run(e.to_string()))?;
+    let identity =
+        identity(&file, &experiment.part_ids()).map_err(|e| Failure::Run(e.to_string()))?;
     let mode = if options.resume {
         OpenMode::Resume
     } else if options.force {

@@ -21,7 +21,7 @@ impl ExperimentFile {
             sampling: self.link.sampling,
         };
         let mut config = crate::simulation::SimConfig::new(model, link, self.scenario)?
-            .with_channel(self.channel)?;
+            .with_channel(self.channel.clone())?;
         let mut link = link;
         if let Some(section) = &self.formation {
             let formation = section.resolve(&config.model, &link)?;
@@ -38,7 +38,7 @@ impl ExperimentFile {
         Ok(Environment {
             model: config.model,
             link,
-            channel: self.channel,
+            channel: self.channel.clone(),
             scenario: self.scenario,
             formation: config.formation,
         })

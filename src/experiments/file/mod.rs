@@ -25,7 +25,7 @@ pub use figures::{ComparisonSection, FigureSection, TrajectorySection};
 pub use formation::FormationSection;
 pub use link::LinkSection;
 pub use model::ModelSection;
-pub use schemes::SchemeSection;
+pub use schemes::{OwnNames, SchemeSection, TriggerKind};
 pub use sweeps::{FieldPaths, SweepSection, Values};
 pub use words::in_plain_words;
 
@@ -155,7 +155,11 @@ impl ExperimentFile {
             scenario,
             formation,
         } = self.resolve_environment()?;
-        let schemes = self.resolve_schemes()?;
+        let (schemes, mut own) = self.resolve_schemes()?;
+        own.channel = channel
+            .source()
+            .filter(|&m| m != crate::link::TRACE)
+            .map(str::to_string);
         let sweeps = self.resolve_sweeps()?;
         let trajectory = self
             .trajectory
@@ -194,8 +198,12 @@ impl ExperimentFile {
             figures,
             comparisons,
             file: self.clone(),
+            own,
+            registry: Default::default(),
+            trace: None,
         };
         check_references(&experiment)?;
+        check_own_parts(&experiment)?;
         check_formation_precoders(&experiment)?;
         check_spectral_precoders(&experiment)?;
         Ok(experiment)
@@ -257,6 +265,40 @@ fn check_references(experiment: &Experiment) -> Result<(), ExperimentError> {
     Ok(())
 }
 
+/// Parts of one's own serve the paper's single follower, and spectral sampling stands only
+/// for the built-in Rayleigh channel and precoders (issue 26): refused when the file is read,
+/// naming the scheme.
+fn check_own_parts(experiment: &Experiment) -> Result<(), ExperimentError> {
+    if experiment.own.is_empty() {
+        return Ok(());
+    }
+    let formation = experiment.formation.is_some()
+        || experiment
+            .sweeps
+            .iter()
+            .flat_map(|s| &s.environments)
+            .any(|e| e.formation.is_some());
+    for (i, s) in experiment.schemes.iter().enumerate() {
+        let own_precoder = matches!(s.precoder, crate::simulation::PrecoderKind::Own(_));
+        let own_trigger = matches!(s.trigger, super::TriggerSpec::Own(_));
+        let field = if own_precoder { "precoder" } else { "trigger" };
+        if (own_precoder || own_trigger) && formation {
+            return Err(field_error(
+                format!("scheme[{i}].{field}"),
+                "a part of one's own serves the paper's single follower; a formation runs the \
+                 built-in schemes",
+            ));
+        }
+    }
+    if formation && experiment.own.channel.is_some() {
+        return Err(field_error(
+            "channel.model",
+            "a channel model of one's own serves the paper's single follower",
+        ));
+    }
+    Ok(())
+}
+
 /// A formation of several followers takes the multicast precoders only (SPEC 12): checked
 /// at every point where one flies, naming the scheme.
 fn check_formation_precoders(experiment: &Experiment) -> Result<(), ExperimentError> {
@@ -277,7 +319,7 @@ fn check_formation_precoders(experiment: &Experiment) -> Result<(), ExperimentEr
                 format!(
                     "\"{}\" serves one follower; a formation of several takes neediest, \
                      sum_trace or water_filling (on the stacked channel)",
-                    s.precoder.name()
+                    experiment.precoder_name(i)
                 ),
             ));
         }
@@ -301,7 +343,7 @@ fn check_spectral_precoders(experiment: &Experiment) -> Result<(), ExperimentErr
                 format!(
                     "\"{}\" may use the channel in any way, and link.sampling = \"spectral\" \
                      draws its singular values only: give it sampling = \"dense\"",
-                    s.precoder.name()
+                    experiment.precoder_name(i)
                 ),
             ));
         }

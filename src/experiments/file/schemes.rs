@@ -8,7 +8,7 @@ use crate::simulation::PrecoderKind;
 use crate::trigger::DriftForm;
 use serde::{Deserialize, Serialize};
 
-/// Which trigger a scheme uses.
+/// Which built-in trigger a scheme uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum TriggerKind {
@@ -20,6 +20,62 @@ pub enum TriggerKind {
     EstimationError,
     /// Periodic transmission.
     Periodic,
+}
+
+impl TriggerKind {
+    /// Every built-in trigger.
+    pub const ALL: [TriggerKind; 4] = [
+        TriggerKind::Event,
+        TriggerKind::Threshold,
+        TriggerKind::EstimationError,
+        TriggerKind::Periodic,
+    ];
+
+    /// The trigger's name in experiment files.
+    pub fn name(self) -> &'static str {
+        match self {
+            TriggerKind::Event => "event",
+            TriggerKind::Threshold => "threshold",
+            TriggerKind::EstimationError => "estimation_error",
+            TriggerKind::Periodic => "periodic",
+        }
+    }
+
+    /// The built-in trigger of this name; `None` for any other (one of one's own).
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.name() == name)
+    }
+}
+
+/// The names of the parts of one's own ([`crate::parts`]) an experiment's schemes and
+/// `[channel]` name, in the order of their indices (`PrecoderKind::Own(i)`,
+/// `TriggerSpec::Own(i)`): what the program must register before the experiment runs.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct OwnNames {
+    /// The precoders' names.
+    pub precoders: Vec<String>,
+    /// The triggers' names.
+    pub triggers: Vec<String>,
+    /// The channel model's name (`[channel] model`), unless it is the built-in trace.
+    pub channel: Option<String>,
+}
+
+impl OwnNames {
+    /// Whether the experiment uses no part of one's own.
+    pub fn is_empty(&self) -> bool {
+        self.precoders.is_empty() && self.triggers.is_empty() && self.channel.is_none()
+    }
+}
+
+/// The index of `name` in `names`, added at the end if new.
+fn index_of(names: &mut Vec<String>, name: &str) -> usize {
+    match names.iter().position(|n| n == name) {
+        Some(i) => i,
+        None => {
+            names.push(name.to_string());
+            names.len() - 1
+        }
+    }
 }
 
 /// A periodic interval as written: a number of slots, or the name of an earlier scheme.
@@ -38,11 +94,11 @@ pub enum IntervalValue {
 pub struct SchemeSection {
     /// The scheme's name in outputs (`scheme` column).
     pub name: String,
-    /// `event`, `threshold`, `estimation_error` or `periodic`.
-    pub trigger: TriggerKind,
-    /// `lyapunov_drift`, `water_filling`, `widely_linear`, `equal_power` or
-    /// `water_filling_aligned`.
-    pub precoder: PrecoderKind,
+    /// `event`, `threshold`, `estimation_error`, `periodic`, or the name of a trigger of
+    /// one's own (issue 26), which gets the point's `L_max`.
+    pub trigger: String,
+    /// A built-in precoder's name ([`PrecoderKind::name`]) or one of one's own.
+    pub precoder: String,
     /// Event trigger only: `exact` (default) or `paper`.
     pub drift: Option<DriftForm>,
     /// Periodic trigger only: slots, or the name of another scheme to match.
@@ -53,33 +109,63 @@ pub struct SchemeSection {
 }
 
 impl ExperimentFile {
-    pub(super) fn resolve_schemes(&self) -> Result<Vec<SchemeSpec>, ExperimentError> {
+    /// The schemes, and the names of the parts of one's own they use.
+    pub(super) fn resolve_schemes(&self) -> Result<(Vec<SchemeSpec>, OwnNames), ExperimentError> {
         if self.schemes.is_empty() {
             return Err(field_error("scheme", "at least one scheme is needed"));
         }
         let mut out: Vec<SchemeSpec> = Vec::new();
+        let mut own = OwnNames::default();
         for (i, s) in self.schemes.iter().enumerate() {
             let at = |f: &str| format!("scheme[{i}].{f}");
             check_name(&at("name"), &s.name)?;
+            let precoder = match PrecoderKind::from_name(&s.precoder) {
+                Some(kind) => kind,
+                None => {
+                    check_name(&at("precoder"), &s.precoder)?;
+                    PrecoderKind::Own(index_of(&mut own.precoders, &s.precoder))
+                }
+            };
+            let kind = TriggerKind::from_name(&s.trigger);
+            if kind.is_none() {
+                check_name(&at("trigger"), &s.trigger)?;
+                // A typo of a built-in name is more likely than a part of one's own with a
+                // built-in's fields.
+                let given = [
+                    ("drift", s.drift.is_some()),
+                    ("interval", s.interval.is_some()),
+                ];
+                if let Some((field, _)) = given.iter().find(|(_, set)| *set) {
+                    return Err(field_error(
+                        at("trigger"),
+                        format!(
+                            "\"{}\" is not a built-in trigger ({}), and only a built-in one takes \
+                             {field}",
+                            s.trigger,
+                            TriggerKind::ALL.map(|k| k.name()).join(", ")
+                        ),
+                    ));
+                }
+            }
             if out.iter().any(|o| o.name == s.name) {
                 return Err(field_error(
                     at("name"),
                     format!("\"{}\" is used twice", s.name),
                 ));
             }
-            if s.drift.is_some() && s.trigger != TriggerKind::Event {
+            if s.drift.is_some() && kind != Some(TriggerKind::Event) {
                 return Err(field_error(
                     at("drift"),
                     "only event-triggered schemes have a drift form",
                 ));
             }
-            if s.interval.is_some() && s.trigger != TriggerKind::Periodic {
+            if s.interval.is_some() && kind != Some(TriggerKind::Periodic) {
                 return Err(field_error(
                     at("interval"),
                     "only periodic schemes have an interval",
                 ));
             }
-            if s.match_interval.is_some() && s.trigger == TriggerKind::Periodic {
+            if s.match_interval.is_some() && kind == Some(TriggerKind::Periodic) {
                 return Err(field_error(
                     at("match_interval"),
                     "a periodic scheme matches another with interval = \"<scheme>\"",
@@ -95,13 +181,14 @@ impl ExperimentFile {
                     )),
                 }
             };
-            let trigger = match s.trigger {
-                TriggerKind::Event => TriggerSpec::Event {
+            let trigger = match kind {
+                None => TriggerSpec::Own(index_of(&mut own.triggers, &s.trigger)),
+                Some(TriggerKind::Event) => TriggerSpec::Event {
                     drift: s.drift.unwrap_or_default(),
                 },
-                TriggerKind::Threshold => TriggerSpec::Threshold,
-                TriggerKind::EstimationError => TriggerSpec::EstimationError,
-                TriggerKind::Periodic => match &s.interval {
+                Some(TriggerKind::Threshold) => TriggerSpec::Threshold,
+                Some(TriggerKind::EstimationError) => TriggerSpec::EstimationError,
+                Some(TriggerKind::Periodic) => match &s.interval {
                     None => {
                         return Err(field_error(
                             at("interval"),
@@ -130,10 +217,10 @@ impl ExperimentFile {
             out.push(SchemeSpec {
                 name: s.name.clone(),
                 trigger,
-                precoder: s.precoder,
+                precoder,
                 match_interval,
             });
         }
-        Ok(out)
+        Ok((out, own))
     }
 }
