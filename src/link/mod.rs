@@ -20,7 +20,8 @@
 //! the experiment file's `[channel]` section and builds the composed [`Fading`] model. Each
 //! draws from a stream of its own and is neutral by default. [`Sampling::Spectral`] draws the
 //! i.i.d. Rayleigh channel as its singular values alone ([`SpectralRayleigh`]),
-//! equal in law for every built-in precoder.
+//! equal in law for every built-in precoder. A [`ChannelTrace`] read from a file of channel
+//! matrices (ray tracing, measurements) plays its realizations back ([`TracePlayer`]).
 
 pub mod bridge;
 mod csi;
@@ -30,6 +31,7 @@ mod kronecker;
 mod params;
 mod rician;
 mod spectral;
+pub mod trace;
 
 pub use csi::Csi;
 pub use erasure::{Erasures, GilbertElliott};
@@ -38,6 +40,7 @@ pub use kronecker::{Kronecker, exponential_correlation};
 pub use params::{ChannelError, ChannelParams, Fading, FadingAllocator, Scattered};
 pub use rician::{Rician, steering};
 pub use spectral::{Sampling, SpectralRayleigh, squared_singular_values};
+pub use trace::{ChannelTrace, MAX_TRACE_BYTES, TraceError, TracePlayer};
 
 pub use crate::linalg::C64;
 
