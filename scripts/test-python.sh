@@ -2,7 +2,8 @@
 # The Python package (SPEC 14) as a user gets it: a fresh virtual environment, the README's
 # install line (`pip install .`), then pytest (python/tests: bit-identity with the CLI,
 # NumPy precoders inside the Rust loop, Ctrl-C, errors, the type stubs against the module
-# with mypy's stubtest), every Python block of the README and the guide, and the quickstart
+# with mypy's stubtest), the channel traces numpy writes and reads (tests/trace_numpy.rs),
+# every Python block of the README and the guide, and the quickstart
 # example.
 #
 #   scripts/test-python.sh      (EVENTMIMO_VENV=DIR keeps the environment elsewhere)
@@ -34,6 +35,9 @@ export EVENTMIMO_BIN=$ROOT/target/release/eventmimo
 log "pytest"
 # From outside the source tree, so that `import eventmimo` is the installed package.
 (cd "$VENV" && "$PY" -m pytest -q -p no:cacheprovider "$ROOT/python/tests")
+
+log "channel traces and numpy (tests/trace_numpy.rs), with this environment's numpy"
+EVENTMIMO_PYTHON=$PY cargo test --release -q --test trace_numpy
 
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
