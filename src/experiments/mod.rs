@@ -133,7 +133,7 @@ pub struct Experiment {
     /// The parts the program registered ([`Experiment::with_precoder`] and the like).
     registry: Registry,
     /// `[channel] model = "trace"`: the file's matrices as the channel.
-    trace: Option<crate::parts::Registered<crate::parts::MakeChannel>>,
+    trace: Option<std::sync::Arc<crate::link::ChannelTrace>>,
 }
 
 impl Experiment {

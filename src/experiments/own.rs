@@ -276,7 +276,19 @@ impl Experiment {
             parts.channel = Some(part.clone());
         }
         if let Some(trace) = &self.trace {
-            parts.channel = Some(trace.clone());
+            let played = trace.clone();
+            let make: MakeChannel = Arc::new(move |seed: &RealizationSeed| {
+                Box::new(played.player(seed.realization)) as Box<dyn OwnChannel>
+            });
+            parts.channel = Some(Registered {
+                id: PartId {
+                    kind: PartKind::Channel,
+                    name: crate::link::TRACE.into(),
+                    version: self.file.channel.file.clone().unwrap_or_default(),
+                    source: Some(format!("sha256:{}", trace.hash())),
+                },
+                make,
+            });
         }
         Ok(Some(Arc::new(parts)))
     }
@@ -290,6 +302,11 @@ impl Experiment {
             .flatten()
             .map(|p| p.ids())
             .unwrap_or_default()
+    }
+
+    /// The trace of `[channel] model = "trace"`, read and checked.
+    pub fn trace(&self) -> Option<&crate::link::ChannelTrace> {
+        self.trace.as_deref()
     }
 
     /// The name of a scheme's precoder as the file gives it.

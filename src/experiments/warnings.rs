@@ -48,7 +48,8 @@ impl Experiment {
     }
 
     /// Warnings about the experiment's settings, before it runs: each Doppler frequency past
-    /// the sampling limit, with the correlation it gives.
+    /// the sampling limit, with the correlation it gives, and a trace that holds fewer
+    /// realizations than the runs.
     pub fn warnings(&self) -> Vec<String> {
         let mut links = vec![(
             "the experiment".to_string(),
@@ -76,6 +77,19 @@ impl Experiment {
                     1.0 / (2.0 * ts)
                 ));
             }
+        }
+        // A trace of fewer realizations than the runs plays its channels again (r mod R):
+        // the realizations are then not independent in their channels.
+        if let Some(trace) = self.trace()
+            && (trace.shape()[0] as u64) < self.runs
+        {
+            out.push(format!(
+                "channel.file holds {} realizations and runs = {}: realization r plays the \
+                 trace's realization r mod {}, so realizations share their channels",
+                trace.shape()[0],
+                self.runs,
+                trace.shape()[0]
+            ));
         }
         out
     }

@@ -241,7 +241,12 @@ pub(crate) fn emit(text: &str) {
 
 pub(crate) fn read(path: &Path) -> Result<ExperimentFile, Failure> {
     let text = ExperimentFile::read_text(path).map_err(|e| Failure::Input(e.to_string()))?;
-    parse(&text, &path.display().to_string())
+    let mut file = parse(&text, &path.display().to_string())?;
+    // A relative `channel.file` is the experiment file's neighbour, wherever the run starts.
+    file.folder = path
+        .parent()
+        .map(|p| std::path::absolute(p).unwrap_or_else(|_| p.into()));
+    Ok(file)
 }
 
 pub(crate) fn parse(text: &str, origin: &str) -> Result<ExperimentFile, Failure> {

@@ -18,6 +18,7 @@ mod link;
 mod model;
 mod schemes;
 mod sweeps;
+mod trace;
 mod words;
 
 pub use error::{ExperimentError, MAX_FILE_BYTES, MAX_RUNS, ReadError};
@@ -78,6 +79,10 @@ pub struct ExperimentFile {
     /// Paired comparisons of two schemes that `report.md` answers.
     #[serde(rename = "comparison", default, skip_serializing_if = "Vec::is_empty")]
     pub comparisons: Vec<ComparisonSection>,
+    /// The folder a relative path in the file (`channel.file`) is read from: the file's own,
+    /// or the working directory for text that came from no file. Not part of the file.
+    #[serde(skip)]
+    pub folder: Option<std::path::PathBuf>,
 }
 
 /// Whether a `[channel]` section says nothing beyond the paper's link (it is then left out of
@@ -148,19 +153,29 @@ impl ExperimentFile {
             ));
         }
         check_name("name", &self.name)?;
+        let environment = self.resolve_environment()?;
+        let (schemes, mut own) = self.resolve_schemes()?;
+        own.channel = environment
+            .channel
+            .source()
+            .filter(|&m| m != crate::link::TRACE)
+            .map(str::to_string);
+        let sweeps = self.resolve_sweeps()?;
+        let environments: Vec<&Environment> = std::iter::once(&environment)
+            .chain(
+                sweeps
+                    .iter()
+                    .flat_map(|s| s.environments.iter().map(|e| &**e)),
+            )
+            .collect();
+        let trace = self.resolve_trace(&environments)?;
         let Environment {
             model,
             link,
             channel,
             scenario,
             formation,
-        } = self.resolve_environment()?;
-        let (schemes, mut own) = self.resolve_schemes()?;
-        own.channel = channel
-            .source()
-            .filter(|&m| m != crate::link::TRACE)
-            .map(str::to_string);
-        let sweeps = self.resolve_sweeps()?;
+        } = environment;
         let trajectory = self
             .trajectory
             .as_ref()
@@ -200,7 +215,7 @@ impl ExperimentFile {
             file: self.clone(),
             own,
             registry: Default::default(),
-            trace: None,
+            trace,
         };
         check_references(&experiment)?;
         check_own_parts(&experiment)?;
