@@ -95,6 +95,9 @@ pub struct UnitFile {
     pub version: String,
     /// The experiment's seed.
     pub seed: u64,
+    /// The parts of one's own that computed it (issue 26), as in the identity.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub parts: Vec<crate::parts::PartId>,
     /// The results.
     pub result: UnitResult,
 }
@@ -272,7 +275,17 @@ fn read_unit(dir: &Path, unit: &Unit, owner: &Owner<'_>) -> Result<Option<UnitRe
         Err(e) => return Err(format!("unreadable: {e}")),
     };
     let file: UnitFile = unseal(&text)?;
-    owner.check(&file.experiment, &file.version, file.seed)?;
+    owner
+        .check(&file.experiment, &file.version, file.seed)
+        .map_err(|e| {
+            // Another version of a part is the likeliest other experiment: name its parts.
+            let parts: Vec<String> = file.parts.iter().map(|p| p.identity_line()).collect();
+            if parts.is_empty() {
+                e
+            } else {
+                format!("{e}, computed by: {}", parts.join("; ").replace("# ", ""))
+            }
+        })?;
     check_unit(owner.experiment, unit, &file.result)?;
     Ok(Some(file.result))
 }
@@ -406,6 +419,7 @@ pub fn run_shard(
             experiment: owner.hash.clone(),
             version: crate::BUILD.into(),
             seed: experiment.seed,
+            parts: experiment.part_ids(),
             result,
         };
         write_atomic(&unit_path(dir, unit), seal(&file).as_bytes())?;
