@@ -29,6 +29,7 @@ use nalgebra::{DefaultAllocator, Dim, DimSub, Dyn, U1, U8};
 use numpy::ndarray::Array2;
 use numpy::{Complex64, PyArray1, PyArray2, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
+use std::sync::Arc;
 
 /// Why a callable's call failed: a rule its output broke (our `ValueError`), or its own
 /// exception, raised as it is.
@@ -41,17 +42,36 @@ pub enum Failure {
 
 /// A Python callable `f(H, Sigma, noise_variance, power) -> F` as a [`Precoder`]. The loop
 /// runs without the GIL; each call takes it. The first failure is kept in `error` for
-/// `simulate` to raise.
+/// `simulate` to raise, or, in an experiment's realization, handed to `report`.
 pub struct PyPrecoder {
-    pub func: Py<PyAny>,
+    pub func: Arc<Py<PyAny>>,
     pub error: Option<Failure>,
+    pub report: Option<Report>,
 }
 
 /// A Python callable `g(expected_lyapunov, expected_drift, slot) -> bool` as a [`Trigger`],
-/// called with the GIL taken per slot.
+/// called with the GIL taken per slot; in an experiment `g` also gets the threshold `l_max`
+/// it runs with (the point's or the calibrated one) as a fourth argument.
 pub struct PyTrigger {
-    pub func: Py<PyAny>,
+    pub func: Arc<Py<PyAny>>,
     pub error: Option<Failure>,
+    pub l_max: Option<f64>,
+    pub report: Option<Report>,
+}
+
+/// Where the failure of a Python part inside an experiment's realization goes: the run's
+/// error names the realization, and the part's own exception is found by it
+/// ([`crate::parts::Stash`]).
+pub struct Report {
+    pub part: String,
+    pub seed: eventmimo::streams::RealizationSeed,
+}
+
+fn keep(error: &mut Option<Failure>, report: &Option<Report>, failure: Failure) {
+    match report {
+        Some(r) => crate::parts::stash(&r.part, r.seed, failure),
+        None => *error = Some(failure),
+    }
 }
 
 fn covariance_array<'py>(py: Python<'py>, sigma: &StateMatrix) -> Bound<'py, PyArray2<f64>> {
@@ -174,7 +194,7 @@ where
         match Python::attach(|py| self.call(py, h, prior, noise_variance, power, f)) {
             Ok(()) => Ok(external::unstructured(h, f, noise_variance)),
             Err(e) => {
-                self.error = Some(e);
+                keep(&mut self.error, &self.report, e);
                 Err(PrecodingError::Rejected("the Python precoder failed"))
             }
         }
@@ -195,11 +215,12 @@ impl Trigger for PyTrigger {
             state.prior_covariance,
         );
         let decided = Python::attach(|py| {
-            let out = self
-                .func
-                .bind(py)
-                .call1((l, drift, state.slot))
-                .map_err(Failure::Raised)?;
+            let func = self.func.bind(py);
+            let out = match self.l_max {
+                None => func.call1((l, drift, state.slot)),
+                Some(l_max) => func.call1((l, drift, state.slot, l_max)),
+            }
+            .map_err(Failure::Raised)?;
             let name = out.get_type().name().map_or("?".into(), |n| n.to_string());
             if name == "bool" || name == "bool_" {
                 out.is_truthy().map_err(Failure::Raised)
@@ -210,7 +231,7 @@ impl Trigger for PyTrigger {
             }
         });
         decided.map_err(|e| {
-            self.error = Some(e);
+            keep(&mut self.error, &self.report, e);
             TriggerError {
                 reason: "the Python trigger failed",
             }

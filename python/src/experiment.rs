@@ -85,7 +85,15 @@ impl Experiment {
     fn with_file_runs(&self, runs: u64) -> Result<Arc<core::Experiment>, core::ExperimentError> {
         let mut file = self.inner.file().clone();
         file.runs = runs;
-        file.resolve().map(Arc::new)
+        self.inner.with_file(&file).map(Arc::new)
+    }
+
+    /// The same experiment, changed by `change`, from the same origin.
+    fn changed(&self, inner: core::Experiment) -> Self {
+        Self {
+            inner: Arc::new(inner),
+            origin: self.origin.clone(),
+        }
     }
 
     /// The fields of `pairs` set, validated.
@@ -128,8 +136,12 @@ impl Experiment {
     fn from_file(path: PathBuf) -> PyResult<Self> {
         let text = core::ExperimentFile::read_text(&path).map_err(read_error)?;
         // As `eventmimo run` words it: a parse error names the file, a value its field.
-        let file = core::ExperimentFile::parse(&text)
+        let mut file = core::ExperimentFile::parse(&text)
             .map_err(|e| value_error(format!("{}: {e}", path.display())))?;
+        // A relative `channel.file` is the experiment file's neighbour.
+        file.folder = path
+            .parent()
+            .map(|p| std::path::absolute(p).unwrap_or_else(|_| p.into()));
         file.resolve()
             .map(|e| Self::new(e, Origin::File(path.clone())))
             .map_err(message)
@@ -187,6 +199,103 @@ impl Experiment {
             .map_err(message)
     }
 
+    /// The experiment with a precoder of one's own, `f(H, Sigma, noise_variance, power) ->
+    /// F` as in `simulate`, registered as `name`: a scheme's `precoder = name` (in the file
+    /// or `with_scheme`) runs it in every sweep, match and calibration. `version` is the one
+    /// you declare; it and the SHA-256 of `f`'s source (where `inspect` reads it) join the
+    /// experiment's identity, so that resuming or merging results of another version is
+    /// refused. Raises ValueError for a built-in precoder's name or a bad name or version.
+    #[pyo3(signature = (name, f, version="1"))]
+    fn with_precoder(
+        &self,
+        py: Python<'_>,
+        name: &str,
+        f: &Bound<'_, PyAny>,
+        version: &str,
+    ) -> PyResult<Self> {
+        crate::parts::with_precoder(py, &self.inner, name, f, version).map(|e| self.changed(e))
+    }
+
+    /// The experiment with a trigger of one's own, `f(expected_lyapunov, expected_drift,
+    /// slot, l_max) -> bool`, registered as `name`: `l_max` is the point's threshold, or the
+    /// calibrated one of `match_interval`. Identity as `with_precoder`.
+    #[pyo3(signature = (name, f, version="1"))]
+    fn with_trigger(
+        &self,
+        py: Python<'_>,
+        name: &str,
+        f: &Bound<'_, PyAny>,
+        version: &str,
+    ) -> PyResult<Self> {
+        crate::parts::with_trigger(py, &self.inner, name, f, version).map(|e| self.changed(e))
+    }
+
+    /// The experiment with a channel model of one's own, `f(slot, rng) -> H` (complex
+    /// N_F × N_L), registered as `name` for `[channel] model = name`: `rng` is a
+    /// `numpy.random.Generator` seeded from the realization's own stream, so the channel is
+    /// reproducible and independent of the thread count. The leader's CSI and erasures apply
+    /// on top. Identity as `with_precoder`.
+    #[pyo3(signature = (name, f, version="1"))]
+    fn with_channel(
+        &self,
+        py: Python<'_>,
+        name: &str,
+        f: &Bound<'_, PyAny>,
+        version: &str,
+    ) -> PyResult<Self> {
+        crate::parts::with_channel(py, &self.inner, name, f, version).map(|e| self.changed(e))
+    }
+
+    /// The experiment with one more scheme, as a `[[scheme]]` section would add it: `precoder`
+    /// and `trigger` name built-in parts or registered ones; `match` names the scheme whose
+    /// average interval this one takes (a periodic trigger) or is calibrated to (a threshold
+    /// one); `interval` is a periodic scheme's fixed interval in slots; `drift` the event
+    /// trigger's form. Validated as the file is: ValueError naming the field.
+    #[pyo3(signature = (name, precoder, trigger, r#match=None, interval=None, drift=None))]
+    fn with_scheme(
+        &self,
+        name: &str,
+        precoder: &str,
+        trigger: &str,
+        r#match: Option<String>,
+        interval: Option<f64>,
+        drift: Option<String>,
+    ) -> PyResult<Self> {
+        let mut file = self.inner.file().clone();
+        let mut section = toml::Table::new();
+        section.insert("name".into(), name.into());
+        section.insert("precoder".into(), precoder.into());
+        section.insert("trigger".into(), trigger.into());
+        match (r#match, interval) {
+            (Some(_), Some(_)) => {
+                return Err(value_error(
+                    "match: give match (another scheme) or interval (slots), not both",
+                ));
+            }
+            (Some(m), None) if trigger == "periodic" => {
+                section.insert("interval".into(), m.into());
+            }
+            (Some(m), None) => {
+                section.insert("match_interval".into(), m.into());
+            }
+            (None, Some(slots)) => {
+                section.insert("interval".into(), slots.into());
+            }
+            (None, None) => {}
+        }
+        if let Some(d) = drift {
+            section.insert("drift".into(), d.into());
+        }
+        let scheme: core::SchemeSection = toml::Value::Table(section)
+            .try_into()
+            .map_err(|e| value_error(format!("scheme[{}]: {e}", file.schemes.len())))?;
+        file.schemes.push(scheme);
+        self.inner
+            .with_file(&file)
+            .map(|e| self.changed(e))
+            .map_err(message)
+    }
+
     /// Runs every sweep and the traced realization, `runs` realizations per point (default:
     /// the experiment's) on `threads` threads (default: all cores); the numbers do not depend
     /// on the thread count. The GIL is released while Rust computes; Ctrl-C stops the run
@@ -206,6 +315,7 @@ impl Experiment {
         progress: Option<Bound<'_, PyAny>>,
     ) -> PyResult<Results> {
         let experiment = self.with_runs(runs)?;
+        experiment.check_parts().map_err(message)?;
         let requested = threads
             .map(|t| {
                 t.get("threads", || {
@@ -312,7 +422,8 @@ impl Experiment {
                 return Err(pyo3::exceptions::PyKeyboardInterrupt::new_err(()));
             }
             Err(RunFailure::Realization(e)) => {
-                return Err(run_error(py, &e, &self.origin, &self.toml()));
+                return Err(crate::parts::raised(py, &experiment, &e)
+                    .unwrap_or_else(|| run_error(py, &e, &self.origin, &self.toml())));
             }
             Err(RunFailure::Record(e)) => return Err(pyo3::exceptions::PyRuntimeError::new_err(e)),
         };

@@ -9,12 +9,14 @@
 //! experiment.rs  Experiment: paper(), from_toml, from_file, with_values, run
 //! results.rs     Results: sweep (NumPy columns of the CSV), claims, write
 //! callables.rs   a Python precoder or trigger inside the slot loop, checked
+//! parts.rs       Python precoders, triggers and channels by name in a whole experiment
 //! simulate.rs    simulate(): one realization, its metrics and per-slot NumPy arrays
 //! ```
 
 mod callables;
 mod errors;
 mod experiment;
+mod parts;
 mod results;
 mod simulate;
 mod values;

@@ -20,6 +20,7 @@ use numpy::PyArray2;
 use numpy::ndarray::Array2;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use std::sync::Arc;
 
 /// One realization: what ran, its metrics, and (with `trace=True`) its per-slot arrays.
 #[pyclass(frozen, module = "eventmimo")]
@@ -340,12 +341,15 @@ pub fn simulate<'py>(
         source,
     };
     let mut own_precoder = precoder.map(|f| PyPrecoder {
-        func: f.unbind(),
+        func: Arc::new(f.unbind()),
         error: None,
+        report: None,
     });
     let mut own_trigger = trigger.map(|f| PyTrigger {
-        func: f.unbind(),
+        func: Arc::new(f.unbind()),
         error: None,
+        l_max: None,
+        report: None,
     });
     let mut scheme_trigger = resolved
         .instantiate()
