@@ -37,6 +37,7 @@ mod file;
 pub mod json_float;
 pub mod overrides;
 mod plan;
+mod probe;
 mod reduce;
 pub mod reference;
 mod results;
@@ -54,6 +55,7 @@ pub use execute::Progress;
 pub use failure::{FailedRealization, RunError};
 pub use file::{ExperimentError, ExperimentFile, MAX_FILE_BYTES, ReadError};
 pub use plan::point_key;
+pub use probe::{ProbeError, draw_channel};
 pub use results::{FollowerRow, FollowerSummary, PointResult, SchemeResult, SweepResult, Trace};
 pub use run::{
     ExperimentResults, NoStore, PointStore, RunFailure, run_experiment, run_point, run_sweep,
