@@ -135,8 +135,8 @@ pub struct PointResult {
     pub schemes: Vec<SchemeResult>,
 }
 
-/// One sweep's results.
-#[derive(Debug, Clone, PartialEq)]
+/// One sweep's results (serialisable, as its points are: how Python pickles a run's results).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SweepResult {
     /// The sweep's name.
     pub name: String,

@@ -4,7 +4,7 @@
 //! bytes; a quantity that does not exist (an interval without transmissions, a confidence
 //! interval of one realization) is an empty field, never NaN.
 
-use crate::experiments::{SweepResult, Trace};
+use crate::experiments::{FollowerRow, Point, SchemeResult, SweepResult, Trace};
 use crate::plant::index;
 use std::fmt::Write;
 
@@ -68,28 +68,9 @@ pub const FOLLOWER_COLUMN: &str = "follower";
 /// deviation and input-power statistics are that follower's, the other columns the scheme's
 /// (one broadcast serves all).
 pub fn sweep_columns(sweep: &SweepResult) -> Vec<Column> {
-    use crate::experiments::{FollowerRow, Point, SchemeResult};
-    let formation = sweep
-        .points
-        .iter()
-        .flat_map(|p| &p.schemes)
-        .any(|s| s.worst.is_some());
-    let rows: Vec<(&Point, &SchemeResult, FollowerRow)> = sweep
-        .points
-        .iter()
-        .flat_map(|p| p.schemes.iter().map(move |s| (&p.point, s)))
-        .flat_map(|(p, s)| {
-            let who: Vec<FollowerRow> = if formation {
-                [FollowerRow::Mean, FollowerRow::Worst]
-                    .into_iter()
-                    .chain((0..s.followers.len().max(1)).map(FollowerRow::Index))
-                    .collect()
-            } else {
-                vec![FollowerRow::Mean]
-            };
-            who.into_iter().map(move |w| (p, s, w))
-        })
-        .collect();
+    let (formation, rows) = sweep_rows(sweep);
+    let rows: Vec<(&Point, &SchemeResult, FollowerRow)> =
+        rows.into_iter().map(|(_, p, s, w)| (p, s, w)).collect();
     let text = |f: &dyn Fn(&SchemeResult, FollowerRow) -> String| {
         ColumnValues::Text(rows.iter().map(|(_, s, w)| f(s, *w)).collect())
     };
@@ -161,6 +142,43 @@ pub fn sweep_columns(sweep: &SweepResult) -> Vec<Column> {
         });
     }
     columns
+}
+
+/// The index of the sweep point each row of [`sweep_columns`] belongs to, from 0: the
+/// `point` level of Python's tables (SPEC 14), which the CSV does not write.
+pub fn sweep_row_points(sweep: &SweepResult) -> Vec<usize> {
+    sweep_rows(sweep).1.into_iter().map(|(p, ..)| p).collect()
+}
+
+/// A row of a sweep table: its point's index and the point, the scheme, the follower row.
+type Row<'a> = (usize, &'a Point, &'a SchemeResult, FollowerRow);
+
+/// Whether the sweep flies a formation of several followers, and its rows in order: (point
+/// index, point, scheme, follower row) — per point, per scheme, per follower row.
+fn sweep_rows(sweep: &SweepResult) -> (bool, Vec<Row<'_>>) {
+    let formation = sweep
+        .points
+        .iter()
+        .flat_map(|p| &p.schemes)
+        .any(|s| s.worst.is_some());
+    let rows = sweep
+        .points
+        .iter()
+        .enumerate()
+        .flat_map(|(i, p)| p.schemes.iter().map(move |s| (i, &p.point, s)))
+        .flat_map(|(i, p, s)| {
+            let who: Vec<FollowerRow> = if formation {
+                [FollowerRow::Mean, FollowerRow::Worst]
+                    .into_iter()
+                    .chain((0..s.followers.len().max(1)).map(FollowerRow::Index))
+                    .collect()
+            } else {
+                vec![FollowerRow::Mean]
+            };
+            who.into_iter().map(move |w| (i, p, s, w))
+        })
+        .collect();
+    (formation, rows)
 }
 
 /// One row per (point, scheme) of [`sweep_columns`], headed by [`SWEEP_HEADER`] and the
