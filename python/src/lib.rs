@@ -9,12 +9,14 @@
 //! experiment.rs  Experiment: paper(), from_toml, from_file, with_values, run
 //! results.rs     Results: sweep (NumPy columns of the CSV), claims, write
 //! callables.rs   a Python precoder or trigger inside the slot loop, checked
-//! simulate.rs    simulate(): one realization, its metrics and per-slot NumPy arrays
+//! simulate.rs    simulate(): one realization of a scheme, as a Realization
+//! realization.rs Realization: its metrics and per-slot NumPy arrays
 //! ```
 
 mod callables;
 mod errors;
 mod experiment;
+mod realization;
 mod results;
 mod simulate;
 mod values;
@@ -35,7 +37,7 @@ fn _eventmimo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     )?;
     m.add_class::<experiment::Experiment>()?;
     m.add_class::<results::Results>()?;
-    m.add_class::<simulate::Realization>()?;
+    m.add_class::<realization::Realization>()?;
     m.add_function(wrap_pyfunction!(experiment::paper, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(callables::channel_modes, m)?)?;

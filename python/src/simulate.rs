@@ -1,152 +1,21 @@
 //! `simulate()`: one realization of one scheme, as `eventmimo simulate` runs it, with its
-//! metrics and per-slot NumPy arrays — and with a precoder or trigger written in Python in
-//! place of the scheme's own (SPEC 14).
+//! metrics and per-slot NumPy arrays (a [`Realization`]) — and with a precoder or trigger
+//! written in Python in place of the scheme's own (SPEC 14).
 
 use crate::callables::{Failure, PyPrecoder, PyTrigger};
 use crate::errors::{Origin, Whole, add_note, run_error, simulation_error, value_error};
 use crate::experiment::{Experiment, paper};
+use crate::realization::{Realization, trace_dict};
 use eventmimo::experiments::{
     FailedRealization, Matching, Point, Replay, TracedRun, resolve_scheme, run_traced,
 };
 use eventmimo::precoding::Precoder;
 use eventmimo::simulation::{
-    ConfigError, RealizationSeed, RunMetrics, RunResult, Scheme, SimError, SlotRecord,
-    simulate_custom,
+    ConfigError, RealizationSeed, RunResult, Scheme, SimError, simulate_custom,
 };
 use eventmimo::trigger::Trigger;
 use nalgebra::{Dyn, U8};
-use numpy::PyArray1;
-use numpy::PyArray2;
-use numpy::ndarray::Array2;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
-
-/// One realization: what ran, its metrics, and (with `trace=True`) its per-slot arrays.
-#[pyclass(frozen, module = "eventmimo")]
-pub struct Realization {
-    scheme: String,
-    seed: u64,
-    point_key: u64,
-    realization: u64,
-    metrics: RunMetrics,
-    interval: Option<f64>,
-    threshold: Option<f64>,
-    trace: Option<Py<PyDict>>,
-}
-
-#[pymethods]
-impl Realization {
-    /// The scheme's name.
-    #[getter]
-    fn scheme(&self) -> String {
-        self.scheme.clone()
-    }
-
-    /// The stream key `(seed, point_key, realization)` (SPEC 9).
-    #[getter]
-    fn key(&self) -> (u64, u64, u64) {
-        (self.seed, self.point_key, self.realization)
-    }
-
-    /// The periodic interval the scheme ran with (matched to its reference in this
-    /// realization, unless given), or None.
-    #[getter]
-    fn interval(&self) -> Option<f64> {
-        self.interval
-    }
-
-    /// The threshold the scheme ran with, when calibrated or given, or None.
-    #[getter]
-    fn threshold(&self) -> Option<f64> {
-        self.threshold
-    }
-
-    /// The metrics (SPEC 9): `slots`, `transmissions`, `lost`, `mean_deviation` (mean eᵀPe),
-    /// `mean_input_power` (mean ‖u_F‖²), `energy` (Σ‖F x_L‖²) and `interval_slots` (ΔT/Ts,
-    /// None without a transmission).
-    #[getter]
-    fn metrics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let m = &self.metrics;
-        let d = PyDict::new(py);
-        d.set_item("slots", m.slots)?;
-        d.set_item("transmissions", m.transmissions)?;
-        d.set_item("lost", m.lost)?;
-        d.set_item("mean_deviation", m.mean_deviation)?;
-        d.set_item("mean_input_power", m.mean_input_power)?;
-        d.set_item("energy", m.energy)?;
-        d.set_item("interval_slots", m.interval_slots())?;
-        Ok(d)
-    }
-
-    /// The per-slot trace, or None when run with `trace=False`: `slot` (int64), `time` (s),
-    /// `leader`, `follower` and `estimate` (slots × 8, the paper's state order; the estimate
-    /// is x̂_{k|k}), `expected_lyapunov` (E[L_k] the trigger saw), `expected_drift` (exact
-    /// E[ΔL_k]), `transmitted` and `lost` (bool), `transmit_power` (‖F x_L‖², 0 without a
-    /// transmission), `input_power` (‖u_F‖²) and `lyapunov` (eᵀPe). In a formation of
-    /// several followers (SPEC 12), `follower`, `estimate` and `expected_drift` are the first
-    /// follower's, `expected_lyapunov` the neediest's, `lyapunov` and `input_power` the means
-    /// over the followers, and `followers` (followers × slots × 8) holds every follower's
-    /// state.
-    #[getter]
-    fn trace<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyDict>> {
-        self.trace.as_ref().map(|t| t.bind(py).clone())
-    }
-
-    fn __repr__(&self) -> String {
-        format!(
-            "Realization(scheme={:?}, key=({}, {}, {}), slots={}, transmissions={}, \
-             mean_deviation={}, mean_input_power={})",
-            self.scheme,
-            self.seed,
-            self.point_key,
-            self.realization,
-            self.metrics.slots,
-            self.metrics.transmissions,
-            self.metrics.mean_deviation,
-            self.metrics.mean_input_power
-        )
-    }
-}
-
-fn trace_dict<'py>(
-    py: Python<'py>,
-    records: &[SlotRecord],
-    followers: &[Vec<eventmimo::plant::StateVector>],
-) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    let num = |f: fn(&SlotRecord) -> f64| PyArray1::from_vec(py, records.iter().map(f).collect());
-    let flag = |f: fn(&SlotRecord) -> bool| PyArray1::from_vec(py, records.iter().map(f).collect());
-    let states = |f: fn(&SlotRecord) -> &eventmimo::plant::StateVector| {
-        PyArray2::from_owned_array(
-            py,
-            Array2::from_shape_fn((records.len(), 8), |(k, i)| f(&records[k])[i]),
-        )
-    };
-    d.set_item(
-        "slot",
-        PyArray1::from_vec(py, records.iter().map(|r| r.slot as i64).collect()),
-    )?;
-    d.set_item("time", num(|r| r.time))?;
-    d.set_item("leader", states(|r| &r.leader))?;
-    d.set_item("follower", states(|r| &r.follower))?;
-    d.set_item("estimate", states(|r| &r.estimate))?;
-    d.set_item("expected_lyapunov", num(|r| r.expected_lyapunov))?;
-    d.set_item("expected_drift", num(|r| r.expected_drift))?;
-    d.set_item("transmitted", flag(|r| r.transmitted))?;
-    d.set_item("lost", flag(|r| r.lost))?;
-    d.set_item("transmit_power", num(|r| r.transmit_power))?;
-    d.set_item("input_power", num(|r| r.input_power))?;
-    d.set_item("lyapunov", num(|r| r.lyapunov))?;
-    if !followers.is_empty() {
-        let slots = followers[0].len();
-        let states =
-            numpy::ndarray::Array3::from_shape_fn((followers.len(), slots, 8), |(f, k, i)| {
-                followers[f][k][i]
-            });
-        d.set_item("followers", numpy::PyArray3::from_owned_array(py, states))?;
-    }
-    Ok(d)
-}
 
 fn periodic_interval(scheme: &Scheme) -> Option<f64> {
     match scheme.trigger {
