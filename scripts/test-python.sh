@@ -2,8 +2,9 @@
 # The Python package (SPEC 14) as a user gets it: a fresh virtual environment, the README's
 # install line (`pip install .`), then pytest (python/tests: bit-identity with the CLI,
 # NumPy precoders inside the Rust loop, Ctrl-C, errors, the type stubs against the module
-# with mypy's stubtest), every Python block of the README and the guide, and the quickstart
-# example.
+# with mypy's stubtest; pandas, xarray and tqdm installed, so their tests run, and hidden
+# where a test checks the package without them), every Python block of the README and the
+# guide, and the quickstart example.
 #
 #   scripts/test-python.sh      (EVENTMIMO_VENV=DIR keeps the environment elsewhere)
 set -euo pipefail
@@ -24,7 +25,7 @@ python3 -m venv "$VENV" || { echo "test-python.sh: python3 -m venv failed (Debia
 touch "$VENV/$MARK"
 PY=$VENV/bin/python
 "$PY" -m pip install -q --upgrade pip
-"$PY" -m pip install -q pytest mypy pandas matplotlib
+"$PY" -m pip install -q pytest mypy pandas xarray tqdm matplotlib
 
 log "pip install . (the README's line)"
 "$PY" -m pip install -q .

@@ -8,6 +8,10 @@ The Rust core is the single implementation; this package calls it. ::
     results = exp.run(runs=8)                    # the GIL is released; Ctrl-C stops it
     table = results.sweep("snr_sweep")           # NumPy columns of snr_sweep.csv
     run = eventmimo.simulate(scheme="baseline", precoder=my_precoder)
+    frame = results.to_pandas("snr_sweep")      # indexed by (scheme, point); pandas optional
+
+Experiments, results and realizations pickle (copy.deepcopy, multiprocessing), and two
+experiments are equal when their files are.
 
 Bad input raises ValueError naming the field or argument (an unreadable file OSError naming
 its path); what the CLI warns of on stderr is an EventmimoWarning, a RuntimeWarning.

@@ -3,6 +3,7 @@
 //! Rust computes and stops cleanly on Ctrl-C (SPEC 14).
 
 use crate::errors::{Origin, Whole, read_error, run_error, value_error, warn};
+use crate::progress::Bar;
 use crate::results::{Results, Summary};
 use crate::values::{field_value, whole_numbers};
 use eventmimo::experiments::{self as core, NoStore, Progress, RunFailure};
@@ -190,8 +191,10 @@ impl Experiment {
     /// Runs every sweep and the traced realization, `runs` realizations per point (default:
     /// the experiment's) on `threads` threads (default: all cores); the numbers do not depend
     /// on the thread count. The GIL is released while Rust computes; Ctrl-C stops the run
-    /// within a fraction of a second with KeyboardInterrupt. `progress=True` prints the
-    /// realizations done to stderr; a callable is called as `progress(done, total)`.
+    /// within a fraction of a second with KeyboardInterrupt. `progress=True` shows a
+    /// `tqdm.auto` bar (a widget in Jupyter) where tqdm is installed, closed however the run
+    /// ends, and prints the realizations done to stderr otherwise; a callable is called as
+    /// `progress(done, total)`.
     /// `threads` is at most 4 per core this process may use (and 1024), as `--threads`.
     /// Warns with EventmimoWarning, as the CLI does on stderr, of a Doppler past the slots'
     /// sampling limit (before the run) and of a scheme that lost at least 99% of its
@@ -222,12 +225,23 @@ impl Experiment {
             .map(|s| s.points.len() as u64)
             .sum();
         let total = points * experiment.runs * experiment.schemes.len() as u64;
-        // progress=True prints to stderr; a callable is called; False or None: nothing.
+        // progress=True: a tqdm.auto bar where tqdm is installed, moved as a callable is and
+        // closed when `bar` drops, however the run ends (progress.rs); else the count on
+        // stderr. A callable is called; False or None: nothing.
+        let bar = match &progress {
+            Some(p) if !p.is_callable() && matches!(p.extract::<bool>(), Ok(true)) => {
+                Bar::open(py, total, &experiment.name)
+            }
+            _ => None,
+        };
         let report: Option<(bool, Bound<'_, PyAny>)> = match progress {
             None => None,
             Some(p) if p.is_callable() => Some((false, p)),
             Some(p) => match p.extract::<bool>() {
-                Ok(true) => Some((true, py.import("sys")?.getattr("stderr")?)),
+                Ok(true) => match &bar {
+                    Some(bar) => Some((false, bar.updater()?)),
+                    None => Some((true, py.import("sys")?.getattr("stderr")?)),
+                },
                 Ok(false) => None,
                 Err(_) => {
                     return Err(value_error(
@@ -372,16 +386,5 @@ impl Experiment {
     /// `eventmimo check` prints.
     fn describe(&self) -> String {
         core::describe(&self.inner)
-    }
-
-    fn __repr__(&self) -> String {
-        format!(
-            "Experiment(name={:?}, runs={}, seed={}, schemes={:?}, sweeps={:?})",
-            self.inner.name,
-            self.inner.runs,
-            self.inner.seed,
-            self.schemes(),
-            self.sweeps()
-        )
     }
 }

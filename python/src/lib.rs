@@ -7,15 +7,21 @@
 //! errors.rs      ValueError, OSError, SimulationError (with the replay key), EventmimoWarning
 //! values.rs      Python values → TOML values for Experiment.with_values
 //! experiment.rs  Experiment: paper(), from_toml, from_file, with_values, run
+//! progress.rs    run(progress=True)'s tqdm bar, closed however the run ends
 //! results.rs     Results: sweep (NumPy columns of the CSV), claims, write
 //! callables.rs   a Python precoder or trigger inside the slot loop, checked
 //! simulate.rs    simulate(): one realization of a scheme, as a Realization
 //! realization.rs Realization: its metrics and per-slot NumPy arrays
+//! frames.rs      the tables as pandas DataFrames and an xarray Dataset
+//! conventions.rs pickling, == and hash of Experiment, the reprs
 //! ```
 
 mod callables;
+mod conventions;
 mod errors;
 mod experiment;
+mod frames;
+mod progress;
 mod realization;
 mod results;
 mod simulate;
@@ -42,5 +48,16 @@ fn _eventmimo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(callables::channel_modes, m)?)?;
     m.add_function(wrap_pyfunction!(callables::prior_modes, m)?)?;
+    // What pickles call to rebuild the three classes (conventions.rs): attributes, not in
+    // `__all__`, for they are no part of the API.
+    m.setattr(
+        "_experiment",
+        wrap_pyfunction!(conventions::_experiment, m)?,
+    )?;
+    m.setattr("_results", wrap_pyfunction!(conventions::_results, m)?)?;
+    m.setattr(
+        "_realization",
+        wrap_pyfunction!(conventions::_realization, m)?,
+    )?;
     Ok(())
 }

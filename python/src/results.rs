@@ -1,6 +1,7 @@
 //! `Results`: a finished run, as NumPy columns of the very tables the CSV files hold (one
 //! source, `eventmimo::output::csv::sweep_columns`, so the numbers are the CSV's bit for
-//! bit), the paper's claims, and the outputs `eventmimo run` writes.
+//! bit), the paper's claims, and the outputs `eventmimo run` writes. Its DataFrames are in
+//! frames.rs, its pickling in conventions.rs.
 
 use crate::errors::value_error;
 use eventmimo::cluster::identity;
@@ -26,9 +27,9 @@ pub struct Summary {
 /// paper's claims, and `write(dir)` for the files `eventmimo run` writes.
 #[pyclass(frozen, module = "eventmimo")]
 pub struct Results {
-    experiment: Arc<core::Experiment>,
-    results: ExperimentResults,
-    summary: Summary,
+    pub(crate) experiment: Arc<core::Experiment>,
+    pub(crate) results: ExperimentResults,
+    pub(crate) summary: Summary,
 }
 
 impl Results {
@@ -60,7 +61,8 @@ impl Results {
         }
     }
 
-    fn sweep_index(&self, name: &str) -> PyResult<usize> {
+    /// The index of the sweep named `name`, or a ValueError naming `sweep` and the known names.
+    pub(crate) fn sweep_index(&self, name: &str) -> PyResult<usize> {
         self.results
             .sweeps
             .iter()
@@ -98,7 +100,7 @@ impl Results {
     /// per point and scheme, SPEC 12) where a formation of several followers flies. The
     /// numbers are the CSV's bit for bit; a field the CSV leaves empty is NaN. Counts are
     /// int64.
-    fn sweep<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyDict>> {
+    pub(crate) fn sweep<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyDict>> {
         let sweep = &self.results.sweeps[self.sweep_index(name)?];
         let numpy = py.import("numpy")?;
         let dict = PyDict::new(py);
@@ -123,22 +125,10 @@ impl Results {
         Ok(dict)
     }
 
-    /// One sweep's table as a pandas DataFrame (the columns of `sweep(name)`). Needs pandas,
-    /// which eventmimo does not require: raises ImportError without it.
-    fn to_pandas<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyAny>> {
-        let columns = self.sweep(py, name)?;
-        let pandas = py.import("pandas").map_err(|_| {
-            pyo3::exceptions::PyImportError::new_err(
-                "Results.to_pandas needs pandas, an optional dependency: pip install pandas",
-            )
-        })?;
-        pandas.call_method1("DataFrame", (columns,))
-    }
-
     /// The traced realization of Fig. 2 as the columns of `trajectory.csv` — `scheme`,
     /// `slot`, `time_s`, `leader_sy`, `follower_sy`, `transmitted` — or None when the
     /// experiment traces none.
-    fn trajectory<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+    pub(crate) fn trajectory<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
         let Some(traces) = &self.results.trajectory else {
             return Ok(None);
         };
@@ -275,13 +265,29 @@ impl Results {
         })
     }
 
+    /// The run in one line: the experiment's name, its runs and seed, each sweep with its
+    /// points, whether a realization was traced, and the wall time.
     fn __repr__(&self) -> String {
+        let sweeps: Vec<String> = self
+            .results
+            .sweeps
+            .iter()
+            .map(|s| format!("{:?}: {} points", s.name, s.points.len()))
+            .collect();
         format!(
-            "Results(experiment={:?}, runs={}, sweeps={:?}, total_slots={})",
+            "Results(experiment={:?}, runs={}, seed={}, sweeps={{{}}}, trajectory={}, \
+             total_slots={}, wall_time_s={:.3})",
             self.experiment.name,
             self.experiment.runs,
-            self.sweeps(),
-            self.summary.total_slots
+            self.experiment.seed,
+            sweeps.join(", "),
+            if self.results.trajectory.is_some() {
+                "True"
+            } else {
+                "False"
+            },
+            self.summary.total_slots,
+            self.summary.wall_time_s
         )
     }
 }

@@ -71,7 +71,9 @@ def test_ctrl_c_stops_even_one_long_realization():
     assert spent < 0.5, spent
 
 
-def test_progress_true_prints_the_realizations(capsys):
+def test_progress_true_prints_the_realizations(capsys, monkeypatch):
+    # Without tqdm (test_conventions.py has the bar): the count as text on stderr.
+    monkeypatch.setitem(sys.modules, "tqdm", None)
     eventmimo.paper().with_values({"scenario.horizon": 2.0}).run(runs=2, progress=True)
     err = capsys.readouterr().err
     assert "52/52 realizations" in err, err

@@ -122,10 +122,10 @@ def test_claims_are_the_reports(paper8):
 
 def test_to_pandas_is_the_sweep_and_pandas_stays_optional(paper8, monkeypatch):
     pandas = pytest.importorskip("pandas")
-    frame = paper8.to_pandas("snr_sweep")
+    frame = paper8.to_pandas("snr_sweep", index=None)
     assert isinstance(frame, pandas.DataFrame)
     table = paper8.sweep("snr_sweep")
-    assert list(frame.columns) == list(table)
+    assert list(frame.columns) == ["scheme", "point"] + list(table)[1:]
     assert frame["deviation_mean"].to_numpy().tobytes() == table["deviation_mean"].tobytes()
     monkeypatch.setitem(sys.modules, "pandas", None)
     with pytest.raises(ImportError, match="pip install pandas"):
