@@ -9,6 +9,8 @@ The Rust core is the single implementation; this package calls it. ::
     table = results.sweep("snr_sweep")           # NumPy columns of snr_sweep.csv
     run = eventmimo.simulate(scheme="baseline", precoder=my_precoder)
     frame = results.to_pandas("snr_sweep")      # indexed by (scheme, point); pandas optional
+    F, allocation = eventmimo.precode("water_filling", H, Sigma, noise_variance, power)
+    H = eventmimo.draw_channel(exp, "snr_sweep", point=0, realization=3, slot=12)
 
 Experiments, results and realizations pickle (copy.deepcopy, multiprocessing), and two
 experiments are equal when their files are.
@@ -27,7 +29,9 @@ from ._eventmimo import (
     SimulationError,
     __version__,
     channel_modes,
+    draw_channel,
     paper,
+    precode,
     prior_modes,
     simulate,
 )
@@ -40,7 +44,9 @@ __all__ = [
     "SimulationError",
     "__version__",
     "channel_modes",
+    "draw_channel",
     "paper",
+    "precode",
     "prior_modes",
     "simulate",
 ]

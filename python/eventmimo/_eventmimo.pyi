@@ -15,7 +15,9 @@ __all__ = [
     "Results",
     "SimulationError",
     "channel_modes",
+    "draw_channel",
     "paper",
+    "precode",
     "prior_modes",
     "simulate",
 ]
@@ -150,3 +152,17 @@ def channel_modes(
 def prior_modes(
     sigma: npt.NDArray[np.float64],
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
+def precode(
+    name: str,
+    H: npt.ArrayLike,
+    Sigma: npt.ArrayLike,
+    noise_variance: float,
+    power: float,
+) -> tuple[npt.NDArray[np.complex128], dict[str, Any]]: ...
+def draw_channel(
+    exp: Experiment,
+    sweep: Union[None, str, int] = None,
+    point: int = 0,
+    realization: int = 0,
+    slot: int = 0,
+) -> npt.NDArray[np.complex128]: ...

@@ -14,8 +14,10 @@
 //! realization.rs Realization: its metrics and per-slot NumPy arrays
 //! frames.rs      the tables as pandas DataFrames and an xarray Dataset
 //! conventions.rs pickling, == and hash of Experiment, the reprs
+//! builtins.rs    precode() and draw_channel(): the built-in parts, callable directly
 //! ```
 
+mod builtins;
 mod callables;
 mod conventions;
 mod errors;
@@ -48,6 +50,8 @@ fn _eventmimo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(callables::channel_modes, m)?)?;
     m.add_function(wrap_pyfunction!(callables::prior_modes, m)?)?;
+    m.add_function(wrap_pyfunction!(builtins::precode, m)?)?;
+    m.add_function(wrap_pyfunction!(builtins::draw_channel, m)?)?;
     // What pickles call to rebuild the three classes (conventions.rs): attributes, not in
     // `__all__`, for they are no part of the API.
     m.setattr(
