@@ -8,9 +8,9 @@ The Rust core is the single implementation; this package calls it. ::
     results = exp.run(runs=8)                    # the GIL is released; Ctrl-C stops it
     table = results.sweep("snr_sweep")           # NumPy columns of snr_sweep.csv
     run = eventmimo.simulate(scheme="baseline", precoder=my_precoder)
-    frame = results.to_pandas("snr_sweep")      # indexed by (scheme, point); pandas optional
-    F, allocation = eventmimo.precode("water_filling", H, Sigma, noise_variance, power)
+    frame = results.to_pandas("snr_sweep")       # by (scheme, point); pandas is optional
     H = eventmimo.draw_channel(exp, "snr_sweep", point=0, realization=3, slot=12)
+    F, allocation = eventmimo.precode("water_filling", H, Sigma, noise_variance, power)
 
 Experiments, results and realizations pickle (copy.deepcopy, multiprocessing), and two
 experiments are equal when their files are.
