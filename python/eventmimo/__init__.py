@@ -8,6 +8,12 @@ The Rust core is the single implementation; this package calls it. ::
     results = exp.run(runs=8)                    # the GIL is released; Ctrl-C stops it
     table = results.sweep("snr_sweep")           # NumPy columns of snr_sweep.csv
     run = eventmimo.simulate(scheme="baseline", precoder=my_precoder)
+    frame = results.to_pandas("snr_sweep")       # by (scheme, point); pandas is optional
+    H = eventmimo.draw_channel(exp, "snr_sweep", point=0, realization=3, slot=12)
+    F, allocation = eventmimo.precode("water_filling", H, Sigma, noise_variance, power)
+
+Experiments, results and realizations pickle (copy.deepcopy, multiprocessing), and two
+experiments are equal when their files are.
 
 Bad input raises ValueError naming the field or argument (an unreadable file OSError naming
 its path); what the CLI warns of on stderr is an EventmimoWarning, a RuntimeWarning.
@@ -23,7 +29,9 @@ from ._eventmimo import (
     SimulationError,
     __version__,
     channel_modes,
+    draw_channel,
     paper,
+    precode,
     prior_modes,
     simulate,
 )
@@ -36,7 +44,9 @@ __all__ = [
     "SimulationError",
     "__version__",
     "channel_modes",
+    "draw_channel",
     "paper",
+    "precode",
     "prior_modes",
     "simulate",
 ]

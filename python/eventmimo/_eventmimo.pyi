@@ -2,7 +2,7 @@
 
 from os import PathLike
 from pathlib import Path
-from typing import Any, Callable, Optional, Union, final
+from typing import Any, Callable, Optional, Sequence, Union, final
 
 import numpy as np
 import numpy.typing as npt
@@ -15,7 +15,9 @@ __all__ = [
     "Results",
     "SimulationError",
     "channel_modes",
+    "draw_channel",
     "paper",
+    "precode",
     "prior_modes",
     "simulate",
 ]
@@ -30,6 +32,12 @@ _Precoder = Callable[
 
 _Trigger = Callable[[float, float, int], bool]
 """g(expected_lyapunov, expected_drift, slot) -> bool."""
+
+_Index = Union[None, str, Sequence[str]]
+"""A to_pandas index: the columns that index the frame, outermost first; None: a RangeIndex."""
+
+_Reduced = tuple[Callable[..., Any], tuple[Any, ...]]
+"""What __reduce__ returns: the rebuilder and its arguments."""
 
 class SimulationError(Exception):
     """A realization failed during a run; its attributes locate and replay it."""
@@ -78,6 +86,10 @@ class Experiment:
     def sweeps(self) -> list[str]: ...
     def to_toml(self) -> str: ...
     def describe(self) -> str: ...
+    def __reduce__(self) -> _Reduced: ...
+    def __eq__(self, value: object, /) -> bool: ...
+    def __ne__(self, value: object, /) -> bool: ...
+    def __hash__(self) -> int: ...
 
 @final
 class Results:
@@ -86,8 +98,10 @@ class Results:
     @property
     def sweeps(self) -> list[str]: ...
     def sweep(self, name: str) -> dict[str, npt.NDArray[Any]]: ...
-    def to_pandas(self, name: str) -> Any: ...
+    def to_pandas(self, name: str, index: _Index = ("scheme", "point")) -> Any: ...
+    def to_xarray(self, name: str) -> Any: ...
     def trajectory(self) -> Optional[dict[str, npt.NDArray[Any]]]: ...
+    def trajectory_to_pandas(self, index: _Index = ("scheme", "slot")) -> Any: ...
     def claims(self) -> Optional[list[dict[str, Any]]]: ...
     def report(self) -> str: ...
     @property
@@ -95,6 +109,7 @@ class Results:
     def write(
         self, dir: Union[str, PathLike[str]], force: bool = False
     ) -> list[Path]: ...
+    def __reduce__(self) -> _Reduced: ...
 
 @final
 class Realization:
@@ -112,6 +127,8 @@ class Realization:
     def metrics(self) -> dict[str, Any]: ...
     @property
     def trace(self) -> Optional[dict[str, npt.NDArray[Any]]]: ...
+    def to_pandas(self, index: _Index = "slot") -> Any: ...
+    def __reduce__(self) -> _Reduced: ...
 
 def paper() -> Experiment: ...
 def simulate(
@@ -135,3 +152,17 @@ def channel_modes(
 def prior_modes(
     sigma: npt.NDArray[np.float64],
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
+def precode(
+    name: str,
+    H: npt.ArrayLike,
+    Sigma: npt.ArrayLike,
+    noise_variance: float,
+    power: float,
+) -> tuple[npt.NDArray[np.complex128], dict[str, Any]]: ...
+def draw_channel(
+    exp: Experiment,
+    sweep: Union[None, str, int] = None,
+    point: int = 0,
+    realization: int = 0,
+    slot: int = 0,
+) -> npt.NDArray[np.complex128]: ...

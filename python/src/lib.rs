@@ -7,16 +7,26 @@
 //! errors.rs      ValueError, OSError, SimulationError (with the replay key), EventmimoWarning
 //! values.rs      Python values → TOML values for Experiment.with_values
 //! experiment.rs  Experiment: paper(), from_toml, from_file, with_values, run
+//! progress.rs    run(progress=True)'s tqdm bar, closed however the run ends
 //! results.rs     Results: sweep (NumPy columns of the CSV), claims, write
 //! callables.rs   a Python precoder or trigger inside the slot loop, checked
 //! parts.rs       Python precoders, triggers and channels by name in a whole experiment
-//! simulate.rs    simulate(): one realization, its metrics and per-slot NumPy arrays
+//! simulate.rs    simulate(): one realization of a scheme, as a Realization
+//! realization.rs Realization: its metrics and per-slot NumPy arrays
+//! frames.rs      the tables as pandas DataFrames and an xarray Dataset
+//! conventions.rs pickling, == and hash of Experiment, the reprs
+//! builtins.rs    precode() and draw_channel(): the built-in parts, callable directly
 //! ```
 
+mod builtins;
 mod callables;
+mod conventions;
 mod errors;
 mod experiment;
+mod frames;
 mod parts;
+mod progress;
+mod realization;
 mod results;
 mod simulate;
 mod values;
@@ -37,10 +47,23 @@ fn _eventmimo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     )?;
     m.add_class::<experiment::Experiment>()?;
     m.add_class::<results::Results>()?;
-    m.add_class::<simulate::Realization>()?;
+    m.add_class::<realization::Realization>()?;
     m.add_function(wrap_pyfunction!(experiment::paper, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(callables::channel_modes, m)?)?;
     m.add_function(wrap_pyfunction!(callables::prior_modes, m)?)?;
+    m.add_function(wrap_pyfunction!(builtins::precode, m)?)?;
+    m.add_function(wrap_pyfunction!(builtins::draw_channel, m)?)?;
+    // What pickles call to rebuild the three classes (conventions.rs): attributes, not in
+    // `__all__`, for they are no part of the API.
+    m.setattr(
+        "_experiment",
+        wrap_pyfunction!(conventions::_experiment, m)?,
+    )?;
+    m.setattr("_results", wrap_pyfunction!(conventions::_results, m)?)?;
+    m.setattr(
+        "_realization",
+        wrap_pyfunction!(conventions::_realization, m)?,
+    )?;
     Ok(())
 }

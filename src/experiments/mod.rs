@@ -38,6 +38,7 @@ pub mod json_float;
 pub mod overrides;
 mod own;
 mod plan;
+mod probe;
 mod reduce;
 pub mod reference;
 mod results;
@@ -59,6 +60,7 @@ pub use file::{
 };
 pub use own::Registry;
 pub use plan::point_key;
+pub use probe::{ProbeError, draw_channel};
 pub use results::{FollowerRow, FollowerSummary, PointResult, SchemeResult, SweepResult, Trace};
 pub use run::{
     ExperimentResults, NoStore, PointStore, RunFailure, run_experiment, run_point, run_sweep,

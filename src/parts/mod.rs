@@ -46,7 +46,7 @@ pub type MakeTrigger = Arc<dyn Fn(f64, &RealizationSeed) -> Box<dyn Trigger> + S
 pub type MakeChannel = Arc<dyn Fn(&RealizationSeed) -> Box<dyn OwnChannel> + Send + Sync>;
 
 /// What kind of part a [`PartId`] names.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum PartKind {
     /// A scheme's `precoder`.
@@ -60,7 +60,7 @@ pub enum PartKind {
 /// Which part produced a result: its kind, name, declared version and, where the program can
 /// read it, a hash of its source. Two runs whose parts differ in any of these are different
 /// experiments.
-#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 pub struct PartId {
     /// Precoder, trigger or channel.
     pub kind: PartKind,
