@@ -125,6 +125,67 @@ impl Results {
         Ok(dict)
     }
 
+    /// Every realization's metrics in sweep `name`, as NumPy columns: `scheme` (str),
+    /// `point` and `realization` (int64), then `slots`, `transmissions`, `lost` and
+    /// `iterations` (int64) and `mean_deviation`, `mean_input_power` and `energy` (float64):
+    /// one row per scheme, point and realization, in that order, the very values the run
+    /// record keeps (`.eventmimo/points/`), from which the table's statistics are reduced.
+    /// A formation's per-follower means are in its rows' `mean_deviation` as their mean
+    /// over the followers (SPEC 12).
+    fn realizations<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyDict>> {
+        let sweep = &self.results.sweeps[self.sweep_index(name)?];
+        let mut scheme = Vec::new();
+        let (mut point, mut realization) = (Vec::<i64>::new(), Vec::<i64>::new());
+        let (mut slots, mut sent, mut lost, mut iterations) = (
+            Vec::<i64>::new(),
+            Vec::<i64>::new(),
+            Vec::<i64>::new(),
+            Vec::<i64>::new(),
+        );
+        let (mut deviation, mut input, mut energy) =
+            (Vec::<f64>::new(), Vec::<f64>::new(), Vec::<f64>::new());
+        for (p, at) in sweep.points.iter().enumerate() {
+            for s in &at.schemes {
+                for (r, m) in s.realizations.iter().enumerate() {
+                    scheme.push(s.scheme.clone());
+                    point.push(p as i64);
+                    realization.push(r as i64);
+                    slots.push(m.slots as i64);
+                    sent.push(m.transmissions as i64);
+                    lost.push(m.lost as i64);
+                    iterations.push(m.iterations as i64);
+                    deviation.push(m.mean_deviation);
+                    input.push(m.mean_input_power);
+                    energy.push(m.energy);
+                }
+            }
+        }
+        let dict = PyDict::new(py);
+        let numpy = py.import("numpy")?;
+        dict.set_item(
+            "scheme",
+            numpy.call_method1("array", (PyList::new(py, scheme)?,))?,
+        )?;
+        for (key, column) in [
+            ("point", point),
+            ("realization", realization),
+            ("slots", slots),
+            ("transmissions", sent),
+            ("lost", lost),
+            ("iterations", iterations),
+        ] {
+            dict.set_item(key, column.into_pyarray(py))?;
+        }
+        for (key, column) in [
+            ("mean_deviation", deviation),
+            ("mean_input_power", input),
+            ("energy", energy),
+        ] {
+            dict.set_item(key, column.into_pyarray(py))?;
+        }
+        Ok(dict)
+    }
+
     /// The traced realization of Fig. 2 as the columns of `trajectory.csv` — `scheme`,
     /// `slot`, `time_s`, `leader_sy`, `follower_sy`, `transmitted` — or None when the
     /// experiment traces none.
