@@ -5,7 +5,7 @@
 # with mypy's stubtest; pandas, xarray and tqdm installed, so their tests run, and hidden
 # where a test checks the package without them), the channel traces numpy writes and reads
 # (tests/trace_numpy.rs), every Python block of the README and the guide, and the
-# quickstart example.
+# quickstart and own-precoder examples.
 #
 #   scripts/test-python.sh      (EVENTMIMO_VENV=DIR keeps the environment elsewhere)
 set -euo pipefail
@@ -52,4 +52,9 @@ done
 log "examples/python/quickstart.py"
 (cd "$VENV" && "$PY" "$ROOT/examples/python/quickstart.py" --runs 8 --out "$out" >/dev/null)
 [ -s "$out/fig3a.png" ] || { echo "test-python.sh: the quickstart wrote no figure" >&2; exit 1; }
+
+log "examples/python/own_precoder.py (a NumPy F* in the whole experiment; it checks 1e-12 itself)"
+(cd "$VENV" && "$PY" "$ROOT/examples/python/own_precoder.py" --runs 4 --out "$out/own" >/dev/null)
+[ -s "$out/own/fig3a_snr_deviation.png" ] && grep -q numpy_f_star "$out/own/report.md" ||
+    { echo "test-python.sh: own_precoder.py wrote no figure or report" >&2; exit 1; }
 log "passed"

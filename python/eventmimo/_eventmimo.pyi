@@ -86,6 +86,14 @@ class Experiment:
         interval: Optional[float] = None,
         drift: Optional[str] = None,
     ) -> Experiment: ...
+    def with_comparison(
+        self,
+        better: str,
+        than: str,
+        sweep: str,
+        question: Optional[str] = None,
+        section: Optional[str] = None,
+    ) -> Experiment: ...
     def run(
         self,
         runs: Optional[int] = None,

@@ -27,7 +27,9 @@ use eventmimo::precoding::{
 use eventmimo::trigger::{SlotState, Trigger, TriggerError, expected_drift, expected_lyapunov};
 use nalgebra::{DefaultAllocator, Dim, DimSub, Dyn, U1, U8};
 use numpy::ndarray::Array2;
-use numpy::{Complex64, PyArray1, PyArray2, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{
+    Complex64, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods,
+};
 use pyo3::prelude::*;
 use std::sync::Arc;
 
@@ -116,6 +118,18 @@ impl PyPrecoder {
             ))
             .map_err(Failure::Raised)?;
         let rule = |message: String| Failure::Rule(value_error(message));
+        // The common case first, without NumPy's conversions: a complex128 array of the
+        // right shape is read as it is (half the cost of a call, measured by
+        // scripts/python-part-cost.py).
+        if let Ok(array) = out.cast::<PyArray2<Complex64>>()
+            && let Ok(array) = array.try_readonly()
+            && array.shape() == [h.ncols(), STATE_DIM]
+        {
+            for ((i, j), v) in array.as_array().indexed_iter() {
+                f[(i, j)] = *v;
+            }
+            return checked(f, power, rule);
+        }
         let wanted = format!("F must be N_L × 8 = {} × {STATE_DIM}", h.ncols());
         let type_name = || out.get_type().name().map_or("?".into(), |n| n.to_string());
         let array = py
@@ -167,16 +181,28 @@ impl PyPrecoder {
         for ((i, j), v) in view.indexed_iter() {
             f[(i, j)] = *v;
         }
-        external::check_output(f, power).map_err(|e| match e {
-            PrecodingError::Rejected(r) if r.starts_with("power") => rule(format!(
-                "power budget: tr(FᴴF) = {} exceeds P_max/q = {power}",
-                f.norm_squared()
-            )),
-            PrecodingError::Rejected(r) => rule(r.to_string()),
-            other => rule(other.to_string()),
-        })?;
-        Ok(())
+        checked(f, power, rule)
     }
+}
+
+/// The rules every `F` meets ([`external::check_output`]), worded for Python.
+fn checked<NL: Dim>(
+    f: &PrecoderMatrix<NL>,
+    power: f64,
+    rule: impl Fn(String) -> Failure,
+) -> Result<(), Failure>
+where
+    DefaultAllocator: nalgebra::allocator::Allocator<NL, eventmimo::link::StateDim>,
+{
+    external::check_output(f, power).map_err(|e| match e {
+        PrecodingError::Rejected(r) if r.starts_with("power") => rule(format!(
+            "power budget: tr(FᴴF) = {} exceeds P_max/q = {power}",
+            f.norm_squared()
+        )),
+        PrecodingError::Rejected(r) => rule(r.to_string()),
+        other => rule(other.to_string()),
+    })?;
+    Ok(())
 }
 
 impl<NF: Dim, NL: DimSub<U1>> Precoder<NF, NL> for PyPrecoder

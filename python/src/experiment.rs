@@ -297,9 +297,38 @@ impl Experiment {
             .map_err(message)
     }
 
+    /// The experiment with one more paired comparison, as a `[[comparison]]` section adds
+    /// it: `report()` and `report.md` answer whether scheme `better` has lower deviation and
+    /// input power than scheme `than` at every point of `sweep`, with paired 95% margins.
+    /// Validated as the file is: ValueError naming the field.
+    #[pyo3(signature = (better, than, sweep, question=None, section=None))]
+    fn with_comparison(
+        &self,
+        better: &str,
+        than: &str,
+        sweep: &str,
+        question: Option<String>,
+        section: Option<String>,
+    ) -> PyResult<Self> {
+        let mut file = self.inner.file().clone();
+        file.comparisons.push(core::ComparisonSection {
+            section,
+            question: question
+                .unwrap_or_else(|| format!("Does {better} do better than {than} in {sweep}?")),
+            sweep: sweep.into(),
+            better: better.into(),
+            than: than.into(),
+        });
+        self.inner
+            .with_file(&file)
+            .map(|e| self.changed(e))
+            .map_err(message)
+    }
+
     /// Runs every sweep and the traced realization, `runs` realizations per point (default:
-    /// the experiment's) on `threads` threads (default: all cores); the numbers do not depend
-    /// on the thread count. The GIL is released while Rust computes; Ctrl-C stops the run
+    /// the experiment's) on `threads` threads (default: all cores, or one when the experiment
+    /// uses Python parts, which take turns at the GIL); the numbers do not depend on the
+    /// thread count. The GIL is released while Rust computes; Ctrl-C stops the run
     /// within a fraction of a second with KeyboardInterrupt. `progress=True` shows a
     /// `tqdm.auto` bar (a widget in Jupyter) where tqdm is installed, closed however the run
     /// ends, and prints the realizations done to stderr otherwise; a callable is called as
@@ -326,6 +355,12 @@ impl Experiment {
                 })
             })
             .transpose()?;
+        // Python parts run one at a time under the GIL, and threads that take turns at it
+        // run slower than one (scripts/python-part-cost.py): by default, one thread.
+        let requested = match requested {
+            None if !experiment.own_names().is_empty() => Some(1),
+            given => given,
+        };
         let threads =
             core::worker_threads(requested.map(|n| usize::try_from(n).unwrap_or(usize::MAX)))
                 .map_err(|e| value_error(format!("threads: {e}")))?;

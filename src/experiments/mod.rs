@@ -55,8 +55,8 @@ pub use describe::describe;
 pub use execute::Progress;
 pub use failure::{FailedRealization, RunError};
 pub use file::{
-    ExperimentError, ExperimentFile, MAX_FILE_BYTES, OwnNames, ReadError, SchemeSection,
-    TriggerKind,
+    ComparisonSection, ExperimentError, ExperimentFile, MAX_FILE_BYTES, OwnNames, ReadError,
+    SchemeSection, TriggerKind,
 };
 pub use own::Registry;
 pub use plan::point_key;
