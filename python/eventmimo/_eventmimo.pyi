@@ -99,7 +99,9 @@ class Experiment:
         runs: Optional[int] = None,
         threads: Optional[int] = None,
         progress: Union[None, bool, Callable[[int, int], Any]] = None,
-    ) -> Results: ...
+        out: Union[None, str, PathLike[str]] = None,
+        shard: Union[None, str, tuple[int, int]] = None,
+    ) -> Any: ...
     @property
     def name(self) -> str: ...
     @property
@@ -193,3 +195,9 @@ def draw_channel(
     realization: int = 0,
     slot: int = 0,
 ) -> npt.NDArray[np.complex128]: ...
+
+def merge(
+    dir: Union[str, PathLike[str]],
+    experiment: Optional[Experiment] = None,
+    threads: Optional[int] = None,
+) -> Results: ...

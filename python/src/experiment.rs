@@ -338,14 +338,30 @@ impl Experiment {
     /// sampling limit (before the run) and of a scheme that lost at least 99% of its
     /// transmissions (after it). Raises ValueError naming `runs` or `threads` out of range,
     /// before anything runs, and SimulationError when a realization fails.
-    #[pyo3(signature = (runs=None, threads=None, progress=None))]
+    ///
+    /// `out=DIR` writes the results into DIR as `Results.write(DIR)` does. With
+    /// `shard=(i, n)` (1 ≤ i ≤ n, as `--shard i/n`) or `shard="slurm"` (the Slurm array
+    /// task's own, from `SLURM_ARRAY_TASK_ID`, `_MIN` and `_COUNT`) it computes only that
+    /// shard's units into DIR's record, as `eventmimo run FILE --shard i/n --out DIR` does,
+    /// and returns what it did (`computed`, `reused`, `waiting`, `slots`); once every shard
+    /// has run, `eventmimo.merge(DIR, experiment)` writes what a plain run writes, byte for
+    /// byte.
+    #[pyo3(signature = (runs=None, threads=None, progress=None, out=None, shard=None))]
     fn run(
         &self,
         py: Python<'_>,
         runs: Option<Whole>,
         threads: Option<Whole>,
         progress: Option<Bound<'_, PyAny>>,
-    ) -> PyResult<Results> {
+        out: Option<PathBuf>,
+        shard: Option<Bound<'_, PyAny>>,
+    ) -> PyResult<Py<PyAny>> {
+        let shard = shard.map(|s| crate::shards::shard_of(&s)).transpose()?;
+        if shard.is_some() && out.is_none() {
+            return Err(value_error(
+                "out: a shard writes into a record: give out=DIR",
+            ));
+        }
         let experiment = self.with_runs(runs)?;
         experiment.check_parts().map_err(message)?;
         let requested = threads
@@ -408,6 +424,10 @@ impl Experiment {
         let printing = matches!(report, Some((true, _)));
         // Every argument is checked: what the CLI warns of, then the threads start.
         warn(py, &experiment.warnings())?;
+        if let (Some(shard), Some(dir)) = (shard, &out) {
+            return crate::shards::run_shard(py, self, &experiment, dir, shard, threads)
+                .map(|d| d.into_any().unbind());
+        }
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
@@ -482,7 +502,7 @@ impl Experiment {
         }
         warn(py, &results.warnings())?;
         let total_slots = results.total_slots();
-        Ok(Results::new(
+        let results = Results::new(
             experiment,
             results,
             Summary {
@@ -490,7 +510,12 @@ impl Experiment {
                 total_slots,
                 wall_time_s: wall,
             },
-        ))
+        );
+        let results = Bound::new(py, results)?;
+        if let Some(dir) = out {
+            results.call_method1("write", (dir,))?;
+        }
+        Ok(results.into_any().unbind())
     }
 
     /// The experiment's name.

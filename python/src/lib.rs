@@ -11,6 +11,7 @@
 //! results.rs     Results: sweep (NumPy columns of the CSV), claims, write
 //! callables.rs   a Python precoder or trigger inside the slot loop, checked
 //! parts.rs       Python precoders, triggers and channels by name in a whole experiment
+//! shards.rs      run(out=DIR, shard=(i, n) or "slurm") and merge(DIR, experiment)
 //! simulate.rs    simulate(): one realization of a scheme, as a Realization
 //! realization.rs Realization: its metrics and per-slot NumPy arrays
 //! frames.rs      the tables as pandas DataFrames and an xarray Dataset
@@ -28,6 +29,7 @@ mod parts;
 mod progress;
 mod realization;
 mod results;
+mod shards;
 mod simulate;
 mod values;
 
@@ -50,6 +52,7 @@ fn _eventmimo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<realization::Realization>()?;
     m.add_function(wrap_pyfunction!(experiment::paper, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(shards::merge, m)?)?;
     m.add_function(wrap_pyfunction!(callables::channel_modes, m)?)?;
     m.add_function(wrap_pyfunction!(callables::prior_modes, m)?)?;
     m.add_function(wrap_pyfunction!(builtins::precode, m)?)?;

@@ -205,3 +205,52 @@ def test_unknown_parts_and_bad_schemes_are_refused_naming_the_field():
         eventmimo.paper().with_precoder("mine", 3)
     with pytest.raises(ValueError, match=r"scheme\[2\]\.match_interval"):
         eventmimo.paper().with_scheme(name="x", precoder="lyapunov_drift", trigger="event", match="nobody")
+
+
+def listing(folder: pathlib.Path):
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file() and ".eventmimo" not in p.parts)
+
+
+def test_three_shards_of_a_python_part_merge_to_the_plain_runs_bytes(tmp_path):
+    def exp(version="1"):
+        return (
+            eventmimo.paper()
+            .with_values({"runs": 4, "scenario.horizon": 10.0})
+            .with_precoder("numpy_f_star", numpy_f_star, version=version)
+            .with_scheme(name="mine", precoder="numpy_f_star", trigger="event")
+            .with_scheme(name="mine_baseline", precoder="water_filling", trigger="periodic", match="mine")
+        )
+
+    plain, sharded = tmp_path / "plain", tmp_path / "sharded"
+    exp().run(out=plain)
+    done = [exp().run(out=sharded, shard=(i, 3)) for i in (1, 2, 3)]
+    assert sum(d["computed"] for d in done) > 3 and all(d["shard"][1] == 3 for d in done)
+    # Stage 2 of a point waits for every shard's stage 1: a second pass finishes it.
+    for i in (1, 2, 3):
+        exp().run(out=sharded, shard=(i, 3))
+    with pytest.raises(ValueError, match="parts of one's own"):
+        eventmimo.merge(sharded)
+    with pytest.raises(ValueError, match="another experiment"):
+        eventmimo.merge(sharded, exp("2"))
+    with pytest.raises(ValueError, match="another experiment"):
+        exp("2").run(out=sharded, shard=(1, 3))
+    merged = eventmimo.merge(sharded, exp())
+    for name in ["snr_sweep.csv", "lmax_sweep.csv", "trajectory.csv", "report.md"]:
+        assert (plain / name).read_bytes() == (sharded / name).read_bytes(), name
+    assert set(listing(plain)) == set(listing(sharded))
+    assert np.array_equal(merged.realizations("snr_sweep")["mean_deviation"], exp().run().realizations("snr_sweep")["mean_deviation"])
+
+
+def test_a_slurm_array_tasks_shard_is_read_from_its_environment(tmp_path, monkeypatch):
+    exp = eventmimo.paper().with_values({"runs": 2, "scenario.horizon": 5.0})
+    for name, value in [("SLURM_ARRAY_TASK_ID", "7"), ("SLURM_ARRAY_TASK_MIN", "5"), ("SLURM_ARRAY_TASK_COUNT", "4")]:
+        monkeypatch.setenv(name, value)
+    assert exp.run(out=tmp_path / "r", shard="slurm")["shard"] == (3, 4)
+    monkeypatch.delenv("SLURM_ARRAY_TASK_ID")
+    with pytest.raises(ValueError, match="SLURM_ARRAY_TASK_ID"):
+        exp.run(out=tmp_path / "r", shard="slurm")
+    for bad in [(0, 3), (4, 3), "all", (1,)]:
+        with pytest.raises(ValueError, match="shard"):
+            exp.run(out=tmp_path / "r", shard=bad)
+    with pytest.raises(ValueError, match="out"):
+        exp.run(shard=(1, 2))

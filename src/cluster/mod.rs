@@ -432,16 +432,44 @@ pub fn run_shard(
     Ok(report)
 }
 
-/// The experiment a record holds, from its identity file, with that identity.
-pub fn recorded_experiment(dir: &Path) -> Result<(Experiment, String), ClusterError> {
+/// The identity text of a record.
+fn recorded_identity(dir: &Path) -> Result<String, ClusterError> {
     let path = dir.join(RECORD_DIR).join(IDENTITY);
-    let identity = std::fs::read_to_string(&path).map_err(|_| {
+    std::fs::read_to_string(&path).map_err(|_| {
         ClusterError::Input(format!(
             "{} holds no run record (no {})",
             dir.display(),
             path.display()
         ))
-    })?;
+    })
+}
+
+/// The experiment a record holds, with its identity: the one given, if its identity is the
+/// record's (an experiment with parts of one's own, which the identity text only names), or
+/// else the one the identity text resolves to.
+fn held_experiment(
+    dir: &Path,
+    given: Option<&Experiment>,
+) -> Result<(Experiment, String), ClusterError> {
+    let Some(experiment) = given else {
+        return recorded_experiment(dir);
+    };
+    let found = recorded_identity(dir)?;
+    let ours = identity(experiment.file(), &experiment.part_ids())?;
+    if found != ours {
+        return Err(ClusterError::Input(format!(
+            "{} holds the record of another experiment (it differs in {})",
+            dir.display(),
+            differences(&found, &ours)
+        )));
+    }
+    Ok((experiment.clone(), found))
+}
+
+/// The experiment a record holds, from its identity file, with that identity.
+pub fn recorded_experiment(dir: &Path) -> Result<(Experiment, String), ClusterError> {
+    let path = dir.join(RECORD_DIR).join(IDENTITY);
+    let identity = recorded_identity(dir)?;
     let experiment = ExperimentFile::parse(&identity)
         .and_then(|f| f.resolve())
         .map_err(|e| ClusterError::Input(format!("{}: {e}", path.display())))?;
@@ -458,8 +486,11 @@ pub struct Status {
 }
 
 /// The status of a record and the units read to find it.
-fn survey(dir: &Path) -> Result<(Experiment, Status, Vec<UnitResult>), ClusterError> {
-    let (experiment, identity) = recorded_experiment(dir)?;
+fn survey(
+    dir: &Path,
+    given: Option<&Experiment>,
+) -> Result<(Experiment, Status, Vec<UnitResult>), ClusterError> {
+    let (experiment, identity) = held_experiment(dir, given)?;
     let built_by = identity.lines().next().unwrap_or("");
     if !built_by.contains(crate::BUILD) {
         return Err(ClusterError::Input(format!(
@@ -508,7 +539,7 @@ fn survey(dir: &Path) -> Result<(Experiment, Status, Vec<UnitResult>), ClusterEr
 
 /// The status of `dir`'s record.
 pub fn status(dir: &Path) -> Result<(Experiment, Status), ClusterError> {
-    survey(dir).map(|(e, s, _)| (e, s))
+    survey(dir, None).map(|(e, s, _)| (e, s))
 }
 
 /// A merged record: the experiment, its results, and the folder's lock, held alone until
@@ -527,9 +558,24 @@ pub struct Merged {
 /// realization is run here); refuses, naming them, missing, damaged and foreign units, and a
 /// folder that shards or another merge are still working in.
 pub fn merge(dir: &Path) -> Result<Merged, ClusterError> {
-    recorded_experiment(dir)?;
+    merge_as(dir, None)
+}
+
+/// [`merge`] of the record of `experiment`, which must be the record's (its identity, parts
+/// of one's own included): how a program that registered parts of one's own merges, since
+/// the traced realization runs them. `None` is the experiment the record names.
+pub fn merge_as(dir: &Path, experiment: Option<&Experiment>) -> Result<Merged, ClusterError> {
+    let (held, _) = held_experiment(dir, experiment)?;
+    if let Err(e) = held.check_parts() {
+        return Err(ClusterError::Input(format!(
+            "{} was computed with parts of one's own, which its traced realization runs: merge \
+             it from the program that registers them (eventmimo.merge(dir, experiment) in \
+             Python, cluster::merge_as in Rust); {e}",
+            dir.display()
+        )));
+    }
     let lock = FolderLock::acquire(dir, LockKind::Exclusive, "a merge").map_err(lock_error)?;
-    let (experiment, status, found) = survey(dir)?;
+    let (experiment, status, found) = survey(dir, experiment)?;
     if !status.foreign.is_empty() {
         let list: Vec<String> = status
             .foreign
