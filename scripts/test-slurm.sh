@@ -237,6 +237,30 @@ grep -q "shard 3/4 stage 1: 3 units computed, 0 already there" "$fail/slurm/logs
     die "the resubmitted task did not compute exactly its own 3 units"
 log "resubmitted task 3: merged outputs byte-identical to reproduce's"
 
+# A Python precoder's experiment (issue 26) as a 3-task array whose jobs run the user's own
+# script, against the same script's plain exp.run(): the venv scripts/test-python.sh made.
+log "a Python precoder: examples/python/slurm_own_precoder.py as 3 shards and a merge"
+PY=${EVENTMIMO_PYTHON:-$ROOT/target/python-venv/bin/python}
+"$PY" -c "import eventmimo" 2>/dev/null ||
+    die "no Python with eventmimo at $PY: run scripts/test-python.sh first (it makes that venv), or set EVENTMIMO_PYTHON"
+own=$WORK/out/python
+submitted=$("$PY" examples/python/slurm_own_precoder.py "$own" --shards 3 --runs 4 --submit) ||
+    die "slurm_own_precoder.py could not submit"
+merge_job=$(sed -n 's/.*merge job \([0-9]*\).*/\1/p' <<<"$submitted")
+[ -n "$merge_job" ] || die "no merge job id in: $submitted"
+deadline=$(( $(date +%s) + 600 ))
+while [ -n "$(squeue -h -j "$merge_job" -o %i 2>/dev/null)" ]; do
+    [ "$(date +%s)" -lt "$deadline" ] || { squeue >&2; die "the Python merge did not finish"; }
+    sleep 0.2
+done
+scontrol -o show job "$merge_job" | grep -q 'JobState=COMPLETED' || { tail -n 30 "$own"/slurm/logs/*.out >&2; die "the Python merge did not complete"; }
+"$PY" examples/python/slurm_own_precoder.py "$WORK/out/python-plain" --runs 4 --plain >/dev/null ||
+    die "the plain Python run failed"
+for csv in snr_sweep.csv lmax_sweep.csv trajectory.csv report.md; do
+    cmp "$WORK/out/python-plain/$csv" "$own/$csv" || die "$csv of the Python array differs from exp.run's"
+done
+log "a Python precoder over 3 array tasks: merged outputs byte-identical to exp.run's"
+
 if [ "${1:-}" = --scaling ]; then
     runs=${SCALING_RUNS:-2000}
     for shards in 1 2 4; do

@@ -35,6 +35,7 @@ from ._eventmimo import (
     precode,
     prior_modes,
     simulate,
+    slurm_role,
 )
 
 __all__ = [
@@ -51,4 +52,5 @@ __all__ = [
     "precode",
     "prior_modes",
     "simulate",
+    "slurm_role",
 ]

@@ -94,6 +94,18 @@ class Experiment:
         question: Optional[str] = None,
         section: Optional[str] = None,
     ) -> Experiment: ...
+    def slurm(
+        self,
+        dir: Union[str, PathLike[str]],
+        shards: int,
+        script: Union[str, PathLike[str]],
+        args: Optional[list[str]] = None,
+        python: Union[None, str, PathLike[str]] = None,
+        partition: Optional[str] = None,
+        time: Optional[str] = None,
+        cpus_per_task: int = 1,
+        submit: bool = False,
+    ) -> dict[str, Any]: ...
     def run(
         self,
         runs: Optional[int] = None,
@@ -201,3 +213,5 @@ def merge(
     experiment: Optional[Experiment] = None,
     threads: Optional[int] = None,
 ) -> Results: ...
+
+def slurm_role() -> Optional[str]: ...

@@ -325,6 +325,43 @@ impl Experiment {
             .map_err(message)
     }
 
+    /// Writes into `dir/slurm/` the sbatch scripts of a Slurm run whose every job runs the
+    /// Python `script` (give `__file__`) with `args` and `python` (default: this
+    /// interpreter): array
+    /// tasks with `eventmimo.slurm_role() == "shard"`, which call
+    /// `exp.run(out=dir, shard="slurm")`, then one job with role `"merge"`, which calls
+    /// `eventmimo.merge(dir, exp)`; `submit=True` submits the chain (`dir/slurm/submit.sh`
+    /// does so later). Everything is checked before anything is written; returns the
+    /// scripts written, the plan of units per task, and the job ids when submitted.
+    #[pyo3(signature = (dir, shards, script, args=None, python=None, partition=None, time=None, cpus_per_task=1, submit=false))]
+    #[allow(clippy::too_many_arguments)]
+    fn slurm<'py>(
+        &self,
+        py: Python<'py>,
+        dir: PathBuf,
+        shards: usize,
+        script: PathBuf,
+        args: Option<Vec<String>>,
+        python: Option<PathBuf>,
+        partition: Option<String>,
+        time: Option<String>,
+        cpus_per_task: usize,
+        submit: bool,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        self.inner.check_parts().map_err(message)?;
+        let request = crate::shards::SlurmRequest {
+            shards,
+            script,
+            args: args.unwrap_or_default(),
+            python,
+            partition,
+            time,
+            cpus_per_task,
+            submit,
+        };
+        crate::shards::slurm(py, &self.inner, &dir, request)
+    }
+
     /// Runs every sweep and the traced realization, `runs` realizations per point (default:
     /// the experiment's) on `threads` threads (default: all cores, or one when the experiment
     /// uses Python parts, which take turns at the GIL); the numbers do not depend on the

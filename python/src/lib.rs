@@ -53,6 +53,7 @@ fn _eventmimo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(experiment::paper, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(shards::merge, m)?)?;
+    m.add_function(wrap_pyfunction!(shards::slurm_role, m)?)?;
     m.add_function(wrap_pyfunction!(callables::channel_modes, m)?)?;
     m.add_function(wrap_pyfunction!(callables::prior_modes, m)?)?;
     m.add_function(wrap_pyfunction!(builtins::precode, m)?)?;

@@ -185,3 +185,83 @@ pub fn merge(
         },
     ))
 }
+
+/// What `Experiment.slurm` asks of Slurm.
+pub struct SlurmRequest {
+    pub shards: usize,
+    pub script: PathBuf,
+    pub args: Vec<String>,
+    pub python: Option<PathBuf>,
+    pub partition: Option<String>,
+    pub time: Option<String>,
+    pub cpus_per_task: usize,
+    pub submit: bool,
+}
+
+/// Writes (and with `submit`, submits) the sbatch scripts of a Slurm run of `inner` whose
+/// every job runs the Python script `request.script` ([`slurm::Runner::Python`]); checks
+/// everything before writing. Returns the scripts written, the plan and the job ids.
+pub fn slurm<'py>(
+    py: Python<'py>,
+    inner: &core::Experiment,
+    dir: &Path,
+    request: SlurmRequest,
+) -> PyResult<Bound<'py, PyDict>> {
+    use eventmimo::cluster::slurm::{self, Runner, SlurmOptions};
+    let absolute = |p: &Path, what: &str| {
+        std::path::absolute(p).map_err(|e| value_error(format!("{what}: {}: {e}", p.display())))
+    };
+    let script = absolute(&request.script, "script")?;
+    if !script.is_file() {
+        return Err(value_error(format!(
+            "script: {} is not a file (give script=__file__)",
+            script.display()
+        )));
+    }
+    let python = match request.python {
+        Some(p) => p,
+        None => py
+            .import("sys")?
+            .getattr("executable")?
+            .extract::<PathBuf>()?,
+    };
+    let options = SlurmOptions {
+        shards: request.shards,
+        partition: request.partition,
+        time: request.time,
+        cpus_per_task: request.cpus_per_task,
+        runs: None,
+    };
+    let runner = Runner::Python {
+        python,
+        script,
+        args: request.args,
+    };
+    let identity = cluster::identity(inner.file(), &inner.part_ids())
+        .map_err(|e| value_error(e.to_string()))?;
+    let out = absolute(dir, "dir")?;
+    let scripts = slurm::scripts_for(&runner, &out, &inner.name, &options)
+        .map_err(|e| value_error(e.to_string().replace("--out", "dir")))?;
+    let lock = cluster::claim(&out, &identity, "Experiment.slurm")
+        .map_err(|e| value_error(e.to_string()))?;
+    let written = slurm::write_scripts(&out, &scripts).map_err(|e| value_error(e.to_string()))?;
+    drop(lock);
+    let d = PyDict::new(py);
+    d.set_item("written", written)?;
+    d.set_item("plan", slurm::plan(inner, options.shards))?;
+    if request.submit {
+        let [one, two, three] = slurm::submit(&out)
+            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+        d.set_item("jobs", (one, two, three))?;
+    }
+    Ok(d)
+}
+
+/// The part of this process in a Slurm run of [`slurm`]'s scripts: `"shard"`, `"merge"`, or
+/// None outside one.
+#[pyfunction]
+pub fn slurm_role() -> Option<String> {
+    std::env::var(eventmimo::cluster::slurm::ROLE)
+        .ok()
+        .filter(|r| r == "shard" || r == "merge")
+}

@@ -97,10 +97,51 @@ fn check_option(name: &str, value: &Option<String>) -> Result<(), ClusterError> 
     Ok(())
 }
 
+/// What each job of the scripts runs.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Runner {
+    /// `eventmimo run FILE --shard …` and `eventmimo merge DIR`.
+    Cli {
+        /// The eventmimo binary.
+        binary: PathBuf,
+        /// The experiment file.
+        file: PathBuf,
+    },
+    /// A Python script of one's own (issue 26), run as it is by every job with
+    /// `EVENTMIMO_SLURM_ROLE` set to `shard` (an array task: it calls
+    /// `exp.run(out=DIR, shard="slurm")`) or `merge` (it calls `eventmimo.merge(DIR, exp)`).
+    Python {
+        /// The interpreter (the one the script was started with).
+        python: PathBuf,
+        /// The script.
+        script: PathBuf,
+        /// Its arguments, the same for every job.
+        args: Vec<String>,
+    },
+}
+
+/// The environment variable that tells a Python script its part in a Slurm run
+/// ([`Runner::Python`]).
+pub const ROLE: &str = "EVENTMIMO_SLURM_ROLE";
+
 /// The scripts' contents: `(file name, text)` for the three jobs and the submitter.
 pub fn scripts(
     binary: &Path,
     file: &Path,
+    dir: &Path,
+    name: &str,
+    options: &SlurmOptions,
+) -> Result<Vec<(&'static str, String)>, ClusterError> {
+    let runner = Runner::Cli {
+        binary: binary.into(),
+        file: file.into(),
+    };
+    scripts_for(&runner, dir, name, options)
+}
+
+/// [`scripts`] for any [`Runner`].
+pub fn scripts_for(
+    runner: &Runner,
     dir: &Path,
     name: &str,
     options: &SlurmOptions,
@@ -142,15 +183,46 @@ pub fn scripts(
             }
         })
         .collect();
-    let (binary, file, out) = (
-        quote(&binary.display().to_string()),
-        quote(&file.display().to_string()),
-        quote(&dir.display().to_string()),
-    );
+    let out = quote(&dir.display().to_string());
     let runs = options
         .runs
         .map(|r| format!(" --runs {r}"))
         .unwrap_or_default();
+    let shown = |p: &Path| quote(&p.display().to_string());
+    // Stage k's command, and the merge's.
+    let (stage_command, merge_command): (Box<dyn Fn(u8) -> String>, String) = match runner {
+        Runner::Cli { binary, file } => {
+            let (binary, file) = (shown(binary), shown(file));
+            let shards = options.shards;
+            let merge = format!("exec {binary} merge {out}\n");
+            (
+                Box::new(move |k| {
+                    format!(
+                        "exec {binary} run {file} --out {out}{runs} --shard \"$SLURM_ARRAY_TASK_ID/{shards}\" \
+                         --stage {k} --threads \"${{SLURM_CPUS_PER_TASK:-1}}\"\n"
+                    )
+                }),
+                merge,
+            )
+        }
+        Runner::Python {
+            python,
+            script,
+            args,
+        } => {
+            let (python, mut script) = (shown(python), shown(script));
+            for a in args {
+                script = format!("{script} {}", quote(a));
+            }
+            let merge = format!("{ROLE}=merge exec {python} {script}\n");
+            // Each array task runs both stages of its shard; stage 2's units whose points
+            // wait for other tasks' stage 1 are finished by the stage-2 array.
+            (
+                Box::new(move |_| format!("{ROLE}=shard exec {python} {script}\n")),
+                merge,
+            )
+        }
+    };
     let header = |job: &str, array: bool| {
         let mut h = format!(
             "#!/bin/bash\n# eventmimo: {job} of experiment \"{name}\" (written by `eventmimo slurm`).\n\
@@ -178,15 +250,8 @@ pub fn scripts(
         }
         h + "set -euo pipefail\n"
     };
-    let stage = |k: u8| {
-        format!(
-            "{}exec {binary} run {file} --out {out}{runs} --shard \"$SLURM_ARRAY_TASK_ID/{}\" \
-             --stage {k} --threads \"${{SLURM_CPUS_PER_TASK:-1}}\"\n",
-            header(&format!("stage{k}"), true),
-            options.shards
-        )
-    };
-    let merge = format!("{}exec {binary} merge {out}\n", header("merge", false));
+    let stage = |k: u8| format!("{}{}", header(&format!("stage{k}"), true), stage_command(k));
+    let merge = format!("{}{merge_command}", header("merge", false));
     let submit = "#!/usr/bin/env bash\n\
         # Submits stage 1, stage 2 after it (afterok) and the merge after that; prints the ids.\n\
         # Run again after a failure: every shard skips the units already written.\n\
