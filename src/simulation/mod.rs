@@ -24,6 +24,7 @@
 //! [`simulate_with`], with the same metrics and trace.
 
 mod formation_loop;
+mod own;
 mod scheme;
 mod slot_loop;
 
@@ -34,7 +35,7 @@ use crate::estimation::EstimationError;
 use crate::formation::{Follower, Formation, FormationError};
 use crate::link::{self, ChannelError, ChannelModel, ChannelParams, RayleighFading, Sampling};
 use crate::model::Model;
-use crate::parts::{EitherPrecoder, EitherTrigger, OwnChannel, Parts};
+use crate::parts::Parts;
 use crate::plant::{StateMatrix, StateVector};
 use crate::precoding::{Precoder, PrecodingError};
 use crate::scenario::{Scenario, ScenarioError};
@@ -636,7 +637,7 @@ fn run_scheme<R: Recorder>(
     config.validate()?;
     let own_channel = config.parts.as_ref().is_some_and(|p| p.channel.is_some());
     if scheme.has_own_parts() || own_channel {
-        return run_own(config, scheme, seed, recorder);
+        return own::run(config, scheme, seed, recorder);
     }
     let mut trigger = scheme.instantiate()?;
     if let Some(formation) = &config.formation {
@@ -669,76 +670,6 @@ fn run_scheme<R: Recorder>(
         seed,
         recorder,
     )?)
-}
-
-/// The dyn path: a scheme with a part of one's own, or any scheme on a channel model of one's
-/// own, each part built for this realization from the configuration's registered
-/// [`Parts`], the built-in ones as on the enum path.
-fn run_own<R: Recorder>(
-    config: &SimConfig,
-    scheme: &Scheme,
-    seed: RealizationSeed,
-    recorder: R,
-) -> Result<RunResult, SimError> {
-    let unregistered = |field: &'static str, what: &str| {
-        SimError::Config(ConfigError::Scheme {
-            field,
-            message: format!("{what} of one's own is not among the configuration's parts"),
-        })
-    };
-    if config.formation.is_some() {
-        return Err(SimError::Config(ConfigError::Formation(FormationError {
-            field: "formation".into(),
-            message: "parts of one's own serve the paper's single follower; a formation runs \
-                      the built-in schemes"
-                .into(),
-        })));
-    }
-    let parts = config.parts.as_deref();
-    let mut precoder = match scheme.precoder {
-        PrecoderKind::Own(i) => {
-            let made = parts.and_then(|p| p.precoders.get(i));
-            EitherPrecoder::Own((made
-                .ok_or_else(|| unregistered("precoder", "a precoder"))?
-                .make)(&seed))
-        }
-        built => EitherPrecoder::Built(built),
-    };
-    let mut trigger = match scheme.trigger {
-        TriggerPolicy::Own { index, l_max } => {
-            scheme.validate()?;
-            let made = parts.and_then(|p| p.triggers.get(index));
-            EitherTrigger::Own((made
-                .ok_or_else(|| unregistered("trigger", "a trigger"))?
-                .make)(l_max, &seed))
-        }
-        _ => EitherTrigger::Built(scheme.instantiate()?),
-    };
-    match parts.and_then(|p| p.channel.as_ref()) {
-        Some(channel) => {
-            let mut model = (channel.make)(&seed);
-            let given = Channel::Given(&mut model);
-            finish(dispatch(
-                config,
-                &mut precoder,
-                &mut trigger,
-                given,
-                seed,
-                recorder,
-            )?)
-        }
-        None => {
-            let from_config = Channel::<Box<dyn OwnChannel>>::FromConfig;
-            finish(dispatch(
-                config,
-                &mut precoder,
-                &mut trigger,
-                from_config,
-                seed,
-                recorder,
-            )?)
-        }
-    }
 }
 
 /// A trace with room for every slot: its one allocation, made before the loop.
