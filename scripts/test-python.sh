@@ -49,6 +49,10 @@ for block in "$out"/blocks/*.py; do
         { echo "test-python.sh: the block $(basename "$block" .py) (FILE_N: the Nth python block of FILE) fails" >&2; exit 1; }
 done
 
+# The README shows the figure its second block writes: it must be that block's, byte for byte.
+cmp -s "$VENV/results/strongest/fig3a_snr_deviation.png" guide/src/images/own_precoder_fig3a.png ||
+    { echo "test-python.sh: the README's own-precoder figure is not what its block draws (rerun the block and copy results/strongest/fig3a_snr_deviation.png to guide/src/images/own_precoder_fig3a.png)" >&2; exit 1; }
+
 log "examples/python/quickstart.py"
 (cd "$VENV" && "$PY" "$ROOT/examples/python/quickstart.py" --runs 8 --out "$out" >/dev/null)
 [ -s "$out/fig3a.png" ] || { echo "test-python.sh: the quickstart wrote no figure" >&2; exit 1; }
