@@ -16,10 +16,12 @@ __all__ = [
     "SimulationError",
     "channel_modes",
     "draw_channel",
+    "merge",
     "paper",
     "precode",
     "prior_modes",
     "simulate",
+    "slurm_role",
 ]
 
 __version__: str
