@@ -6,7 +6,7 @@ use eventmimo::estimation::Prior;
 use eventmimo::experiments::{Experiment, ExperimentResults, NoStore, run_experiment};
 use eventmimo::link::{ChannelMatrix, ChannelModel, LinkAllocator, PrecoderMatrix, RayleighFading};
 use eventmimo::model::Model;
-use eventmimo::precoding::{Allocation, LyapunovDrift, Precoder, PrecodingError};
+use eventmimo::precoding::{Allocation, LyapunovDrift, Precoder, PrecodingError, WaterFilling};
 use eventmimo::streams::Streams;
 use eventmimo::trigger::{SlotState, ThresholdTrigger, Trigger};
 use nalgebra::{DefaultAllocator, Dim, DimSub, U1};
@@ -232,4 +232,232 @@ fn the_parts_versions_join_the_experiments_identity() {
     // Without parts of one's own the identity is the file's, as before.
     let paper = Experiment::paper();
     assert!(!id(&paper).contains("of one's own"));
+}
+
+/// Two schemes of the paper, each with a precoder of one's own: `a` for the proposed
+/// scheme, `b` for the baseline.
+fn two_own_precoders() -> Experiment {
+    let text = eventmimo::experiments::PAPER_EXPERIMENT
+        .replace("precoder = \"lyapunov_drift\"", "precoder = \"a\"")
+        .replace("precoder = \"water_filling\"", "precoder = \"b\"");
+    Experiment::from_toml(&text).unwrap()
+}
+
+/// Water-filling behind a type of one's own: the paper's baseline precoder.
+struct MyWaterFilling;
+
+impl<NF: Dim, NL: DimSub<U1>> Precoder<NF, NL> for MyWaterFilling
+where
+    DefaultAllocator: LinkAllocator<NF, NL>,
+{
+    fn precode(
+        &mut self,
+        h: &ChannelMatrix<NF, NL>,
+        prior: &Prior,
+        noise_variance: f64,
+        power: f64,
+        f: &mut PrecoderMatrix<NL>,
+    ) -> Result<Allocation, PrecodingError> {
+        WaterFilling.precode(h, prior, noise_variance, power, f)
+    }
+}
+
+#[test]
+fn two_precoders_of_ones_own_each_run_their_scheme_and_a_name_registered_again_is_replaced() {
+    let e = two_own_precoders()
+        .with_precoder("a", "1", || MyDrift)
+        .unwrap()
+        .with_precoder("b", "1", || MyWaterFilling)
+        .unwrap()
+        .with_precoder("a", "2", || MyDrift)
+        .unwrap();
+    // The file's names, in the order of their indices: scheme 0 uses a, scheme 1 b.
+    assert_eq!(e.own_names().precoders, ["a", "b"]);
+    assert!(e.own_names().triggers.is_empty() && e.own_names().channel.is_none());
+    assert!(!e.own_names().is_empty() && Experiment::paper().own_names().is_empty());
+    // Registering b kept a, and registering a again replaced it instead of adding a second.
+    let registered: Vec<(&str, &str)> = e
+        .registry()
+        .precoders
+        .iter()
+        .map(|p| (p.id.name.as_str(), p.id.version.as_str()))
+        .collect();
+    assert_eq!(registered, [("b", "1"), ("a", "2")]);
+    let ids: Vec<(String, String)> = e
+        .part_ids()
+        .into_iter()
+        .map(|p| (p.name, p.version))
+        .collect();
+    assert_eq!(ids, [("a".into(), "2".into()), ("b".into(), "1".into())]);
+    // a is F*, b water-filling: the paper's numbers, each scheme with its own precoder.
+    let runs = [("runs", Some(toml::Value::Integer(4)))];
+    let paper = Experiment::paper().with_values(&runs).unwrap();
+    same_numbers(&run(&paper), &run(&e.with_values(&runs).unwrap()));
+    // The built-in paper never reaches the parts of one's own.
+    assert!(paper.parts().unwrap().is_none() && paper.part_ids().is_empty());
+}
+
+#[test]
+fn a_missing_part_is_named_by_the_scheme_or_channel_field_that_uses_it() {
+    // a is registered, b is not: the refusal names scheme 1, the one that uses b, and says
+    // what is registered.
+    let message = two_own_precoders()
+        .with_precoder("a", "1", || MyDrift)
+        .unwrap()
+        .check_parts()
+        .unwrap_err()
+        .to_string();
+    assert!(
+        message.starts_with("scheme[1].precoder: \"b\""),
+        "{message}"
+    );
+    assert!(message.contains("(registered: a)"), "{message}");
+    // Nothing registered at all: "none".
+    let message = two_own_precoders().check_parts().unwrap_err().to_string();
+    assert!(
+        message.starts_with("scheme[0].precoder: \"a\""),
+        "{message}"
+    );
+    assert!(message.contains("(registered: none)"), "{message}");
+    // A trigger of one's own in the second scheme.
+    let text = eventmimo::experiments::PAPER_EXPERIMENT.replace(
+        "trigger = \"periodic\"\nprecoder = \"water_filling\"\ninterval = \"proposed\"",
+        "trigger = \"mine\"\nprecoder = \"water_filling\"\nmatch_interval = \"proposed\"",
+    );
+    let message = Experiment::from_toml(&text)
+        .unwrap()
+        .check_parts()
+        .unwrap_err()
+        .to_string();
+    assert!(
+        message.starts_with("scheme[1].trigger: \"mine\""),
+        "{message}"
+    );
+    // An unregistered channel model is `channel.model`'s, with the built-in trace named.
+    let text = eventmimo::experiments::PAPER_EXPERIMENT.replacen(
+        "[[scheme]]",
+        "[channel]\nmodel = \"my_rayleigh\"\n\n[[scheme]]",
+        1,
+    );
+    let message = Experiment::from_toml(&text)
+        .unwrap()
+        .check_parts()
+        .unwrap_err()
+        .to_string();
+    assert!(
+        message.starts_with("channel.model: \"my_rayleigh\""),
+        "{message}"
+    );
+    assert!(
+        message.contains("trace (with file)") && message.contains("with_channel"),
+        "{message}"
+    );
+}
+
+#[test]
+fn a_part_is_registered_under_exactly_the_names_a_file_can_give() {
+    let long = "p".repeat(64);
+    for name in ["a-b_C9", "x", long.as_str()] {
+        Experiment::paper()
+            .with_precoder(name, "1", || MyDrift)
+            .unwrap_or_else(|e| panic!("{name:?}: {e}"));
+        Experiment::paper()
+            .with_trigger(name, "1", |l_max| MyThreshold(ThresholdTrigger { l_max }))
+            .unwrap_or_else(|e| panic!("{name:?}: {e}"));
+        Experiment::paper()
+            .with_channel(name, "1", || MyRayleigh)
+            .unwrap_or_else(|e| panic!("{name:?}: {e}"));
+    }
+    let longer = "p".repeat(65);
+    for name in ["", longer.as_str(), "my drift", "my\"drift", "dé", "a.b"] {
+        let message = Experiment::paper()
+            .with_precoder(name, "1", || MyDrift)
+            .unwrap_err()
+            .to_string();
+        assert!(message.starts_with("precoder: "), "{name:?}: {message}");
+        assert!(message.contains("1–64 letters"), "{name:?}: {message}");
+    }
+    // The built-in names of each kind are refused for that kind.
+    let message = Experiment::paper()
+        .with_trigger("periodic", "1", |l_max| {
+            MyThreshold(ThresholdTrigger { l_max })
+        })
+        .unwrap_err()
+        .to_string();
+    assert!(message.contains("built-in trigger"), "{message}");
+    let message = Experiment::paper()
+        .with_channel("trace", "1", || MyRayleigh)
+        .unwrap_err()
+        .to_string();
+    assert!(message.contains("built-in channel"), "{message}");
+}
+
+/// Slot k's decision is k even.
+struct EverySecond;
+
+impl Trigger for EverySecond {
+    fn decide(&mut self, _: &Model, state: &SlotState<'_>) -> bool {
+        state.slot.is_multiple_of(2)
+    }
+}
+
+#[test]
+fn either_trigger_decides_as_the_trigger_it_holds() {
+    use eventmimo::parts::EitherTrigger;
+    use eventmimo::plant::{StateMatrix, StateVector};
+    let model = Model::paper();
+    let (e, x, sigma) = (
+        StateVector::repeat(0.1),
+        StateVector::zeros(),
+        StateMatrix::identity() * 1e-3,
+    );
+    // E[L] ≥ 0: a threshold of −1 always fires, one of +∞ never does.
+    let mut always = EitherTrigger::Built(ThresholdTrigger { l_max: -1.0 });
+    let mut never = EitherTrigger::Built(ThresholdTrigger {
+        l_max: f64::INFINITY,
+    });
+    let mut own = EitherTrigger::<ThresholdTrigger>::Own(Box::new(EverySecond));
+    for slot in 0..6 {
+        let state = SlotState {
+            slot,
+            deviation_estimate: &e,
+            leader_estimate: &x,
+            prior_covariance: &sigma,
+        };
+        assert!(always.decide(&model, &state));
+        assert!(!never.decide(&model, &state));
+        assert_eq!(
+            own.decide(&model, &state),
+            slot.is_multiple_of(2),
+            "slot {slot}"
+        );
+        assert_eq!(own.try_decide(&model, &state), Ok(slot.is_multiple_of(2)));
+    }
+}
+
+#[test]
+fn a_channel_model_is_named_by_1_to_64_printable_characters() {
+    let file = |model: &str| {
+        let text = eventmimo::experiments::PAPER_EXPERIMENT.replacen(
+            "[[scheme]]",
+            &format!(
+                "[channel]\nmodel = {}\n\n[[scheme]]",
+                toml::Value::from(model)
+            ),
+            1,
+        );
+        Experiment::from_toml(&text)
+    };
+    for model in ["m".repeat(64), "m".to_string()] {
+        // Read; then only the registration is missing.
+        let message = file(&model).unwrap().check_parts().unwrap_err().to_string();
+        assert!(message.starts_with("channel.model: "), "{message}");
+    }
+    for model in [String::new(), "m".repeat(65), "my\tmodel".into()] {
+        let message = file(&model).unwrap_err().to_string();
+        assert!(
+            message.starts_with("channel.model: must be a name of 1 to 64"),
+            "{model:?}: {message}"
+        );
+    }
 }

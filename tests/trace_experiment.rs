@@ -217,3 +217,37 @@ fn a_bad_trace_is_refused_naming_channel_file_and_nothing_is_written() {
         assert!(said.contains(field), "{channel}: {said}");
     }
 }
+
+#[test]
+fn a_delayed_estimate_needs_the_trace_to_hold_the_horizon_and_the_delay() {
+    // With csi_delay = d the leader's estimate of slot k is H[k + d]: the horizon's SLOTS
+    // slots and d more. A trace of SLOTS slots is refused, one of SLOTS + d runs.
+    let dir = tempfile::tempdir().unwrap();
+    let delay = 3;
+    for (slots, name) in [(SLOTS, "exact"), (SLOTS + delay, "longer")] {
+        let h = record(|| RayleighFading, &seeds(), slots, 8, 8).unwrap();
+        write_npz(
+            &dir.path().join(format!("{name}.npz")),
+            &h,
+            [RUNS as usize, slots as usize, 8, 8],
+        )
+        .unwrap();
+    }
+    let delayed = |file: &str| {
+        experiment(&format!(
+            "model = \"trace\"\nfile = \"{file}\"\ncsi_delay = {delay}\n"
+        ))
+    };
+    let out = run(dir.path(), &delayed("exact.npz"), "exact");
+    let said = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{said}");
+    assert!(
+        said.contains("channel.file") && said.contains(&format!("holds {SLOTS} slots")),
+        "{said}"
+    );
+    assert!(
+        said.contains(&format!("the horizon is {} slots", SLOTS + delay)),
+        "{said}"
+    );
+    succeeded(&run(dir.path(), &delayed("longer.npz"), "longer"));
+}
