@@ -96,11 +96,7 @@ fn identity(
     f: &Bound<'_, PyAny>,
     version: &str,
 ) -> PyResult<PartId> {
-    let what = match kind {
-        PartKind::Precoder => "precoder",
-        PartKind::Trigger => "trigger",
-        PartKind::Channel => "channel",
-    };
+    let what = kind.name();
     if !f.is_callable() {
         return Err(value_error(format!(
             "{what}: must be a callable, got {}",

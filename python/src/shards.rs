@@ -146,24 +146,7 @@ pub fn merge(
         results,
         lock,
     } = merged;
-    let simulated: u64 = results
-        .trajectory
-        .iter()
-        .flatten()
-        .map(|t| t.records.len() as u64)
-        .sum();
-    let summary = RunSummary {
-        version: env!("CARGO_PKG_VERSION").into(),
-        experiment: experiment.name.clone(),
-        seed: experiment.seed,
-        runs: experiment.runs,
-        threads,
-        total_slots: results.total_slots(),
-        simulated_slots: simulated,
-        wall_time_s: wall,
-        slots_per_second: simulated as f64 / wall,
-        ns_per_slot: wall * 1e9 / simulated.max(1) as f64,
-    };
+    let summary = RunSummary::of_merge(&experiment, &results, threads, wall);
     let written = output::write_all(&dir, &experiment, &results, &summary)
         .map_err(|e| pyo3::exceptions::PyOSError::new_err(e.to_string()))?;
     let names: Vec<String> = written

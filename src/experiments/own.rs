@@ -11,7 +11,7 @@
 //! cannot shadow a built-in one; registering one under a built-in's name is refused.
 
 use super::Experiment;
-use super::file::{ExperimentError, OwnNames, TriggerKind};
+use super::file::{ExperimentError, OwnNames, TriggerKind, check_name};
 use crate::parts::{
     MakeChannel, MakePrecoder, MakeTrigger, OwnChannel, OwnPrecoder, PartId, PartKind, Parts,
     Registered,
@@ -46,29 +46,16 @@ fn names<M>(list: &[Registered<M>]) -> Vec<&str> {
     list.iter().map(|p| p.id.name.as_str()).collect()
 }
 
+/// A part is registered under a name a file can give (the file's own rule for names), and
+/// not under a built-in one's.
 fn refuse_builtin(id: &PartId) -> Result<(), ExperimentError> {
     let builtin = match id.kind {
         PartKind::Precoder => PrecoderKind::from_name(&id.name).is_some(),
         PartKind::Trigger => TriggerKind::from_name(&id.name).is_some(),
         PartKind::Channel => id.name == crate::link::TRACE,
     };
-    let ok_name = !id.name.is_empty()
-        && id.name.len() <= 64
-        && id
-            .name
-            .chars()
-            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
-    let field = match id.kind {
-        PartKind::Precoder => "precoder",
-        PartKind::Trigger => "trigger",
-        PartKind::Channel => "channel",
-    };
-    if !ok_name {
-        return Err(ExperimentError::Field {
-            field: field.into(),
-            message: format!("\"{}\" must be 1–64 letters, digits, '_' or '-'", id.name),
-        });
-    }
+    let field = id.kind.name();
+    check_name(field, &id.name)?;
     if builtin {
         return Err(ExperimentError::Field {
             field: field.into(),
@@ -213,66 +200,65 @@ impl Experiment {
         if self.own.is_empty() && self.trace.is_none() {
             return Ok(None);
         }
-        let missing = |kind: &str, name: &str, registered: Vec<&str>| {
-            let field = match kind {
-                "channel model" => "channel.model".to_string(),
-                _ => {
-                    let key = if kind == "precoder" {
-                        "precoder"
-                    } else {
-                        "trigger"
-                    };
+        let missing = |kind: PartKind, name: &str, registered: Vec<&str>| {
+            let (field, noun, builtins) = match kind {
+                PartKind::Channel => (
+                    "channel.model".to_string(),
+                    "channel model",
+                    format!("{} (with file)", crate::link::TRACE),
+                ),
+                PartKind::Precoder | PartKind::Trigger => {
                     let i = self
                         .file
                         .schemes
                         .iter()
-                        .position(|s| {
-                            (if kind == "precoder" {
-                                &s.precoder
-                            } else {
-                                &s.trigger
-                            }) == name
+                        .position(|s| match kind {
+                            PartKind::Precoder => s.precoder == name,
+                            _ => s.trigger == name,
                         })
                         .unwrap_or(0);
-                    format!("scheme[{i}].{key}")
+                    let builtins = match kind {
+                        PartKind::Precoder => PrecoderKind::names(),
+                        _ => TriggerKind::ALL.map(|k| k.name()).join(", "),
+                    };
+                    (
+                        format!("scheme[{i}].{}", kind.name()),
+                        kind.name(),
+                        builtins,
+                    )
                 }
-            };
-            let builtins = match kind {
-                "precoder" => PrecoderKind::names(),
-                "trigger" => TriggerKind::ALL.map(|k| k.name()).join(", "),
-                _ => format!("{} (with file)", crate::link::TRACE),
             };
             let registered = if registered.is_empty() {
                 "none".to_string()
             } else {
                 registered.join(", ")
             };
+            let with = kind.name();
             ExperimentError::Field {
                 field,
                 message: format!(
-                    "\"{name}\" is neither a built-in {kind} ({builtins}) nor one registered by \
+                    "\"{name}\" is neither a built-in {noun} ({builtins}) nor one registered by \
                      the program that runs the experiment (registered: {registered}); a part of \
-                     one's own is registered with Experiment::with_{} in Rust or \
-                     exp.with_{} in Python",
-                    kind.split(' ').next().unwrap_or(kind),
-                    kind.split(' ').next().unwrap_or(kind),
+                     one's own is registered with Experiment::with_{with} in Rust or \
+                     exp.with_{with} in Python"
                 ),
             }
         };
         let mut parts = Parts::default();
         for name in &self.own.precoders {
-            let part = find(&self.registry.precoders, name)
-                .ok_or_else(|| missing("precoder", name, names(&self.registry.precoders)))?;
+            let part = find(&self.registry.precoders, name).ok_or_else(|| {
+                missing(PartKind::Precoder, name, names(&self.registry.precoders))
+            })?;
             parts.precoders.push(part.clone());
         }
         for name in &self.own.triggers {
             let part = find(&self.registry.triggers, name)
-                .ok_or_else(|| missing("trigger", name, names(&self.registry.triggers)))?;
+                .ok_or_else(|| missing(PartKind::Trigger, name, names(&self.registry.triggers)))?;
             parts.triggers.push(part.clone());
         }
         if let Some(name) = &self.own.channel {
             let part = find(&self.registry.channels, name)
-                .ok_or_else(|| missing("channel model", name, names(&self.registry.channels)))?;
+                .ok_or_else(|| missing(PartKind::Channel, name, names(&self.registry.channels)))?;
             parts.channel = Some(part.clone());
         }
         if let Some(trace) = &self.trace {

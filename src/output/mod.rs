@@ -111,6 +111,36 @@ pub struct RunSummary {
     pub ns_per_slot: f64,
 }
 
+impl RunSummary {
+    /// The summary of a merge (SPEC 13) that took `wall_time_s`: it simulates only the
+    /// traced realization, so that is what its speed is of.
+    pub fn of_merge(
+        experiment: &Experiment,
+        results: &ExperimentResults,
+        threads: usize,
+        wall_time_s: f64,
+    ) -> Self {
+        let simulated: u64 = results
+            .trajectory
+            .iter()
+            .flatten()
+            .map(|t| t.records.len() as u64)
+            .sum();
+        Self {
+            version: env!("CARGO_PKG_VERSION").into(),
+            experiment: experiment.name.clone(),
+            seed: experiment.seed,
+            runs: experiment.runs,
+            threads,
+            total_slots: results.total_slots(),
+            simulated_slots: simulated,
+            wall_time_s,
+            slots_per_second: simulated as f64 / wall_time_s,
+            ns_per_slot: wall_time_s * 1e9 / simulated.max(1) as f64,
+        }
+    }
+}
+
 /// Writes every output of a run into `dir`: one CSV per sweep, `trajectory.csv`, each figure
 /// as SVG, PNG and `.tex`, `report.md` and `summary.json`. Returns the files written.
 pub fn write_all(

@@ -57,6 +57,17 @@ pub enum PartKind {
     Channel,
 }
 
+impl PartKind {
+    /// The kind in words, as an experiment file's key or a registration's field names it.
+    pub fn name(self) -> &'static str {
+        match self {
+            PartKind::Precoder => "precoder",
+            PartKind::Trigger => "trigger",
+            PartKind::Channel => "channel",
+        }
+    }
+}
+
 /// Which part produced a result: its kind, name, declared version and, where the program can
 /// read it, a hash of its source. Two runs whose parts differ in any of these are different
 /// experiments.
@@ -76,11 +87,7 @@ pub struct PartId {
 impl PartId {
     /// The line that stands for the part in an experiment's identity text.
     pub fn identity_line(&self) -> String {
-        let kind = match self.kind {
-            PartKind::Precoder => "precoder",
-            PartKind::Trigger => "trigger",
-            PartKind::Channel => "channel",
-        };
+        let kind = self.kind.name();
         let mut line = format!(
             "# {kind} of one's own {:?}, version {:?}",
             self.name, self.version

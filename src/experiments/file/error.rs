@@ -151,7 +151,7 @@ pub(super) fn check_point(at: &str, snr_db: f64, l_max: f64) -> Result<(), Exper
 }
 
 /// Names become file names: letters, digits, `_` and `-` only.
-pub(super) fn check_name(field: &str, name: &str) -> Result<(), ExperimentError> {
+pub(crate) fn check_name(field: &str, name: &str) -> Result<(), ExperimentError> {
     let ok = !name.is_empty()
         && name.len() <= 64
         && name

@@ -21,6 +21,7 @@ mod sweeps;
 mod trace;
 mod words;
 
+pub(crate) use error::check_name;
 pub use error::{ExperimentError, MAX_FILE_BYTES, MAX_RUNS, ReadError};
 pub use figures::{ComparisonSection, FigureSection, TrajectorySection};
 pub use formation::FormationSection;
@@ -33,7 +34,7 @@ pub use words::in_plain_words;
 use super::{Environment, Experiment, Matching, Point, TrajectorySpec};
 use crate::link::ChannelParams;
 use crate::scenario::Scenario;
-use error::{check_name, check_point, field_error};
+use error::{check_point, field_error};
 use figures::default_figures;
 use serde::{Deserialize, Serialize};
 use words::parse_message;
