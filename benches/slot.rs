@@ -53,6 +53,7 @@ fn periodic(interval: f64, precoder: PrecoderKind) -> Scheme {
     Scheme {
         trigger: TriggerPolicy::Periodic { interval },
         precoder,
+        plant: eventmimo::airframe::PlantKind::Linear,
     }
 }
 
@@ -97,6 +98,7 @@ fn formation_slot_with_event_check(b: Bencher, n: usize) {
             drift: eventmimo::trigger::DriftForm::Exact,
         },
         precoder: PrecoderKind::Neediest,
+        plant: eventmimo::airframe::PlantKind::Linear,
     };
     b.counter(ItemsCount::new(SLOTS))
         .bench(|| simulate(&c, &s, black_box(1)).unwrap());

@@ -24,6 +24,7 @@ fn score(base: &Experiment, scenario: Scenario) -> (f64, String) {
         },
         precoder: eventmimo::simulation::PrecoderKind::LyapunovDrift,
         match_interval: None,
+        plant: eventmimo::airframe::PlantKind::Linear,
     }];
     let (fig3a, fig3c, fig4a) = (
         lookup("fig3a_snr_deviation").unwrap(),

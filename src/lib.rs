@@ -30,6 +30,7 @@ pub const BUILD: &str = concat!(
     env!("EVENTMIMO_SOURCE_HASH")
 );
 
+pub mod airframe;
 pub mod cluster;
 pub mod control;
 pub mod estimation;

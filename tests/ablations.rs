@@ -272,7 +272,11 @@ fn composition(name: &str, l_max: f64, interval: f64) -> Scheme {
         "baseline" => (periodic, PrecoderKind::WaterFilling),
         other => panic!("unknown scheme {other}"),
     };
-    Scheme { trigger, precoder }
+    Scheme {
+        trigger,
+        precoder,
+        plant: eventmimo::airframe::PlantKind::Linear,
+    }
 }
 
 /// Every row of both ablation tables as the CLI writes them (4 realizations a point) is what

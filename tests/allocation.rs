@@ -70,10 +70,13 @@ fn realizations_allocate_nothing() {
         PrecoderKind::EqualPower,
         PrecoderKind::WaterFillingAligned,
     ];
-    for scheme in triggers
-        .iter()
-        .flat_map(|&trigger| precoders.map(|precoder| Scheme { trigger, precoder }))
-    {
+    for scheme in triggers.iter().flat_map(|&trigger| {
+        precoders.map(|precoder| Scheme {
+            trigger,
+            precoder,
+            plant: eventmimo::airframe::PlantKind::Linear,
+        })
+    }) {
         let mut metrics = None;
         let count =
             allocations_during(|| metrics = Some(simulate(&config, &scheme, 1).unwrap().metrics));
@@ -197,7 +200,11 @@ fn spectral_sampling_allocates_nothing() {
                 },
                 TriggerPolicy::Periodic { interval: 3.0 },
             ] {
-                let scheme = Scheme { trigger, precoder };
+                let scheme = Scheme {
+                    trigger,
+                    precoder,
+                    plant: eventmimo::airframe::PlantKind::Linear,
+                };
                 let mut transmissions = 0;
                 let count = allocations_during(|| {
                     transmissions = simulate(&config, &scheme, 1).unwrap().metrics.transmissions
@@ -264,7 +271,11 @@ fn formation_slot_loop_allocates_nothing_for_a_fixed_formation() {
                 PrecoderKind::WaterFilling,
             ),
         ] {
-            let scheme = Scheme { trigger, precoder };
+            let scheme = Scheme {
+                trigger,
+                precoder,
+                plant: eventmimo::airframe::PlantKind::Linear,
+            };
             let mut sent = 0;
             let count = |c: &SimConfig, sent: &mut u64| {
                 allocations_during(|| {

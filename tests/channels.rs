@@ -307,11 +307,13 @@ fn a_point_of_each_sweep_is_its_direct_simulation() {
                 drift: DriftForm::Exact,
             },
             precoder: PrecoderKind::LyapunovDrift,
+            plant: eventmimo::airframe::PlantKind::Linear,
         };
         let interval = number(at[0], "interval_slots");
         let baseline = Scheme {
             trigger: TriggerPolicy::Periodic { interval },
             precoder: PrecoderKind::WaterFilling,
+            plant: eventmimo::airframe::PlantKind::Linear,
         };
         for (row, scheme, name) in [(at[0], proposed, "proposed"), (at[1], baseline, "baseline")] {
             assert_eq!(row["scheme"], name);

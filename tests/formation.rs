@@ -50,6 +50,7 @@ fn event(l_max: f64, precoder: PrecoderKind) -> Scheme {
             drift: DriftForm::Exact,
         },
         precoder,
+        plant: eventmimo::airframe::PlantKind::Linear,
     }
 }
 

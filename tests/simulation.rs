@@ -184,7 +184,13 @@ fn compositions() -> Vec<Scheme> {
     ];
     triggers
         .iter()
-        .flat_map(|&trigger| precoders.map(|precoder| Scheme { trigger, precoder }))
+        .flat_map(|&trigger| {
+            precoders.map(|precoder| Scheme {
+                trigger,
+                precoder,
+                plant: eventmimo::airframe::PlantKind::Linear,
+            })
+        })
         .collect()
 }
 

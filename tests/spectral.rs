@@ -367,6 +367,7 @@ fn spectral_sampling_draws_from_a_stream_of_its_own() {
             interval: f64::INFINITY,
         },
         precoder: PrecoderKind::WaterFilling,
+        plant: eventmimo::airframe::PlantKind::Linear,
     };
     let seed = RealizationSeed {
         seed: 5,

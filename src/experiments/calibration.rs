@@ -206,6 +206,7 @@ mod tests {
                 lost: 0,
                 followers: Vec::new(),
                 iterations: 0,
+                flight: None,
             })
             .collect()
     }

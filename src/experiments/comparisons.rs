@@ -292,6 +292,7 @@ mod tests {
                 lost: 0,
                 followers: Vec::new(),
                 iterations: 0,
+                flight: None,
             })
             .collect();
         let mut acc = Accumulator::default();

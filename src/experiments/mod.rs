@@ -118,6 +118,9 @@ pub struct Experiment {
     pub scenario: Scenario,
     /// The formation (SPEC 12); `None`: one follower.
     pub formation: Option<std::sync::Arc<crate::formation::Formation>>,
+    /// The `[plant]` section (issue 27): the rigid body the schemes with
+    /// `plant = "rigid_body"` fly.
+    pub plant: crate::airframe::PlantParams,
     /// The schemes, in order.
     pub schemes: Vec<SchemeSpec>,
     /// The sweeps.

@@ -114,13 +114,14 @@ pub(super) fn config_at(
     p: &Point,
     environment: Option<&Arc<Environment>>,
 ) -> SimConfig {
-    let (model, link, channel, scenario, formation) = match environment {
+    let (model, link, channel, scenario, formation, plant) = match environment {
         Some(e) => (
             &e.model,
             e.link,
             e.channel.clone(),
             e.scenario,
             &e.formation,
+            e.plant,
         ),
         None => (
             &experiment.model,
@@ -128,6 +129,7 @@ pub(super) fn config_at(
             experiment.channel.clone(),
             experiment.scenario,
             &experiment.formation,
+            experiment.plant,
         ),
     };
     SimConfig {
@@ -143,6 +145,7 @@ pub(super) fn config_at(
         // Checked before a run starts (`Experiment::check_parts`); a part still missing
         // fails its realizations, naming it.
         parts: experiment.parts().ok().flatten(),
+        plant,
     }
 }
 

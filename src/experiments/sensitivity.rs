@@ -160,6 +160,7 @@ mod tests {
             lost: 0,
             followers: Vec::new(),
             iterations: 0,
+            flight: None,
         }
     }
 

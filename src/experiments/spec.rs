@@ -1,6 +1,7 @@
 //! The resolved parts of an experiment: schemes, points, sweeps, figures and comparisons,
 //! each valid once it exists (the file's resolution checks them).
 
+use crate::airframe::{PlantKind, PlantParams};
 use crate::link::ChannelParams;
 use crate::model::Model;
 use crate::scenario::Scenario;
@@ -21,6 +22,9 @@ pub struct SchemeSpec {
     /// A threshold-type scheme whose `L_max` is calibrated, in every sweep and the
     /// trajectory, to the interval of the scheme with this index (SPEC 11).
     pub match_interval: Option<usize>,
+    /// The plant it flies on: its own `plant`, else the `[plant]` section's `model`
+    /// (issue 27).
+    pub plant: PlantKind,
 }
 
 impl SchemeSpec {
@@ -50,6 +54,7 @@ impl SchemeSpec {
         Scheme {
             trigger,
             precoder: self.precoder,
+            plant: self.plant,
         }
     }
 
@@ -148,6 +153,8 @@ pub struct Environment {
     /// The formation's followers (SPEC 12); `None` is one follower, folded into the model's
     /// offset and the link's `follower_antennas`.
     pub formation: Option<std::sync::Arc<crate::formation::Formation>>,
+    /// The `[plant]` section: the rigid body's airframe and air (issue 27).
+    pub plant: PlantParams,
 }
 
 /// A named list of points.

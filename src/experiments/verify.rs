@@ -300,6 +300,7 @@ mod tests {
             lost,
             followers: Vec::new(),
             iterations: 0,
+            flight: None,
         }
     }
 

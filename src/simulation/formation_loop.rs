@@ -18,6 +18,7 @@ use super::{
     Cancel, ConfigError, FollowerMetrics, FollowerOutcome, PrecoderKind, RealizationSeed,
     RunMetrics, Scheme, SimConfig, SimError, SlotRecord,
 };
+use crate::airframe::PlantKind;
 use crate::control::{formation_input, tracking_input};
 use crate::estimation::{Information, InformationMatrix, KalmanFilter, Prior};
 use crate::formation::{Follower, Formation};
@@ -135,6 +136,14 @@ where
     T: Trigger + Clone,
     R: Recorder,
 {
+    if scheme.plant != PlantKind::Linear {
+        return Err(SimError::Config(ConfigError::Scheme {
+            field: "plant",
+            message: "a formation of several followers flies the linear plant; the rigid body \
+                      serves one follower"
+                .into(),
+        }));
+    }
     let paper =
         config.link.leader_antennas == 8 && formation.followers().iter().all(|f| f.antennas == 8);
     if paper {
@@ -441,6 +450,7 @@ where
         lost: losses,
         followers: followers.clone(),
         iterations,
+        flight: None,
     };
     let last = FinalState {
         covariance: *members[0].filter.covariance(),

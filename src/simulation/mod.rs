@@ -31,6 +31,7 @@ mod slot_loop;
 pub use crate::streams::RealizationSeed;
 pub use scheme::{AnyTrigger, PrecoderKind, Scheme, TriggerPolicy};
 
+use crate::airframe::{FlightMetrics, PlantError, PlantParams};
 use crate::estimation::EstimationError;
 use crate::formation::{Follower, Formation, FormationError};
 use crate::link::{self, ChannelError, ChannelModel, ChannelParams, RayleighFading, Sampling};
@@ -160,6 +161,9 @@ pub enum ConfigError {
     /// A follower of a formation is out of range (SPEC 12).
     #[error(transparent)]
     Formation(#[from] FormationError),
+    /// A `[plant]` field is out of range (issue 27).
+    #[error(transparent)]
+    Plant(#[from] PlantError),
 }
 
 /// A caller's request to stop, shared with the realizations it started (SPEC 14: a
@@ -205,6 +209,10 @@ pub struct SimConfig {
     /// The parts of one's own that a [`Scheme`]'s `Own` precoder and trigger indices, and a
     /// channel model of one's own, are built from (issue 26); `None`: built-in parts only.
     pub parts: Option<std::sync::Arc<Parts>>,
+    /// The `[plant]` section: the rigid body a scheme with `plant = rigid_body` flies, and
+    /// the plant of a run of one's own parts ([`simulate_with`]); the paper's linear plant by
+    /// default (issue 27).
+    pub plant: PlantParams,
 }
 
 impl SimConfig {
@@ -218,7 +226,15 @@ impl SimConfig {
             cancel: Cancel::default(),
             formation: None,
             parts: None,
+            plant: PlantParams::default(),
         };
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// The same configuration with the `[plant]` section `plant`, validated.
+    pub fn with_plant(self, plant: PlantParams) -> Result<Self, ConfigError> {
+        let config = Self { plant, ..self };
         config.validate()?;
         Ok(config)
     }
@@ -270,6 +286,7 @@ impl SimConfig {
             });
         }
         self.scenario.validate()?;
+        self.plant.validate(self.model.params().gravity)?;
         let slots = (self.scenario.horizon / ts).round();
         if !(slots >= 1.0 && slots <= MAX_SLOTS as f64) {
             return Err(ConfigError::Scenario(ScenarioError {
@@ -396,6 +413,9 @@ pub struct RunMetrics {
     /// Steps of a local multicast method over all transmissions (`sum_trace`; 0 otherwise).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub iterations: u64,
+    /// The follower's flight on the rigid body (issue 27); `None` on the linear plant.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub flight: Option<FlightMetrics>,
 }
 
 fn is_zero(n: &u64) -> bool {
@@ -619,11 +639,22 @@ where
                 .into(),
         })));
     }
+    let plant = config.plant.model;
     if trace {
         let buffer = trace_buffer(config);
-        finish(dispatch(config, precoder, trigger, channel, seed, buffer)?)
+        finish(dispatch(
+            config, plant, precoder, trigger, channel, seed, buffer,
+        )?)
     } else {
-        finish(dispatch(config, precoder, trigger, channel, seed, ())?)
+        finish(dispatch(
+            config,
+            plant,
+            precoder,
+            trigger,
+            channel,
+            seed,
+            (),
+        )?)
     }
 }
 
@@ -664,6 +695,7 @@ fn run_scheme<R: Recorder>(
     let mut precoder = scheme.precoder;
     finish(dispatch(
         config,
+        scheme.plant,
         &mut precoder,
         &mut trigger,
         Channel::<RayleighFading>::FromConfig,

@@ -59,6 +59,7 @@ pub(super) fn run<R: Recorder>(
             let given = Channel::Given(&mut model);
             finish(dispatch(
                 config,
+                scheme.plant,
                 &mut precoder,
                 &mut trigger,
                 given,
@@ -70,6 +71,7 @@ pub(super) fn run<R: Recorder>(
             let from_config = Channel::<Box<dyn OwnChannel>>::FromConfig;
             finish(dispatch(
                 config,
+                scheme.plant,
                 &mut precoder,
                 &mut trigger,
                 from_config,

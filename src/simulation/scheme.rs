@@ -3,6 +3,7 @@
 //! in [`crate::precoding`] or [`crate::trigger`] plus one arm here.
 
 use super::ConfigError;
+use crate::airframe::PlantKind;
 use crate::estimation::Prior;
 use crate::link::{ChannelMatrix, LinkAllocator, PrecoderMatrix};
 use crate::model::Model;
@@ -155,9 +156,17 @@ pub struct Scheme {
     pub trigger: TriggerPolicy,
     /// How to precode.
     pub precoder: PrecoderKind,
+    /// The plant it flies on (issue 27): the paper's linear model unless set.
+    #[serde(default, skip_serializing_if = "PlantKind::is_linear")]
+    pub plant: PlantKind,
 }
 
 impl Scheme {
+    /// The same scheme flown on `plant` (issue 27).
+    pub fn on(self, plant: PlantKind) -> Self {
+        Self { plant, ..self }
+    }
+
     /// The paper's proposed scheme: event trigger (exact drift) with the Lyapunov precoder.
     pub fn proposed(l_max: f64) -> Self {
         Self {
@@ -166,6 +175,7 @@ impl Scheme {
                 drift: DriftForm::Exact,
             },
             precoder: PrecoderKind::LyapunovDrift,
+            plant: PlantKind::Linear,
         }
     }
 
@@ -174,6 +184,7 @@ impl Scheme {
         Self {
             trigger: TriggerPolicy::Periodic { interval },
             precoder: PrecoderKind::WaterFilling,
+            plant: PlantKind::Linear,
         }
     }
 

@@ -2,6 +2,7 @@
 //! channel model and what records the slots.
 
 use super::{Cancel, ConfigError, RealizationSeed, RunMetrics, SimConfig, SimError, SlotRecord};
+use crate::airframe::{LinearPlant, PlantKind, PlantStep, RigidBodyPair};
 use crate::control::{formation_input, tracking_input};
 use crate::estimation::{Information, InformationMatrix, KalmanFilter};
 use crate::linalg::{SparseMatrix, all_finite};
@@ -75,6 +76,7 @@ pub(super) enum Channel<'a, C> {
 /// otherwise; `config` is validated. Returns the metrics, the final state and the recorder.
 pub(super) fn dispatch<P, T, C, R>(
     config: &SimConfig,
+    plant: PlantKind,
     precoder: &mut P,
     trigger: &mut T,
     channel: Channel<'_, C>,
@@ -121,7 +123,7 @@ where
                         trigger,
                         channel: model,
                     };
-                    run(config, parts, seed, $nf, $nl, &mut recorder)
+                    run(config, plant, parts, seed, $nf, $nl, &mut recorder)
                 }
                 Channel::FromConfig if spectral => {
                     let mut model = SpectralRayleigh::new($nl);
@@ -130,7 +132,7 @@ where
                         trigger,
                         channel: &mut model,
                     };
-                    run(config, parts, seed, $nf, $nl, &mut recorder)
+                    run(config, plant, parts, seed, $nf, $nl, &mut recorder)
                 }
                 Channel::FromConfig => {
                     let mut model = config.channel.fading(ts, slots, $nf, $nl);
@@ -139,7 +141,7 @@ where
                         trigger,
                         channel: &mut model,
                     };
-                    run(config, parts, seed, $nf, $nl, &mut recorder)
+                    run(config, plant, parts, seed, $nf, $nl, &mut recorder)
                 }
             }
         };
@@ -151,9 +153,11 @@ where
     Ok((metrics, last, recorder))
 }
 
-/// The slot loop of the module docs, for `N_F × N_L` antennas.
+/// The slot loop of the module docs, for `N_F × N_L` antennas, on `plant`: the paper's
+/// linear model or the rigid body of the configuration's `[plant]` section (issue 27).
 pub(super) fn run<NF, NL, P, T, C, R>(
     config: &SimConfig,
+    plant: PlantKind,
     parts: Parts<'_, P, T, C>,
     seed: RealizationSeed,
     nf: NF,
@@ -161,6 +165,60 @@ pub(super) fn run<NF, NL, P, T, C, R>(
     recorder: &mut R,
 ) -> Result<(RunMetrics, FinalState), SimError>
 where
+    NF: Dim,
+    NL: DimSub<U1>,
+    P: Precoder<NF, NL>,
+    T: Trigger,
+    C: ChannelModel<NF, NL>,
+    R: Recorder,
+    DefaultAllocator: LinkAllocator<NF, NL>,
+{
+    let model = &config.model;
+    match plant {
+        PlantKind::Linear => fly(config, parts, seed, nf, nl, recorder, |_, _, _| {
+            LinearPlant {
+                a: &model.sparse.a,
+                b: &model.b,
+            }
+        }),
+        PlantKind::RigidBody => {
+            let (gravity, ts) = (model.params().gravity, model.params().sample_time);
+            fly(
+                config,
+                parts,
+                seed,
+                nf,
+                nl,
+                recorder,
+                |streams, leader, follower| {
+                    RigidBodyPair::new(
+                        &config.plant,
+                        gravity,
+                        &config.scenario,
+                        ts,
+                        leader,
+                        follower,
+                        streams,
+                    )
+                },
+            )
+        }
+    }
+}
+
+/// [`run`] on the plant `make` builds from the realization's streams and the initial
+/// leader and follower states.
+fn fly<NF, NL, P, T, C, R, V>(
+    config: &SimConfig,
+    parts: Parts<'_, P, T, C>,
+    seed: RealizationSeed,
+    nf: NF,
+    nl: NL,
+    recorder: &mut R,
+    make: impl FnOnce(&Streams, &StateVector, &StateVector) -> V,
+) -> Result<(RunMetrics, FinalState), SimError>
+where
+    V: PlantStep,
     NF: Dim,
     NL: DimSub<U1>,
     P: Precoder<NF, NL>,
@@ -210,6 +268,7 @@ where
             root * xi
         });
     }
+    let mut plant = make(&streams, &leader, &follower);
     let zero = C64::new(0.0, 0.0);
     let mut h: ChannelMatrix<NF, NL> = OMatrix::from_element_generic(nf, nl, zero);
     let mut estimate: ChannelMatrix<NF, NL> = OMatrix::from_element_generic(nf, nl, zero);
@@ -218,7 +277,7 @@ where
     let mut back: OVector<C64, NL> = OMatrix::from_element_generic(nl, U1, zero);
     let mut y: Received<NF> = OMatrix::from_element_generic(nf, U1, zero);
 
-    let slots = scenario.slots(ts);
+    let mut slots = scenario.slots(ts);
     let (mut sum_deviation, mut sum_input, mut energy) = (0.0, 0.0, 0.0);
     let (mut transmissions, mut losses) = (0u64, 0u64);
     for slot in 0..slots {
@@ -361,14 +420,24 @@ where
                     * InputVector::from_fn(|_, _| StandardNormal.sample::<_>(&mut *rng))
             }
         };
-        let a = &model.sparse.a;
-        leader = a.mul_vector(&leader)
-            + model.b * leader_input
-            + plant_noise(&model.leader_noise_root, &mut plant_rng);
-        follower = a.mul_vector(&follower)
-            + model.b * follower_input
-            + plant_noise(&model.follower_noise_root, &mut plant_rng);
+        let leader_noise = plant_noise(&model.leader_noise_root, &mut plant_rng);
+        let follower_noise = plant_noise(&model.follower_noise_root, &mut plant_rng);
+        plant.step(
+            slot,
+            &mut leader,
+            &leader_input,
+            &leader_noise,
+            &mut follower,
+            &follower_input,
+            &follower_noise,
+        );
         filter.predict();
+        if V::FLIES && plant.crashed() {
+            // The realization ends where a vehicle left its envelope; its means are over
+            // the slots it flew.
+            slots = slot + 1;
+            break;
+        }
     }
     let n = slots.max(1) as f64;
     let metrics = RunMetrics {
@@ -380,6 +449,7 @@ where
         lost: losses,
         followers: Vec::new(),
         iterations: 0,
+        flight: plant.metrics(slots),
     };
     Ok((
         metrics,
@@ -440,9 +510,17 @@ mod tests {
                 };
                 let mut trace = Vec::new();
                 let (m, _) = if fixed {
-                    run(&config, parts, seed, U8, U8, &mut trace)
+                    run(&config, PlantKind::Linear, parts, seed, U8, U8, &mut trace)
                 } else {
-                    run(&config, parts, seed, Dyn(8), Dyn(8), &mut trace)
+                    run(
+                        &config,
+                        PlantKind::Linear,
+                        parts,
+                        seed,
+                        Dyn(8),
+                        Dyn(8),
+                        &mut trace,
+                    )
                 }
                 .unwrap();
                 traces.push(trace);

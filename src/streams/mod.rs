@@ -67,6 +67,8 @@ pub enum Purpose {
     /// The singular values of a spectrally sampled i.i.d. Rayleigh channel (positioned by
     /// slot; `link.sampling = "spectral"`).
     ChannelSpectrum,
+    /// The turbulence of a rigid-body flight (issue 27), in slot order.
+    Wind,
     /// A purpose of one's own (a user's model), numbered.
     Custom(u16),
 }
@@ -86,6 +88,7 @@ impl Purpose {
             Purpose::Erasure => 8,
             Purpose::ErasureProcess => 9,
             Purpose::ChannelSpectrum => 10,
+            Purpose::Wind => 11,
             Purpose::Custom(n) => 1 << 16 | u64::from(n),
         }
     }
@@ -234,6 +237,7 @@ mod tests {
             Purpose::Erasure,
             Purpose::ErasureProcess,
             Purpose::ChannelSpectrum,
+            Purpose::Wind,
             Purpose::Custom(0),
             Purpose::Custom(u16::MAX),
         ];

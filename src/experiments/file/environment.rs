@@ -21,7 +21,8 @@ impl ExperimentFile {
             sampling: self.link.sampling,
         };
         let mut config = crate::simulation::SimConfig::new(model, link, self.scenario)?
-            .with_channel(self.channel.clone())?;
+            .with_channel(self.channel.clone())?
+            .with_plant(self.plant.unwrap_or_default())?;
         let mut link = link;
         if let Some(section) = &self.formation {
             let formation = section.resolve(&config.model, &link)?;
@@ -41,6 +42,7 @@ impl ExperimentFile {
             channel: self.channel.clone(),
             scenario: self.scenario,
             formation: config.formation,
+            plant: self.plant.unwrap_or_default(),
         })
     }
 }

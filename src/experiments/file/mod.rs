@@ -66,6 +66,9 @@ pub struct ExperimentFile {
     /// A formation of followers (SPEC 12); absent means the paper's single follower.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub formation: Option<FormationSection>,
+    /// The plant (issue 27); absent means the paper's linear model for every scheme.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plant: Option<crate::airframe::PlantParams>,
     /// The schemes compared at every point, in order.
     #[serde(rename = "scheme")]
     pub schemes: Vec<SchemeSection>,
@@ -176,6 +179,7 @@ impl ExperimentFile {
             channel,
             scenario,
             formation,
+            plant,
         } = environment;
         let trajectory = self
             .trajectory
@@ -208,6 +212,7 @@ impl ExperimentFile {
             channel,
             scenario,
             formation,
+            plant,
             schemes,
             sweeps,
             trajectory,

@@ -106,6 +106,10 @@ pub struct SchemeSection {
     /// Event, threshold or estimation-error trigger only: the name of another scheme whose
     /// average interval this one's `L_max` is calibrated to, at every point.
     pub match_interval: Option<String>,
+    /// The plant it flies on, `linear` or `rigid_body` (issue 27); absent: the `[plant]`
+    /// section's `model`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plant: Option<crate::airframe::PlantKind>,
 }
 
 impl ExperimentFile {
@@ -214,11 +218,13 @@ impl ExperimentFile {
                 .as_deref()
                 .map(|name| other("match_interval", name))
                 .transpose()?;
+            let default_plant = self.plant.map(|p| p.model).unwrap_or_default();
             out.push(SchemeSpec {
                 name: s.name.clone(),
                 trigger,
                 precoder,
                 match_interval,
+                plant: s.plant.unwrap_or(default_plant),
             });
         }
         Ok((out, own))

@@ -1,0 +1,257 @@
+//! One slot of both vehicles' dynamics behind one trait, so that the slot loop is written
+//! once for the paper's linear plant and the rigid body (issue 27).
+//!
+//! ```text
+//! linear:      x ← A x + B u + w                                       (SPEC 1)
+//! rigid body:  n_cmd = mixer(u, holds);  RK4 over T_s with n_cmd held;  8 states += w
+//! ```
+//!
+//! The plant noise `w` of the paper's model reaches the rigid body as the same kick to the
+//! same 8 states, so a rigid-body scheme and a linear one of the same realization share
+//! their noise as they share their channels.
+
+use super::mixer::Mixer;
+use super::params::PlantParams;
+use super::rigid_body::{
+    Airframe, BodyState, OutOfPlane, at, embed, euler, out_of_plane, paper_state, set_attitude,
+    tilt,
+};
+use super::wind::{Gust, Wind};
+use crate::linalg::SparseMatrix;
+use crate::plant::{InputMatrix, InputVector, StateVector, index};
+use crate::scenario::Scenario;
+use crate::streams::{Purpose, Streams};
+use rand_xoshiro::Xoshiro256PlusPlus;
+use serde::{Deserialize, Serialize};
+
+/// One slot of the leader's and the follower's dynamics.
+pub trait PlantStep {
+    /// Whether the plant can leave its envelope (the linear one cannot), so that the loop
+    /// asks [`PlantStep::crashed`] only where it can be true.
+    const FLIES: bool;
+
+    /// Advances both vehicles over slot `slot` with inputs `u_leader`, `u_follower` held and
+    /// plant noise `w_leader`, `w_follower`, writing their new 8 states.
+    #[allow(clippy::too_many_arguments)]
+    fn step(
+        &mut self,
+        slot: u64,
+        leader: &mut StateVector,
+        u_leader: &InputVector,
+        w_leader: &StateVector,
+        follower: &mut StateVector,
+        u_follower: &InputVector,
+        w_follower: &StateVector,
+    );
+
+    /// Whether a vehicle left the attitude envelope in the last step.
+    fn crashed(&self) -> bool {
+        false
+    }
+
+    /// The flight metrics after `slots` slots (`None` for the linear plant).
+    fn metrics(&self, slots: u64) -> Option<FlightMetrics> {
+        let _ = slots;
+        None
+    }
+}
+
+/// The paper's plant: `x ← A x + B u + w`, with `A` in its sparse form (SPEC 1).
+pub struct LinearPlant<'a> {
+    /// `A = e^{ÃT_s}`.
+    pub a: &'a SparseMatrix,
+    /// `B`.
+    pub b: &'a InputMatrix,
+}
+
+impl PlantStep for LinearPlant<'_> {
+    const FLIES: bool = false;
+
+    #[inline(always)]
+    fn step(
+        &mut self,
+        _: u64,
+        leader: &mut StateVector,
+        u_leader: &InputVector,
+        w_leader: &StateVector,
+        follower: &mut StateVector,
+        u_follower: &InputVector,
+        w_follower: &StateVector,
+    ) {
+        *leader = self.a.mul_vector(leader) + self.b * u_leader + w_leader;
+        *follower = self.a.mul_vector(follower) + self.b * u_follower + w_follower;
+    }
+}
+
+/// The follower's flight metrics of one realization (issue 27).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FlightMetrics {
+    /// Slots in which any rotor of either vehicle was commanded outside `[n_min, n_max]`:
+    /// a saturated leader leaves its path, which the follower then chases.
+    pub saturated_slots: u64,
+    /// The follower's largest tilt from upright over the slots, in degrees.
+    pub peak_tilt_deg: f64,
+    /// The follower's root-mean-square height error `z − z_ref` over the slots, in m.
+    pub altitude_error: f64,
+    /// The follower's propulsion energy `∫ Σᵢ k_m nᵢ³ dt / η` over the slots flown, in J.
+    pub propulsion_energy: f64,
+    /// Whether a vehicle left the attitude envelope (`crash_tilt_deg`); the realization
+    /// ended there, and its means are over the slots it flew.
+    pub crashed: bool,
+}
+
+/// Leader and follower as rigid bodies in the same air (module docs of [`super`]).
+pub struct RigidBodyPair {
+    airframe: Airframe,
+    mixer: Mixer,
+    wind: Wind,
+    gust: Gust,
+    wind_rng: Option<Xoshiro256PlusPlus>,
+    leader: BodyState,
+    follower: BodyState,
+    ts: f64,
+    substeps: u32,
+    cruise_speed: f64,
+    crash_tilt: f64,
+    crashed: bool,
+    saturated_slots: u64,
+    peak_tilt: f64,
+    squared_height: f64,
+}
+
+impl RigidBodyPair {
+    /// Both vehicles at the paper's initial 8 states `leader`, `follower` (SPEC 3), level at
+    /// the reference height with rotors at hover speed; the gust, in turbulence, drawn from
+    /// its stationary law on the realization's stream [`Purpose::Wind`].
+    pub fn new(
+        params: &PlantParams,
+        gravity: f64,
+        scenario: &Scenario,
+        ts: f64,
+        leader: &StateVector,
+        follower: &StateVector,
+        streams: &Streams,
+    ) -> Self {
+        let airframe = Airframe::new(params, gravity);
+        let hover = [params.hover_speed(gravity); 4];
+        let rest = OutOfPlane::default();
+        let cruise = scenario.cruise_speed;
+        let wind = Wind::new(params, cruise, ts);
+        let mut wind_rng = (!wind.is_calm()).then(|| streams.sequential(Purpose::Wind));
+        let gust = match &mut wind_rng {
+            Some(rng) => wind.start(rng),
+            None => Gust::default(),
+        };
+        let leader = embed(leader, &rest, 0.0, cruise, &hover, 0.0);
+        let follower = embed(follower, &rest, 0.0, cruise, &hover, 0.0);
+        Self {
+            airframe,
+            mixer: Mixer::new(params, gravity),
+            wind,
+            gust,
+            wind_rng,
+            leader,
+            follower,
+            ts,
+            substeps: params.substeps,
+            cruise_speed: cruise,
+            crash_tilt: params.crash_tilt_deg.to_radians(),
+            crashed: false,
+            saturated_slots: 0,
+            peak_tilt: tilt(&follower),
+            squared_height: 0.0,
+        }
+    }
+
+    /// The follower's full state (for tests and traces).
+    pub fn follower(&self) -> &BodyState {
+        &self.follower
+    }
+
+    /// The leader's full state.
+    pub fn leader(&self) -> &BodyState {
+        &self.leader
+    }
+
+    /// One vehicle over one slot: rotor commands from `u` and the holds, RK4 with them held,
+    /// then the plant-noise kick on the 8 states. Returns the new 8 states and whether the
+    /// mixer saturated.
+    fn fly(
+        &self,
+        x: &mut BodyState,
+        u: &InputVector,
+        w: &StateVector,
+        t: f64,
+    ) -> (StateVector, bool) {
+        let (angles, rates) = euler(x);
+        let rest = OutOfPlane {
+            height: x[at::POSITION + 2],
+            climb: x[at::VELOCITY + 2],
+            yaw: angles[2],
+            yaw_rate: rates[2],
+        };
+        let vertical = angles[0].cos() * angles[1].cos();
+        let command = self.mixer.command(u, vertical, &rest);
+        let air = self.wind.velocity(&self.gust);
+        self.airframe
+            .integrate(x, &command.speeds, &air, self.ts, self.substeps);
+        let t_next = t + self.ts;
+        let mut s = paper_state(x, t_next, self.cruise_speed);
+        if w.iter().any(|v| *v != 0.0) {
+            s += w;
+            x[at::POSITION] += w[index::S_X];
+            x[at::VELOCITY] += w[index::V_X];
+            x[at::POSITION + 1] += w[index::S_Y];
+            x[at::VELOCITY + 1] += w[index::V_Y];
+            set_attitude(x, &s, &out_of_plane(x));
+        }
+        (s, command.saturated)
+    }
+}
+
+impl PlantStep for RigidBodyPair {
+    const FLIES: bool = true;
+
+    fn step(
+        &mut self,
+        slot: u64,
+        leader: &mut StateVector,
+        u_leader: &InputVector,
+        w_leader: &StateVector,
+        follower: &mut StateVector,
+        u_follower: &InputVector,
+        w_follower: &StateVector,
+    ) {
+        let t = slot as f64 * self.ts;
+        let mut body = self.leader;
+        let (leader_saturated, follower_saturated);
+        (*leader, leader_saturated) = self.fly(&mut body, u_leader, w_leader, t);
+        self.leader = body;
+        let mut body = self.follower;
+        (*follower, follower_saturated) = self.fly(&mut body, u_follower, w_follower, t);
+        self.follower = body;
+        let saturated = leader_saturated || follower_saturated;
+        if let Some(rng) = &mut self.wind_rng {
+            self.wind.step(&mut self.gust, rng);
+        }
+        self.saturated_slots += u64::from(saturated);
+        let follower_tilt = tilt(&self.follower);
+        self.peak_tilt = self.peak_tilt.max(follower_tilt);
+        self.squared_height += self.follower[at::POSITION + 2].powi(2);
+        self.crashed = follower_tilt > self.crash_tilt || tilt(&self.leader) > self.crash_tilt;
+    }
+
+    fn crashed(&self) -> bool {
+        self.crashed
+    }
+
+    fn metrics(&self, slots: u64) -> Option<FlightMetrics> {
+        Some(FlightMetrics {
+            saturated_slots: self.saturated_slots,
+            peak_tilt_deg: self.peak_tilt.to_degrees(),
+            altitude_error: (self.squared_height / slots.max(1) as f64).sqrt(),
+            propulsion_energy: self.follower[at::ENERGY],
+            crashed: self.crashed,
+        })
+    }
+}

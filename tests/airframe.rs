@@ -1,0 +1,435 @@
+//! The rigid-body quadrotor (issue 27) against independent truths: the paper's linear model
+//! as its Jacobian at hover and in cruise, closed-form rotations, RK4's order, the
+//! quaternion's norm, Dryden's covariance, and the linear closed loop at small signals.
+
+use eventmimo::airframe::mixer::Mixer;
+use eventmimo::airframe::rigid_body::{Airframe, BodyState, OutOfPlane, at, embed, paper_state};
+use eventmimo::airframe::wind::{Wind, dryden_scales};
+use eventmimo::airframe::{PlantKind, PlantParams, PlantStep, RigidBodyPair};
+use eventmimo::plant::{InputVector, STATE_DIM, StateMatrix, StateVector, uav_continuous};
+use eventmimo::scenario::Scenario;
+use eventmimo::simulation::{Scheme, SimConfig, simulate};
+use eventmimo::streams::{RealizationSeed, Streams};
+use nalgebra::{SMatrix, UnitQuaternion, Vector3};
+use rand::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+const G: f64 = 9.81;
+
+/// The airframe without motor lag and drag: the setting of the paper's linearisation.
+fn ideal() -> PlantParams {
+    PlantParams {
+        motor_time_constant: 0.0,
+        drag_coefficient: 0.0,
+        ..PlantParams::default()
+    }
+}
+
+/// The time derivative of the paper's 8 states read off the rigid body at `x`, with the
+/// rotor commands of `u` and the holds held: a central difference of the read-off along the
+/// flow, over RK4 steps of ±`h` (short enough that RK4 is exact to rounding).
+fn paper_rate(params: &PlantParams, x: &BodyState, u: &InputVector, cruise: f64) -> StateVector {
+    let airframe = Airframe::new(params, G);
+    let mixer = Mixer::new(params, G);
+    let (angles, rates) = eventmimo::airframe::rigid_body::euler(x);
+    let rest = OutOfPlane {
+        height: x[at::POSITION + 2],
+        climb: x[at::VELOCITY + 2],
+        yaw: angles[2],
+        yaw_rate: rates[2],
+    };
+    let command = mixer.command(u, angles[0].cos() * angles[1].cos(), &rest);
+    let mut held = *x;
+    for (i, n) in command.speeds.iter().enumerate() {
+        held[at::ROTORS + i] = *n;
+    }
+    let h = 1e-4;
+    let calm = Vector3::zeros();
+    let ahead = airframe.rk4_step(&held, &command.speeds, &calm, h);
+    let behind = airframe.rk4_step(&held, &command.speeds, &calm, -h);
+    (paper_state(&ahead, h, cruise) - paper_state(&behind, -h, cruise)) / (2.0 * h)
+}
+
+/// The Jacobians `∂ṡ/∂s` and `∂ṡ/∂u` of the read-off 8 states at the operating point
+/// `(s₀, u = 0)`, by central differences of step `d`.
+fn jacobians(
+    params: &PlantParams,
+    s0: &StateVector,
+    cruise: f64,
+) -> (StateMatrix, SMatrix<f64, STATE_DIM, 2>) {
+    let hover = [params.hover_speed(G); 4];
+    let body = |s: &StateVector| embed(s, &OutOfPlane::default(), 0.0, cruise, &hover, 0.0);
+    let zero = InputVector::zeros();
+    let d = 1e-5;
+    let mut a = StateMatrix::zeros();
+    for j in 0..STATE_DIM {
+        let mut plus = *s0;
+        let mut minus = *s0;
+        plus[j] += d;
+        minus[j] -= d;
+        let column = (paper_rate(params, &body(&plus), &zero, cruise)
+            - paper_rate(params, &body(&minus), &zero, cruise))
+            / (2.0 * d);
+        a.set_column(j, &column);
+    }
+    let mut b = SMatrix::<f64, STATE_DIM, 2>::zeros();
+    for j in 0..2 {
+        let mut plus = InputVector::zeros();
+        let mut minus = InputVector::zeros();
+        plus[j] += d;
+        minus[j] -= d;
+        let column = (paper_rate(params, &body(s0), &plus, cruise)
+            - paper_rate(params, &body(s0), &minus, cruise))
+            / (2.0 * d);
+        b.set_column(j, &column);
+    }
+    (a, b)
+}
+
+/// At hover, with altitude and yaw hold, no drag and no motor lag, the rigid body's Jacobian
+/// on the paper's 8 states is Ã and B̃ of Sec. II-D.
+#[test]
+fn linearisation_at_hover_is_the_papers_model() {
+    let (a, b) = jacobians(&ideal(), &StateVector::zeros(), 0.0);
+    let (a_paper, b_paper) = uav_continuous(G);
+    // Central differences of step 1e-5 over RK4 steps of 1e-4: truncation ~1e-9, rounding
+    // ~1e-16/(1e-5·1e-4) = 1e-7 on entries of size g.
+    assert!((a - a_paper).abs().max() < 1e-6, "A:{a}");
+    assert!((b - b_paper).abs().max() < 1e-6, "B:{b}");
+}
+
+/// In steady cruise at v_c with quadratic drag, the trim pitch `tan ϑ₀ = c_D v_c²/(m g)`
+/// holds the speed, and the Jacobian is Ã with the drag's analytic derivatives
+/// `∂(−c_D‖v‖v/m)/∂v = −(c_D v_c/m)(I + e_x e_xᵀ)` and the tilt gains `g/cos²ϑ₀` (along s_x)
+/// and `g/cos ϑ₀` (along s_y).
+#[test]
+fn linearisation_in_cruise_adds_the_drag_derivatives() {
+    let params = PlantParams {
+        motor_time_constant: 0.0,
+        ..PlantParams::default()
+    };
+    let cruise = 6.0;
+    let c = params.drag_coefficient / params.mass;
+    let trim = (c * cruise * cruise / G).atan();
+    let mut s0 = StateVector::zeros();
+    s0[2] = trim;
+    // The trim is an equilibrium: the read-off rates vanish.
+    let hover = [params.hover_speed(G); 4];
+    let x0 = embed(&s0, &OutOfPlane::default(), 0.0, cruise, &hover, 0.0);
+    let rate = paper_rate(&params, &x0, &InputVector::zeros(), cruise);
+    assert!(rate.abs().max() < 1e-7, "trim is not steady: {rate}");
+    let (a, b) = jacobians(&params, &s0, cruise);
+    let (mut a_expected, b_expected) = uav_continuous(G);
+    a_expected[(1, 1)] = -2.0 * c * cruise;
+    a_expected[(1, 2)] = G / trim.cos().powi(2);
+    a_expected[(5, 5)] = -c * cruise;
+    a_expected[(5, 6)] = G / trim.cos();
+    assert!(
+        (a - a_expected).abs().max() < 1e-6,
+        "A:{a}\nexpected{a_expected}"
+    );
+    assert!((b - b_expected).abs().max() < 1e-6, "B:{b}");
+}
+
+/// Hover is an exact equilibrium: over 10⁴ slots with no input, noise or wind the paper's 8
+/// states stay exactly zero (the four rotors share one speed, so no torque and no horizontal
+/// force arise) and the height stays within rounding of the reference.
+#[test]
+fn hover_is_an_exact_equilibrium() {
+    let params = PlantParams::default();
+    let scenario = Scenario {
+        cruise_speed: 0.0,
+        ..Scenario::default()
+    };
+    let zero = StateVector::zeros();
+    let streams = Streams::new(RealizationSeed::from(1));
+    let mut pair = RigidBodyPair::new(&params, G, &scenario, 0.1, &zero, &zero, &streams);
+    let (mut leader, mut follower) = (zero, zero);
+    let u = InputVector::zeros();
+    for slot in 0..10_000 {
+        pair.step(slot, &mut leader, &u, &zero, &mut follower, &u, &zero);
+        assert_eq!(leader, zero, "slot {slot}");
+        assert_eq!(follower, zero, "slot {slot}");
+    }
+    let body = pair.follower();
+    assert!(
+        body[at::POSITION + 2].abs() < 1e-12,
+        "height {}",
+        body[at::POSITION + 2]
+    );
+    let metrics = pair.metrics(10_000).unwrap();
+    assert_eq!(metrics.saturated_slots, 0);
+    assert!(!metrics.crashed);
+    // Hover power: four rotors at n_h, Σ k_m n_h³ / η, for 1000 s.
+    let n = params.hover_speed(G);
+    let expected = 4.0 * params.torque_coefficient * n.powi(3) / params.motor_efficiency * 1000.0;
+    assert!((metrics.propulsion_energy / expected - 1.0).abs() < 1e-9);
+}
+
+/// A constant torque about a principal axis from rest turns the body about that axis by
+/// `½ (τ/J) t²` (the gyroscopic term vanishes with Ω parallel to a principal axis).
+#[test]
+fn constant_torque_from_rest_gives_the_known_rotation() {
+    let params = ideal();
+    let airframe = Airframe::new(&params, G);
+    let n_h = params.hover_speed(G);
+    // n₁² − n₂² = d: τ_y = l k_f d about the pitch axis; then n₄² − n₃² = d about roll.
+    let d = 1e5;
+    for (command, axis, inertia) in [
+        (
+            [
+                (n_h * n_h + d / 2.0).sqrt(),
+                (n_h * n_h - d / 2.0).sqrt(),
+                n_h,
+                n_h,
+            ],
+            Vector3::y_axis(),
+            params.inertia[1],
+        ),
+        (
+            [
+                n_h,
+                n_h,
+                (n_h * n_h - d / 2.0).sqrt(),
+                (n_h * n_h + d / 2.0).sqrt(),
+            ],
+            Vector3::x_axis(),
+            params.inertia[0],
+        ),
+    ] {
+        let mut x = embed(
+            &StateVector::zeros(),
+            &OutOfPlane::default(),
+            0.0,
+            0.0,
+            &command,
+            0.0,
+        );
+        let t = 0.3;
+        airframe.integrate(&mut x, &command, &Vector3::zeros(), t, 300);
+        let alpha = params.arm * params.thrust_coefficient * d / inertia;
+        let expected = UnitQuaternion::from_axis_angle(&axis, 0.5 * alpha * t * t);
+        let got = eventmimo::airframe::rigid_body::attitude(&x);
+        assert!(
+            got.angle_to(&expected) < 1e-10,
+            "{} rad off",
+            got.angle_to(&expected)
+        );
+        let rates = Vector3::new(x[at::RATES], x[at::RATES + 1], x[at::RATES + 2]);
+        assert!((rates - axis.into_inner() * alpha * t).norm() < 1e-10);
+    }
+}
+
+/// Torque-free spin of an axisymmetric body (J_x = J_y): the transverse rate precesses at
+/// `λ = (J_z − J_x) Ω_z / J_x`, `p = ω₀ cos λt`, `q = ω₀ sin λt` (Euler's equations): the
+/// gyroscopic term `Ω × JΩ` at work.
+#[test]
+fn torque_free_spin_precesses_at_the_closed_form_rate() {
+    let params = ideal();
+    let airframe = Airframe::new(&params, G);
+    let [jx, _, jz] = params.inertia;
+    let (w0, spin) = (0.5, 20.0);
+    let mut x = BodyState::zeros();
+    x[at::QUATERNION] = 1.0;
+    x[at::RATES] = w0;
+    x[at::RATES + 2] = spin;
+    let t = 1.0;
+    // All rotors stopped: no thrust, no torque.
+    airframe.integrate(&mut x, &[0.0; 4], &Vector3::zeros(), t, 2000);
+    let lambda = (jz - jx) * spin / jx;
+    assert!((x[at::RATES] - w0 * (lambda * t).cos()).abs() < 1e-9);
+    assert!((x[at::RATES + 1] - w0 * (lambda * t).sin()).abs() < 1e-9);
+    assert!((x[at::RATES + 2] - spin).abs() < 1e-12);
+}
+
+/// RK4's global error falls as h⁴: halving the step divides the error at a fixed time by
+/// about 16, on a flight with motor lag, drag, wind and a tilted, spinning start.
+#[test]
+fn rk4_global_error_falls_as_the_fourth_power_of_the_step() {
+    let params = PlantParams {
+        drag_coefficient: 0.05,
+        ..PlantParams::default()
+    };
+    let airframe = Airframe::new(&params, G);
+    let n_h = params.hover_speed(G);
+    let mut s = StateVector::zeros();
+    s[2] = 0.3;
+    s[3] = 1.0;
+    s[6] = -0.2;
+    s[7] = 2.0;
+    let rest = OutOfPlane {
+        yaw_rate: 0.5,
+        ..OutOfPlane::default()
+    };
+    let start = embed(
+        &s,
+        &rest,
+        0.0,
+        3.0,
+        &[n_h * 0.9, n_h * 1.1, n_h, n_h * 0.95],
+        0.0,
+    );
+    let command = [n_h * 1.2, n_h * 0.8, n_h * 1.05, n_h];
+    let wind = Vector3::new(-2.0, 1.0, 0.3);
+    let at_time = |steps: u32| {
+        let mut x = start;
+        airframe.integrate(&mut x, &command, &wind, 0.5, steps);
+        x
+    };
+    let reference = at_time(6400);
+    let errors: Vec<f64> = [25, 50, 100, 200]
+        .iter()
+        .map(|&n| (at_time(n) - reference).abs().max())
+        .collect();
+    for pair in errors.windows(2) {
+        let ratio = pair[0] / pair[1];
+        // 2⁴ = 16, within the next order's share at these steps.
+        assert!((12.0..20.0).contains(&ratio), "errors {errors:?}");
+    }
+}
+
+/// The quaternion stays of unit norm to 1e-12 over 10⁴ slots of a swerving, gusty flight.
+#[test]
+fn quaternion_stays_unit_norm() {
+    let params = PlantParams {
+        turbulence: 7.7,
+        ..PlantParams::default()
+    };
+    let config = SimConfig::paper(10.0).with_plant(params).unwrap();
+    let streams = Streams::new(RealizationSeed::from(4));
+    // One slow 8 m swerve over the 1000 s, in light turbulence.
+    let scenario = Scenario {
+        swerve_offset: 8.0,
+        swerve_end: 990.0,
+        ..config.scenario
+    };
+    let leader0 = scenario.leader_initial();
+    let follower0 = leader0;
+    let mut pair = RigidBodyPair::new(&params, G, &scenario, 0.1, &leader0, &follower0, &streams);
+    let (mut leader, mut follower) = (leader0, follower0);
+    let gain = config.model.gain;
+    for slot in 0..10_000u64 {
+        let t = slot as f64 * 0.1;
+        let reference = scenario.leader_reference(t, G);
+        let u = -gain * (leader - reference);
+        let v = -gain * (follower - reference);
+        let zero = StateVector::zeros();
+        pair.step(slot, &mut leader, &u, &zero, &mut follower, &v, &zero);
+        for body in [pair.leader(), pair.follower()] {
+            let norm = body.fixed_rows::<4>(at::QUATERNION).norm();
+            assert!((norm - 1.0).abs() < 1e-12, "slot {slot}: |q| = {norm}");
+        }
+        assert!(!pair.crashed(), "slot {slot}");
+    }
+}
+
+/// Dryden's gust components have the closed-form variance and autocorrelation of
+/// MIL-F-8785C, `σ_u² e^{−Vτ/L_u}` and `σ_v² (1 − Vτ/(2L_v)) e^{−Vτ/L_v}`, within Monte Carlo
+/// error over independent stationary chains.
+#[test]
+fn dryden_gusts_have_the_closed_form_covariance() {
+    let params = PlantParams {
+        turbulence: 15.4,
+        altitude: 20.0,
+        wind_x: 1.0,
+        ..PlantParams::default()
+    };
+    let (cruise, dt) = (6.0, 0.1);
+    let wind = Wind::new(&params, cruise, dt);
+    let airspeed = cruise - params.wind_x;
+    let (sigma, length) = dryden_scales(params.altitude, params.turbulence);
+    let lags = [0usize, 5, 20, 60];
+    let chains = 20_000;
+    let mut sums = [[0.0f64; 4]; 3];
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(27);
+    for _ in 0..chains {
+        let mut gust = wind.start(&mut rng);
+        let first = wind.velocity(&gust) - Vector3::new(params.wind_x, 0.0, 0.0);
+        let mut at_lag = [Vector3::zeros(); 4];
+        let mut k = 0;
+        for (j, &lag) in lags.iter().enumerate() {
+            while k < lag {
+                wind.step(&mut gust, &mut rng);
+                k += 1;
+            }
+            at_lag[j] = wind.velocity(&gust) - Vector3::new(params.wind_x, 0.0, 0.0);
+        }
+        for c in 0..3 {
+            for j in 0..4 {
+                sums[c][j] += first[c] * at_lag[j][c];
+            }
+        }
+    }
+    for c in 0..3 {
+        for (j, &lag) in lags.iter().enumerate() {
+            let xi = airspeed * lag as f64 * dt / length[c];
+            let rho = if c == 0 {
+                (-xi).exp()
+            } else {
+                (1.0 - xi / 2.0) * (-xi).exp()
+            };
+            let expected = sigma[c].powi(2) * rho;
+            let estimate = sums[c][j] / chains as f64;
+            // Var(X₀X_τ) = σ⁴(1 + ρ²) for a Gaussian pair.
+            let se = sigma[c].powi(2) * ((1.0 + rho * rho) / chains as f64).sqrt();
+            let z = (estimate - expected) / se;
+            assert!(
+                z.abs() < 4.0,
+                "component {c}, lag {lag}: {estimate} vs {expected} (z = {z:.2})"
+            );
+        }
+    }
+}
+
+/// At small signals the rigid body is the linear model: with the path scaled to 1 cm (swerve
+/// and cruise), no wind and no motor lag (a linear effect the paper's model leaves out), both
+/// schemes' mean eᵀPe agree within 1% of the linear plant's, realization by realization.
+#[test]
+fn small_signals_fly_as_the_linear_model() {
+    let mut config = SimConfig::paper(10.0).with_plant(ideal()).unwrap();
+    config.scenario.swerve_offset = 0.01;
+    config.scenario.cruise_speed = 0.01;
+    for scheme in [Scheme::proposed(1e-3), Scheme::baseline(6.5)] {
+        for seed in 0..5u64 {
+            let linear = simulate(&config, &scheme, seed).unwrap().metrics;
+            let rigid = simulate(&config, &scheme.on(PlantKind::RigidBody), seed)
+                .unwrap()
+                .metrics;
+            let gap = (rigid.mean_deviation / linear.mean_deviation - 1.0).abs();
+            assert!(
+                gap < 0.01,
+                "seed {seed}: {} vs {}",
+                rigid.mean_deviation,
+                linear.mean_deviation
+            );
+            assert!(linear.transmissions > 0);
+            assert!(rigid.flight.is_some() && linear.flight.is_none());
+        }
+    }
+}
+
+/// A swerve far beyond the airframe's thrust saturates the rotors: the metric shows it, and
+/// the run ends finite (as a crash where the tilt leaves its envelope).
+#[test]
+fn a_violent_swerve_saturates_the_rotors_and_stays_finite() {
+    // Holding height beyond acos(m g / (4 k_f n_max²)) ≈ 59° of tilt asks for more thrust
+    // than the rotors give: a wider envelope lets the swerve get there.
+    let params = PlantParams {
+        crash_tilt_deg: 85.0,
+        ..PlantParams::default()
+    };
+    let mut config = SimConfig::paper(10.0).with_plant(params).unwrap();
+    config.scenario.swerve_offset = 30.0;
+    config.scenario.swerve_start = 10.0;
+    config.scenario.swerve_end = 13.0;
+    let run = simulate(&config, &Scheme::proposed(1.0).on(PlantKind::RigidBody), 2).unwrap();
+    let flight = run.metrics.flight.unwrap();
+    assert!(flight.saturated_slots > 0, "{flight:?}");
+    assert!(run.metrics.mean_deviation.is_finite() && run.metrics.mean_input_power.is_finite());
+    assert!(flight.propulsion_energy.is_finite() && flight.peak_tilt_deg.is_finite());
+    // The same swerve flown gently saturates nothing.
+    config.scenario.swerve_offset = 1.0;
+    config.scenario.swerve_end = 40.0;
+    let calm = simulate(&config, &Scheme::proposed(1.0).on(PlantKind::RigidBody), 2).unwrap();
+    assert_eq!(calm.metrics.flight.unwrap().saturated_slots, 0);
+}
