@@ -154,6 +154,23 @@ fn realization_600_slots(b: Bencher, scheme: &str) {
         .bench(|| simulate(&c, &s, black_box(1)).unwrap());
 }
 
+/// The same realizations flown on the rigid body (issue 27): what the airframe costs a slot
+/// on top of the paper's dense loop.
+#[divan::bench(args = ["proposed", "baseline"])]
+fn realization_600_slots_rigid_body(b: Bencher, scheme: &str) {
+    let c = config(60.0)
+        .with_plant(eventmimo::airframe::PlantParams::default())
+        .unwrap();
+    let s = if scheme == "proposed" {
+        Scheme::proposed(1.0)
+    } else {
+        Scheme::baseline(10.0)
+    }
+    .on(eventmimo::airframe::PlantKind::RigidBody);
+    b.counter(ItemsCount::new(SLOTS))
+        .bench(|| simulate(&c, &s, black_box(1)).unwrap());
+}
+
 /// One point of the paper's SNR sweep (10 dB) with 50 realizations of both schemes, on one
 /// thread.
 #[divan::bench(sample_count = 20)]

@@ -718,3 +718,53 @@ fn spectral_sampling_on_a_link_it_cannot_stand_for() {
         &["scheme[1].precoder", "sum_trace", "sampling = \"dense\""],
     );
 }
+
+/// A `[plant]` section out of range (issue 27) is refused before anything is written, naming
+/// the field: the airframe must exist, hover and integrate.
+#[test]
+fn a_bad_airframe_is_refused_naming_the_field() {
+    let with_plant =
+        |line: &str| format!("{PAPER_EXPERIMENT}\n[plant]\nmodel = \"rigid_body\"\n{line}\n");
+    for (name, line, expected) in [
+        ("negative mass", "mass = -0.03", "plant.mass"),
+        (
+            "zero inertia",
+            "inertia = [1.4e-5, 0.0, 2.9e-5]",
+            "plant.inertia",
+        ),
+        (
+            "n_min above n_max",
+            "rotor_speed_min = 3000.0",
+            "plant.rotor_speed_max",
+        ),
+        (
+            "hover infeasible",
+            "rotor_speed_max = 1000.0",
+            "hover is infeasible",
+        ),
+        ("zero substeps", "substeps = 0", "plant.substeps"),
+        (
+            "negative turbulence",
+            "turbulence = -1.0",
+            "plant.turbulence",
+        ),
+        (
+            "efficiency above one",
+            "motor_efficiency = 1.5",
+            "plant.motor_efficiency",
+        ),
+        ("unknown plant", "", ""),
+    ] {
+        let text = if name == "unknown plant" {
+            format!("{PAPER_EXPERIMENT}\n[plant]\nmodel = \"quadcopter\"\n")
+        } else {
+            with_plant(line)
+        };
+        let fragments: Vec<&str> = if expected.is_empty() {
+            vec!["model = \"quadcopter\"", "rigid_body"]
+        } else {
+            vec![expected]
+        };
+        rejects(name, &text, &fragments);
+    }
+}

@@ -405,6 +405,7 @@ fn check_prints_a_file_that_runs_to_the_same_results() {
         [
             "ablations",
             "channels",
+            "flight",
             "formation",
             "paper",
             "paper_spectral"

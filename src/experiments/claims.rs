@@ -205,10 +205,14 @@ fn verdict(checks: &[Check]) -> Verdict {
     }
 }
 
-fn pair(schemes: &[SchemeResult]) -> Option<Pair<'_>> {
+fn pair<'a>(schemes: &'a [SchemeResult], names: (&str, &str)) -> Option<Pair<'a>> {
     let find = |name: &str| schemes.iter().position(|s| s.scheme == name);
-    Some((schemes, find("proposed")?, find("baseline")?))
+    Some((schemes, find(names.0)?, find(names.1)?))
 }
+
+/// The names of the rigid-body pair whose claims the report's "Flight" section decides
+/// (issue 27).
+pub const RIGID_PAIR: (&str, &str) = ("proposed_rigid", "baseline_rigid");
 
 /// The sweep whose SNR varies (Fig. 3) and the one whose `L_max` varies (Fig. 4), if present.
 pub fn paper_sweeps(results: &[SweepResult]) -> (Option<&SweepResult>, Option<&SweepResult>) {
@@ -230,18 +234,24 @@ pub fn paper_sweeps(results: &[SweepResult]) -> (Option<&SweepResult>, Option<&S
 
 /// Decides the five claims; `None` unless both sweeps and both schemes are present.
 pub fn evaluate(results: &[SweepResult]) -> Option<Vec<Claim>> {
+    evaluate_pair(results, ("proposed", "baseline"))
+}
+
+/// The five claims for the schemes named `(proposed, baseline)`: the paper's pair, or the
+/// same schemes flown on the rigid body ([`RIGID_PAIR`]).
+pub fn evaluate_pair(results: &[SweepResult], names: (&str, &str)) -> Option<Vec<Claim>> {
     let (Some(snr), Some(lmax)) = paper_sweeps(results) else {
         return None;
     };
     let fig3: Vec<(f64, Pair<'_>)> = snr
         .points
         .iter()
-        .map(|p| pair(&p.schemes).map(|pair| (p.point.snr_db, pair)))
+        .map(|p| pair(&p.schemes, names).map(|pair| (p.point.snr_db, pair)))
         .collect::<Option<_>>()?;
     let fig4: Vec<(f64, Pair<'_>)> = lmax
         .points
         .iter()
-        .map(|p| pair(&p.schemes).map(|pair| (p.point.l_max, pair)))
+        .map(|p| pair(&p.schemes, names).map(|pair| (p.point.l_max, pair)))
         .collect::<Option<_>>()?;
     let at_snr = |x: f64| format!("{x:.2} dB");
     let at_lmax = |x: f64, (schemes, p, _): Pair<'_>| {

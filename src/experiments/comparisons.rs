@@ -41,6 +41,12 @@ pub struct ComparedPoint {
     /// In a formation's sweep, the margin of the worst follower's `e_iᵀPe_i` per
     /// realization (SPEC 12); `None` otherwise.
     pub worst_deviation: Option<Margin>,
+    /// Where both schemes fly the rigid body, the margin of the follower's propulsion
+    /// energy (issue 27): the paper's energy claim on what the rotors spend.
+    pub propulsion_energy: Option<Margin>,
+    /// The realizations of `(better, than)` that crashed on the rigid body: a crash ends a
+    /// realization, so its means cover fewer slots and the margins compare unlike runs.
+    pub crashes: (u64, u64),
 }
 
 /// A comparison answered.
@@ -110,6 +116,27 @@ impl Comparison {
             capitalise(&part("eᵀPe", |p| &p.deviation)),
             capitalise(&part("‖u_F‖²", |p| &p.input_power)),
         );
+        let crashed: Vec<String> = self
+            .points
+            .iter()
+            .filter(|p| p.crashes != (0, 0))
+            .map(|p| format!("{} ({} and {})", p.at, p.crashes.0, p.crashes.1))
+            .collect();
+        if !crashed.is_empty() {
+            text.push_str(&format!(
+                " Crashes of `{}` and `{}`, whose realizations end there, so that the margins \
+                 compare runs of unequal length: at {}.",
+                self.better,
+                self.than,
+                crashed.join(", ")
+            ));
+        }
+        if self.points.iter().all(|p| p.propulsion_energy.is_some()) && !self.points.is_empty() {
+            let energy = part("propulsion energy", |p| {
+                p.propulsion_energy.as_ref().expect("checked above")
+            });
+            text.push_str(&format!(" {}.", capitalise(&energy)));
+        }
         if self.points.iter().all(|p| p.worst_deviation.is_some()) && !self.points.is_empty() {
             let worst = part("worst-follower eᵀPe", |p| {
                 p.worst_deviation.as_ref().expect("checked above")
@@ -235,6 +262,10 @@ fn margin(
     }
 }
 
+fn crashes(s: &SchemeResult) -> u64 {
+    s.flight.as_ref().map_or(0, |f| f.crashes)
+}
+
 /// Answers every comparison of `experiment` from its sweeps' results.
 pub fn evaluate(experiment: &Experiment, results: &[SweepResult]) -> Vec<Comparison> {
     experiment
@@ -259,6 +290,10 @@ pub fn evaluate(experiment: &Experiment, results: &[SweepResult]) -> Vec<Compari
                             .flat_map(|q| &q.schemes)
                             .any(|s| s.worst.is_some())
                             .then(|| margin(|m| m.worst().0)),
+                        propulsion_energy: (better.flight.is_some() && than.flight.is_some()).then(
+                            || margin(|m| m.flight.map_or(f64::NAN, |f| f.propulsion_energy)),
+                        ),
+                        crashes: (crashes(better), crashes(than)),
                     }
                 })
                 .collect();
@@ -312,6 +347,7 @@ mod tests {
             followers: Vec::new(),
             worst: None,
             sensitivity: None,
+            flight: None,
         }
     }
 

@@ -61,7 +61,9 @@ pub use file::{
 pub use own::Registry;
 pub use plan::point_key;
 pub use probe::{ProbeError, draw_channel};
-pub use results::{FollowerRow, FollowerSummary, PointResult, SchemeResult, SweepResult, Trace};
+pub use results::{
+    FlightSummary, FollowerRow, FollowerSummary, PointResult, SchemeResult, SweepResult, Trace,
+};
 pub use run::{
     ExperimentResults, NoStore, PointStore, RunFailure, run_experiment, run_point, run_sweep,
 };
@@ -98,6 +100,9 @@ pub const PAPER_EXPERIMENT: &str = include_str!("../../experiments/paper.toml");
 
 /// The file stem of the traced-realization figure (Fig. 2).
 pub const TRAJECTORY_FIGURE: &str = "fig2_trajectory";
+/// The traced realization in the x–y plane, drawn when a scheme flies the rigid body
+/// (issue 27).
+pub const PLANE_TRAJECTORY_FIGURE: &str = "trajectory_xy";
 
 /// A validated experiment.
 #[derive(Debug, Clone)]

@@ -5,7 +5,7 @@
 //! median, so that a point's statistics are the same however its units were run or sharded.
 
 use super::calibration::Calibration;
-use super::results::{FollowerSummary, PointResult, SchemeResult};
+use super::results::{FlightSummary, FollowerSummary, PointResult, SchemeResult};
 use super::sensitivity::Sensitivity;
 use super::spec::periodic_interval;
 use super::stats::Accumulator;
@@ -121,6 +121,7 @@ pub(super) fn reduce(
         })
         .collect();
     let worst = (count > 0).then(|| of(&mut metrics.iter().map(RunMetrics::worst)));
+    let flight = flight_summary(metrics);
     SchemeResult {
         scheme: spec.name.clone(),
         runs: n as u64,
@@ -135,5 +136,36 @@ pub(super) fn reduce(
         followers,
         worst,
         sensitivity: None,
+        flight,
     }
+}
+
+/// The flight statistics of realizations flown on the rigid body (issue 27); `None` when
+/// they flew the linear plant.
+fn flight_summary(metrics: &[RunMetrics]) -> Option<FlightSummary> {
+    let flights: Vec<_> = metrics
+        .iter()
+        .filter_map(|m| m.flight.zip(Some(m.slots)))
+        .collect();
+    if flights.is_empty() {
+        return None;
+    }
+    let of = |f: &dyn Fn(&crate::airframe::FlightMetrics, u64) -> f64| {
+        let mut a = Accumulator::with_capacity(flights.len());
+        for (m, slots) in &flights {
+            a.push(f(m, *slots));
+        }
+        a.summary().expect("one flight or more")
+    };
+    Some(FlightSummary {
+        saturated_fraction: of(&|m, slots| m.saturated_slots as f64 / slots.max(1) as f64),
+        peak_tilt_deg: of(&|m, _| m.peak_tilt_deg),
+        peak_tilt_max_deg: flights
+            .iter()
+            .map(|(m, _)| m.peak_tilt_deg)
+            .fold(0.0, f64::max),
+        altitude_error: of(&|m, _| m.altitude_error),
+        propulsion_energy: of(&|m, _| m.propulsion_energy),
+        crashes: flights.iter().filter(|(m, _)| m.crashed).count() as u64,
+    })
 }

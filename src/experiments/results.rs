@@ -47,6 +47,28 @@ pub struct SchemeResult {
     /// verdicts use to count that interval's uncertainty ([`super::sensitivity`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sensitivity: Option<super::work::Sensitivity>,
+    /// The flight statistics of a scheme on the rigid body (issue 27); `None` on the linear
+    /// plant.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub flight: Option<FlightSummary>,
+}
+
+/// A rigid-body scheme's flight over the realizations of a point (issue 27): each a
+/// per-realization statistic of [`crate::airframe::FlightMetrics`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FlightSummary {
+    /// The fraction of slots with a saturated rotor.
+    pub saturated_fraction: Summary,
+    /// The follower's peak tilt in degrees.
+    pub peak_tilt_deg: Summary,
+    /// The largest of the realizations' peak tilts, in degrees.
+    pub peak_tilt_max_deg: f64,
+    /// The follower's RMS height error in m.
+    pub altitude_error: Summary,
+    /// The follower's propulsion energy in J.
+    pub propulsion_energy: Summary,
+    /// Realizations that left the attitude envelope (their means are over the slots flown).
+    pub crashes: u64,
 }
 
 /// One follower's (or the worst follower's) statistics over the realizations of a point.
@@ -122,6 +144,15 @@ impl SchemeResult {
             FigureY::InputPower => summary(&self.input_power),
             FigureY::Energy => summary(&self.energy),
             FigureY::IntervalSlots => self.interval_slots().map(|v| (v, None, None)),
+            FigureY::PropulsionEnergy => self
+                .flight
+                .as_ref()
+                .and_then(|f| summary(&f.propulsion_energy)),
+            FigureY::SaturatedFraction => self
+                .flight
+                .as_ref()
+                .and_then(|f| summary(&f.saturated_fraction)),
+            FigureY::PeakTilt => self.flight.as_ref().and_then(|f| summary(&f.peak_tilt_deg)),
         }
     }
 }

@@ -226,6 +226,13 @@ pub enum FigureY {
     WorstDeviation,
     /// A formation's worst follower per realization: mean of its `‖u_{F,i}‖²`.
     WorstInputPower,
+    /// The follower's propulsion energy on the rigid body (issue 27); linear schemes have
+    /// none and are left out.
+    PropulsionEnergy,
+    /// The fraction of slots with a saturated rotor on the rigid body.
+    SaturatedFraction,
+    /// The follower's peak tilt in degrees on the rigid body.
+    PeakTilt,
 }
 
 impl FigureX {
@@ -261,6 +268,9 @@ impl FigureY {
             FigureY::Energy => "energy",
             FigureY::WorstDeviation => "worst_deviation",
             FigureY::WorstInputPower => "worst_input_power",
+            FigureY::PropulsionEnergy => "propulsion_energy",
+            FigureY::SaturatedFraction => "saturated_fraction",
+            FigureY::PeakTilt => "peak_tilt",
         }
     }
 
@@ -273,6 +283,9 @@ impl FigureY {
             FigureY::Energy => "energy",
             FigureY::WorstDeviation => "worst_deviation",
             FigureY::WorstInputPower => "worst_input_power",
+            FigureY::PropulsionEnergy => "propulsion_energy",
+            FigureY::SaturatedFraction => "saturated_fraction",
+            FigureY::PeakTilt => "peak_tilt",
         }
     }
 }

@@ -56,6 +56,13 @@ pub const LOST_COLUMN: &str = "lost_mean";
 /// [`SWEEP_HEADER`] exactly.
 pub const FOLLOWER_COLUMN: &str = "follower";
 
+/// The first of the columns a sweep gains when a scheme flies the rigid body (issue 27):
+/// `linear` or `rigid_body` per row, then the rigid body's flight statistics
+/// (`propulsion_energy_mean`, `_ci95`, `saturated_fraction_mean`, `peak_tilt_deg_mean`,
+/// `peak_tilt_deg_max`, `altitude_error_mean`, `crashes`), empty for linear rows. Sweeps on
+/// the linear plant alone keep [`SWEEP_HEADER`] exactly.
+pub const PLANT_COLUMN: &str = "plant";
+
 /// The columns of a sweep table, one row per (point, scheme): the statistics of SPEC 9.
 /// `energy` is the mean radiated energy per realization. The confidence intervals are
 /// conditional on a matched scheme's interval, which comes from its reference's realizations
@@ -130,6 +137,53 @@ pub fn sweep_columns(sweep: &SweepResult) -> Vec<Column> {
             name: CALIBRATED_COLUMN.into(),
             values: num(&|_, s| s.calibration.as_ref().map(|c| c.l_max)),
         });
+    }
+    if rows.iter().any(|(_, s, _)| s.flight.is_some()) {
+        let flight = |f: &dyn Fn(&crate::experiments::FlightSummary) -> Option<f64>| {
+            num(&|_, s| s.flight.as_ref().and_then(f))
+        };
+        columns.extend(
+            [
+                (
+                    PLANT_COLUMN,
+                    text(&|s, _| {
+                        if s.flight.is_some() {
+                            "rigid_body"
+                        } else {
+                            "linear"
+                        }
+                        .into()
+                    }),
+                ),
+                (
+                    "propulsion_energy_mean",
+                    flight(&|f| Some(f.propulsion_energy.mean)),
+                ),
+                (
+                    "propulsion_energy_ci95",
+                    flight(&|f| f.propulsion_energy.ci95),
+                ),
+                (
+                    "saturated_fraction_mean",
+                    flight(&|f| Some(f.saturated_fraction.mean)),
+                ),
+                (
+                    "peak_tilt_deg_mean",
+                    flight(&|f| Some(f.peak_tilt_deg.mean)),
+                ),
+                ("peak_tilt_deg_max", flight(&|f| Some(f.peak_tilt_max_deg))),
+                (
+                    "altitude_error_mean",
+                    flight(&|f| Some(f.altitude_error.mean)),
+                ),
+                ("crashes", flight(&|f| Some(f.crashes as f64))),
+            ]
+            .into_iter()
+            .map(|(name, values)| Column {
+                name: name.into(),
+                values,
+            }),
+        );
     }
     if formation {
         columns.push(Column {

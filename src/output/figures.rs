@@ -25,6 +25,9 @@ pub enum SeriesKind {
     Median,
     /// The paper's values.
     Paper,
+    /// Our means of a scheme on the linear plant in a figure that also has rigid-body
+    /// schemes (issue 27): dashed, the rigid body solid.
+    LinearMean,
 }
 
 /// One curve of a figure.
@@ -120,6 +123,9 @@ fn labels(x: FigureX, y: FigureY, fields: &[String]) -> [String; 4] {
             "worst follower's ‖u_F‖²",
             "worst follower's $\\| \\mathbf{u}_{\\mathrm{F},i} \\|^2$",
         ),
+        FigureY::PropulsionEnergy => ("propulsion energy (J)", "propulsion energy (J)"),
+        FigureY::SaturatedFraction => ("slots saturated", "slots saturated"),
+        FigureY::PeakTilt => ("peak tilt (°)", "peak tilt ($^\\circ$)"),
     };
     [xl, yl.into(), xt, yt.into()]
 }
@@ -132,8 +138,27 @@ pub fn sweep_figure(spec: &FigureSpec, sweep: &SweepResult) -> Figure {
         .first()
         .map(|p| p.schemes.iter().map(|s| s.scheme.as_str()).collect())
         .unwrap_or_default();
+    // With both plants in the sweep, the k-th scheme of each plant shares the k-th colour,
+    // the linear one dashed (issue 27).
+    let rigid: Vec<bool> = sweep
+        .points
+        .first()
+        .map(|p| p.schemes.iter().map(|s| s.flight.is_some()).collect())
+        .unwrap_or_default();
+    let mixed = rigid.iter().any(|&r| r) && rigid.iter().any(|&r| !r);
     let mut series = Vec::new();
     for (k, name) in scheme_names.iter().enumerate() {
+        let (color, kind) = if mixed {
+            let rank = rigid[..k].iter().filter(|&&r| r == rigid[k]).count();
+            let kind = if rigid[k] {
+                SeriesKind::Mean
+            } else {
+                SeriesKind::LinearMean
+            };
+            (rank, kind)
+        } else {
+            (k, SeriesKind::Mean)
+        };
         let mut mean = Vec::new();
         let mut median = Vec::new();
         for point in &sweep.points {
@@ -146,6 +171,10 @@ pub fn sweep_figure(spec: &FigureSpec, sweep: &SweepResult) -> Figure {
                 }
             }
         }
+        if mean.is_empty() {
+            // A metric the scheme does not have (a linear scheme's propulsion energy).
+            continue;
+        }
         // "(mean)" tells the means from the medians and the paper's values; alone, the name.
         let alone = !spec.medians && spec.reference.is_none();
         series.push(Series {
@@ -154,14 +183,14 @@ pub fn sweep_figure(spec: &FigureSpec, sweep: &SweepResult) -> Figure {
             } else {
                 format!("{name} (mean)")
             },
-            color: k,
-            kind: SeriesKind::Mean,
+            color,
+            kind,
             points: mean,
         });
         if spec.medians && !median.is_empty() {
             series.push(Series {
                 label: format!("{name} (median)"),
-                color: k,
+                color,
                 kind: SeriesKind::Median,
                 points: median,
             });
@@ -171,7 +200,7 @@ pub fn sweep_figure(spec: &FigureSpec, sweep: &SweepResult) -> Figure {
         {
             series.push(Series {
                 label: format!("paper: {name}"),
-                color: k,
+                color,
                 kind: SeriesKind::Paper,
                 points: points.iter().map(|&[x, y]| (x, y, None)).collect(),
             });
@@ -219,6 +248,54 @@ pub fn trajectory_figure(name: &str, traces: &[Trace]) -> Figure {
         x_label: "time (s)".into(),
         y_label: "s_y (m)".into(),
         x_label_tex: "time (s)".into(),
+        y_label_tex: "$s_y$ (m)".into(),
+        series,
+    }
+}
+
+/// The traced realization in the x–y plane (issue 27): the leader's path and each scheme's
+/// follower at `s_x + v_c t` (the deviation frame moved back onto the ground), the k-th
+/// scheme of each plant in the k-th colour, the linear plant's dashed.
+pub fn plane_trajectory_figure(
+    name: &str,
+    traces: &[Trace],
+    cruise_speed: f64,
+    rigid: &[bool],
+) -> Figure {
+    let ground = |r: &crate::simulation::SlotRecord, x: &crate::plant::StateVector| {
+        (x[index::S_X] + cruise_speed * r.time, x[index::S_Y], None)
+    };
+    let mut series = Vec::new();
+    if let Some(first) = traces.first() {
+        series.push(Series {
+            label: "leader".into(),
+            color: LEADER_COLOUR,
+            kind: SeriesKind::Mean,
+            points: first.records.iter().map(|r| ground(r, &r.leader)).collect(),
+        });
+    }
+    for (k, t) in traces.iter().enumerate() {
+        let on_rigid = rigid.get(k).copied().unwrap_or(false);
+        let rank = rigid[..k.min(rigid.len())]
+            .iter()
+            .filter(|&&r| r == on_rigid)
+            .count();
+        series.push(Series {
+            label: format!("follower, {}", t.scheme),
+            color: rank,
+            kind: if on_rigid {
+                SeriesKind::Mean
+            } else {
+                SeriesKind::LinearMean
+            },
+            points: t.records.iter().map(|r| ground(r, &r.follower)).collect(),
+        });
+    }
+    Figure {
+        name: name.into(),
+        x_label: "s_x (m)".into(),
+        y_label: "s_y (m)".into(),
+        x_label_tex: "$s_x$ (m)".into(),
         y_label_tex: "$s_y$ (m)".into(),
         series,
     }
@@ -376,7 +453,7 @@ fn draw_legend<DB: DrawingBackend>(
         let segments: &[(i32, i32)] = match s.kind {
             SeriesKind::Mean => &[(8, 40)],
             SeriesKind::Median => &[(8, 12), (16, 20), (24, 28), (32, 36)],
-            SeriesKind::Paper => &[(8, 18), (24, 34)],
+            SeriesKind::Paper | SeriesKind::LinearMean => &[(8, 18), (24, 34)],
         };
         let width = if s.kind == SeriesKind::Median { 1 } else { 2 };
         for &(a, b) in segments {
@@ -424,14 +501,20 @@ where
             stroke_width: width,
         };
         match s.kind {
-            SeriesKind::Mean => {
-                chart
-                    .draw_series(LineSeries::new(xy.clone(), legend_style(2)))
-                    .map_err(err)?;
+            SeriesKind::Mean | SeriesKind::LinearMean => {
+                if s.kind == SeriesKind::Mean {
+                    chart
+                        .draw_series(LineSeries::new(xy.clone(), legend_style(2)))
+                        .map_err(err)?;
+                } else {
+                    chart
+                        .draw_series(DashedLineSeries::new(xy.clone(), 10, 6, legend_style(2)))
+                        .map_err(err)?;
+                }
                 if fig
                     .series
                     .iter()
-                    .filter(|o| o.kind == SeriesKind::Mean)
+                    .filter(|o| matches!(o.kind, SeriesKind::Mean | SeriesKind::LinearMean))
                     .count()
                     <= 4
                     && xy.len() <= 60

@@ -12,7 +12,9 @@ pub mod record;
 pub mod report;
 pub mod seal;
 
-use crate::experiments::{Experiment, ExperimentResults, TRAJECTORY_FIGURE};
+use crate::experiments::{
+    Experiment, ExperimentResults, PLANE_TRAJECTORY_FIGURE, TRAJECTORY_FIGURE,
+};
 use serde::Serialize;
 use std::fs;
 use std::io::Write;
@@ -186,6 +188,19 @@ pub fn write_all(
         .collect();
     if let Some(traces) = &results.trajectory {
         figures.push(figures::trajectory_figure(TRAJECTORY_FIGURE, traces));
+        let rigid: Vec<bool> = experiment
+            .schemes
+            .iter()
+            .map(|s| s.plant == crate::airframe::PlantKind::RigidBody)
+            .collect();
+        if rigid.contains(&true) {
+            figures.push(figures::plane_trajectory_figure(
+                PLANE_TRAJECTORY_FIGURE,
+                traces,
+                experiment.scenario.cruise_speed,
+                &rigid,
+            ));
+        }
         for (name, state) in [
             ("formation_trajectory_sy", crate::plant::index::S_Y),
             ("formation_trajectory_sx", crate::plant::index::S_X),

@@ -70,6 +70,12 @@ pub fn pgfplots(fig: &Figure) -> String {
             SeriesKind::Mean => {
                 format!("color={color}, line width=0.8pt, mark=o, mark options={{solid, {color}}}")
             }
+            SeriesKind::LinearMean if has_ci => format!(
+                "color={color}, dashed, line width=0.8pt, mark=o, mark options={{solid, {color}}}, error bars/.cd, y dir=both, y explicit"
+            ),
+            SeriesKind::LinearMean => format!(
+                "color={color}, dashed, line width=0.8pt, mark=o, mark options={{solid, {color}}}"
+            ),
             SeriesKind::Median => format!("color={color}, densely dotted, line width=0.5pt"),
             SeriesKind::Paper => format!(
                 "color={color}, dashed, line width=0.8pt, mark=x, mark options={{solid, {color}}}"

@@ -149,6 +149,7 @@ pub fn report(experiment: &Experiment, results: &[SweepResult]) -> String {
         );
     }
 
+    write_flight(&mut t, results);
     write_comparisons(&mut t, experiment, results);
     write_calibrations(&mut t, experiment, results);
 
@@ -192,9 +193,10 @@ fn write_comparisons(t: &mut String, experiment: &Experiment, results: &[SweepRe
             let _ = writeln!(t, "### {}\n", c.question);
             let _ = writeln!(t, "{}\n", c.summary());
             let formation = c.points.iter().all(|p| p.worst_deviation.is_some());
+            let flight = c.points.iter().all(|p| p.propulsion_energy.is_some());
             let _ = writeln!(
                 t,
-                "| sweep `{}` | ΔT/Ts `{}` / `{}` | eᵀPe margin | | ‖u_F‖² margin | |{}\n|---|---|---|---|---|---|{}",
+                "| sweep `{}` | ΔT/Ts `{}` / `{}` | eᵀPe margin | | ‖u_F‖² margin | |{}{}\n|---|---|---|---|---|---|{}{}",
                 c.sweep,
                 c.better,
                 c.than,
@@ -203,7 +205,13 @@ fn write_comparisons(t: &mut String, experiment: &Experiment, results: &[SweepRe
                 } else {
                     ""
                 },
-                if formation { "---|---|" } else { "" }
+                if flight {
+                    " propulsion energy margin (J) | |"
+                } else {
+                    ""
+                },
+                if formation { "---|---|" } else { "" },
+                if flight { "---|---|" } else { "" }
             );
             let interval = |v: Option<f64>| v.map_or("—".into(), |v| format!("{v:.2}"));
             let margin = |m: &comparisons::Margin| {
@@ -215,10 +223,12 @@ fn write_comparisons(t: &mut String, experiment: &Experiment, results: &[SweepRe
                 )
             };
             for p in &c.points {
-                let worst = match (&p.worst_deviation, formation) {
+                let extra = |m: &Option<comparisons::Margin>, shown: bool| match (m, shown) {
                     (Some(w), true) => format!(" {} | {} |", margin(w), outcome_word(w.outcome)),
                     _ => String::new(),
                 };
+                let worst =
+                    extra(&p.worst_deviation, formation) + &extra(&p.propulsion_energy, flight);
                 let _ = writeln!(
                     t,
                     "| {} | {} / {} | {} | {} | {} | {} |{worst}",
@@ -294,8 +304,73 @@ fn write_calibrations(t: &mut String, experiment: &Experiment, results: &[SweepR
     t.push('\n');
 }
 
+/// Where the experiment flies the paper's pair on the rigid body (`proposed_rigid`,
+/// `baseline_rigid`, issue 27): the five claims decided for that pair, and every rigid-body
+/// scheme's flight at every point.
+fn write_flight(t: &mut String, results: &[SweepResult]) {
+    let flies = results
+        .iter()
+        .flat_map(|s| &s.points)
+        .flat_map(|p| &p.schemes)
+        .any(|s| s.flight.is_some());
+    if !flies {
+        return;
+    }
+    if let Some(claims) = claims::evaluate_pair(results, claims::RIGID_PAIR) {
+        write_claims_under(
+            t,
+            &claims,
+            "Flight: the paper's claims on the rigid body",
+            "The same tests as the paper's claims, for `proposed_rigid` against `baseline_rigid`: the \
+             same schemes, gains and filter flying the rigid-body quadrotor (`[plant]`), paired with \
+             the linear schemes realization by realization (same plant noise, channels and wind).",
+        );
+    }
+    let _ = writeln!(t, "## Flight: the rigid body's envelope\n");
+    let _ = writeln!(
+        t,
+        "Per rigid-body scheme and point: the follower's mean propulsion energy, the fraction of \
+         slots with a saturated rotor, the follower's mean and largest peak tilt, its RMS height \
+         error, and the realizations that left the attitude envelope (a crash ends a realization; \
+         its means are over the slots it flew).\n"
+    );
+    let _ = writeln!(
+        t,
+        "| sweep | point | scheme | propulsion energy (J) | saturated | peak tilt (°) mean / max | height error (m) | crashes |\n|---|---|---|---|---|---|---|---|"
+    );
+    for sweep in results {
+        for p in &sweep.points {
+            for s in &p.schemes {
+                let Some(f) = &s.flight else { continue };
+                let _ = writeln!(
+                    t,
+                    "| `{}` | {} | `{}` | {} | {:.2}% | {:.1} / {:.1} | {} | {} of {} |",
+                    sweep.name,
+                    comparisons::point_label(sweep, p),
+                    s.scheme,
+                    num(f.propulsion_energy.mean),
+                    100.0 * f.saturated_fraction.mean,
+                    f.peak_tilt_deg.mean,
+                    f.peak_tilt_max_deg,
+                    num(f.altitude_error.mean),
+                    f.crashes,
+                    s.runs
+                );
+            }
+        }
+    }
+    t.push('\n');
+}
+
 fn write_claims(t: &mut String, claims: &[Claim]) {
-    let _ = writeln!(t, "## The paper's claims\n");
+    write_claims_under(t, claims, "The paper's claims", "");
+}
+
+fn write_claims_under(t: &mut String, claims: &[Claim], heading: &str, preface: &str) {
+    let _ = writeln!(t, "## {heading}\n");
+    if !preface.is_empty() {
+        let _ = writeln!(t, "{preface}\n");
+    }
     let _ = writeln!(
         t,
         "Each claim is a set of margins, positive when it is true, tested with paired realizations \
