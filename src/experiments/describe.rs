@@ -208,6 +208,20 @@ pub fn describe(e: &Experiment) -> String {
         }
     }
 
+    if e.file().plant.is_some() {
+        // The airframe with every field the file gave or took by default (issue 27).
+        let mut plant = toml::Table::new();
+        plant.insert(
+            "plant".into(),
+            toml::Value::try_from(e.plant).expect("the plant parameters serialise"),
+        );
+        let _ = write!(
+            t,
+            "\n{}",
+            toml::to_string(&plant).expect("a table serialises")
+        );
+    }
+
     for (index, scheme) in e.schemes.iter().enumerate() {
         let _ = writeln!(t, "\n[[scheme]]\nname = \"{}\"", scheme.name);
         let trigger = match scheme.trigger {
@@ -241,6 +255,7 @@ pub fn describe(e: &Experiment) -> String {
             );
         }
         let _ = writeln!(t, "precoder = \"{}\"", e.precoder_name(index));
+        let _ = writeln!(t, "plant = \"{}\"", scheme.plant.name());
     }
 
     for (k, sweep) in e.sweeps.iter().enumerate() {
