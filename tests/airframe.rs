@@ -433,3 +433,67 @@ fn a_violent_swerve_saturates_the_rotors_and_stays_finite() {
     let calm = simulate(&config, &Scheme::proposed(1.0).on(PlantKind::RigidBody), 2).unwrap();
     assert_eq!(calm.metrics.flight.unwrap().saturated_slots, 0);
 }
+
+/// The default two RK4 substeps per slot are converged: the proposed scheme's mean eᵀPe,
+/// ‖u_F‖² and propulsion energy over 20 realizations, calm and in light turbulence, are
+/// within 1e-3 of 64 substeps' (measured: 3e-5, 3e-4 and 4e-6), far below their Monte
+/// Carlo error of several percent; one substep is off by 1–4%.
+#[test]
+fn two_substeps_are_converged() {
+    assert_eq!(PlantParams::default().substeps, 2);
+    for turbulence in [0.0, 7.7] {
+        let totals = |substeps: u32| {
+            let plant = PlantParams {
+                substeps,
+                turbulence,
+                ..PlantParams::default()
+            };
+            let config = SimConfig::paper(10.0).with_plant(plant).unwrap();
+            let scheme = Scheme::proposed(1.0).on(PlantKind::RigidBody);
+            (0..20u64).fold([0.0; 3], |mut sum, seed| {
+                let m = simulate(&config, &scheme, seed).unwrap().metrics;
+                sum[0] += m.mean_deviation;
+                sum[1] += m.mean_input_power;
+                sum[2] += m.flight.unwrap().propulsion_energy;
+                sum
+            })
+        };
+        let (fine, default, coarse) = (totals(64), totals(2), totals(1));
+        for k in 0..3 {
+            assert!(
+                (default[k] / fine[k] - 1.0).abs() < 1e-3,
+                "{turbulence}: {default:?} vs {fine:?}"
+            );
+        }
+        assert!(
+            (coarse[1] / fine[1] - 1.0).abs() > 5e-3,
+            "one substep is visibly coarser"
+        );
+    }
+}
+
+/// The read-off's Euler angles and rates agree with nalgebra's `euler_angles` and with the
+/// Euler-rate kinematics evaluated by direct trigonometry, and [`set_euler`] is its inverse
+/// (nalgebra's `from_euler_angles` the reference), over attitudes up to 80° of tilt.
+#[test]
+fn euler_read_off_and_write_agree_with_nalgebra() {
+    use eventmimo::airframe::rigid_body::{attitude, euler, set_euler};
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
+    let mut uniform = |lo: f64, hi: f64| lo + (hi - lo) * rand::RngExt::random::<f64>(&mut rng);
+    for _ in 0..1000 {
+        let angles = [uniform(-1.4, 1.4), uniform(-1.4, 1.4), uniform(-3.1, 3.1)];
+        let rates = [uniform(-3.0, 3.0), uniform(-3.0, 3.0), uniform(-3.0, 3.0)];
+        let mut x = BodyState::zeros();
+        set_euler(&mut x, &angles, &rates);
+        let reference = UnitQuaternion::from_euler_angles(angles[0], angles[1], angles[2]);
+        assert!(attitude(&x).angle_to(&reference) < 1e-14);
+        let (got, got_rates) = euler(&x);
+        let (r, p, y) = reference.euler_angles();
+        for (a, b) in got.iter().zip([r, p, y]) {
+            assert!((a - b).abs() < 1e-12, "{got:?} vs {:?}", (r, p, y));
+        }
+        for (a, b) in got_rates.iter().zip(rates) {
+            assert!((a - b).abs() < 1e-11, "{got_rates:?} vs {rates:?}");
+        }
+    }
+}

@@ -13,14 +13,14 @@
 use super::mixer::Mixer;
 use super::params::PlantParams;
 use super::rigid_body::{
-    Airframe, BodyState, OutOfPlane, at, embed, euler, out_of_plane, paper_state, set_attitude,
-    tilt,
+    Airframe, BodyState, OutOfPlane, at, embed, euler, paper_state_with, set_euler, upright,
 };
 use super::wind::{Gust, Wind};
 use crate::linalg::SparseMatrix;
 use crate::plant::{InputMatrix, InputVector, StateVector, index};
 use crate::scenario::Scenario;
 use crate::streams::{Purpose, Streams};
+use nalgebra::Vector3;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
@@ -100,22 +100,29 @@ pub struct FlightMetrics {
     pub crashed: bool,
 }
 
-/// Leader and follower as rigid bodies in the same air (module docs of [`super`]).
-pub struct RigidBodyPair {
+/// What flies one vehicle over one slot: the vector field, the mixer and the integration.
+struct Flyer {
     airframe: Airframe,
     mixer: Mixer,
+    ts: f64,
+    substeps: u32,
+    cruise_speed: f64,
+}
+
+/// Leader and follower as rigid bodies in the same air (module docs of [`super`]).
+pub struct RigidBodyPair {
+    flyer: Flyer,
     wind: Wind,
     gust: Gust,
     wind_rng: Option<Xoshiro256PlusPlus>,
     leader: BodyState,
     follower: BodyState,
-    ts: f64,
-    substeps: u32,
-    cruise_speed: f64,
-    crash_tilt: f64,
+    leader_attitude: ([f64; 3], [f64; 3]),
+    follower_attitude: ([f64; 3], [f64; 3]),
+    crash_upright: f64,
     crashed: bool,
     saturated_slots: u64,
-    peak_tilt: f64,
+    least_upright: f64,
     squared_height: f64,
 }
 
@@ -145,20 +152,24 @@ impl RigidBodyPair {
         let leader = embed(leader, &rest, 0.0, cruise, &hover, 0.0);
         let follower = embed(follower, &rest, 0.0, cruise, &hover, 0.0);
         Self {
-            airframe,
-            mixer: Mixer::new(params, gravity),
+            flyer: Flyer {
+                airframe,
+                mixer: Mixer::new(params, gravity),
+                ts,
+                substeps: params.substeps,
+                cruise_speed: cruise,
+            },
             wind,
             gust,
             wind_rng,
+            leader_attitude: euler(&leader),
+            follower_attitude: euler(&follower),
             leader,
             follower,
-            ts,
-            substeps: params.substeps,
-            cruise_speed: cruise,
-            crash_tilt: params.crash_tilt_deg.to_radians(),
+            crash_upright: params.crash_tilt_deg.to_radians().cos(),
             crashed: false,
             saturated_slots: 0,
-            peak_tilt: tilt(&follower),
+            least_upright: upright(&follower),
             squared_height: 0.0,
         }
     }
@@ -172,39 +183,51 @@ impl RigidBodyPair {
     pub fn leader(&self) -> &BodyState {
         &self.leader
     }
+}
 
+impl Flyer {
     /// One vehicle over one slot: rotor commands from `u` and the holds, RK4 with them held,
-    /// then the plant-noise kick on the 8 states. Returns the new 8 states and whether the
-    /// mixer saturated.
+    /// then the plant-noise kick on the 8 states. `attitude` holds the vehicle's Euler angles
+    /// and rates at the slot's start and receives them at its end, so that each slot reads
+    /// them off the quaternion once. Returns the new 8 states and whether the mixer
+    /// saturated.
     fn fly(
         &self,
         x: &mut BodyState,
+        attitude: &mut ([f64; 3], [f64; 3]),
         u: &InputVector,
         w: &StateVector,
         t: f64,
+        air: &Vector3<f64>,
     ) -> (StateVector, bool) {
-        let (angles, rates) = euler(x);
+        let (angles, rates) = *attitude;
         let rest = OutOfPlane {
             height: x[at::POSITION + 2],
             climb: x[at::VELOCITY + 2],
             yaw: angles[2],
             yaw_rate: rates[2],
         };
-        let vertical = angles[0].cos() * angles[1].cos();
-        let command = self.mixer.command(u, vertical, &rest);
-        let air = self.wind.velocity(&self.gust);
+        // cos ϑ cos φ, straight from the quaternion.
+        let command = self.mixer.command(u, upright(x), &rest);
         self.airframe
-            .integrate(x, &command.speeds, &air, self.ts, self.substeps);
+            .integrate(x, &command.speeds, air, self.ts, self.substeps);
         let t_next = t + self.ts;
-        let mut s = paper_state(x, t_next, self.cruise_speed);
+        let (mut angles, mut rates) = euler(x);
+        let mut s = paper_state_with(x, &angles, &rates, t_next, self.cruise_speed);
         if w.iter().any(|v| *v != 0.0) {
             s += w;
             x[at::POSITION] += w[index::S_X];
             x[at::VELOCITY] += w[index::V_X];
             x[at::POSITION + 1] += w[index::S_Y];
             x[at::VELOCITY + 1] += w[index::V_Y];
-            set_attitude(x, &s, &out_of_plane(x));
+            // The kick in the paper's angles: pitch ϑ, and φ = −roll.
+            angles[0] = -s[index::PHI];
+            angles[1] = s[index::THETA];
+            rates[0] = -s[index::PHI_RATE];
+            rates[1] = s[index::THETA_RATE];
+            set_euler(x, &angles, &rates);
         }
+        *attitude = (angles, rates);
         (s, command.saturated)
     }
 }
@@ -222,23 +245,36 @@ impl PlantStep for RigidBodyPair {
         u_follower: &InputVector,
         w_follower: &StateVector,
     ) {
-        let t = slot as f64 * self.ts;
-        let mut body = self.leader;
+        let t = slot as f64 * self.flyer.ts;
+        let air = self.wind.velocity(&self.gust);
         let (leader_saturated, follower_saturated);
-        (*leader, leader_saturated) = self.fly(&mut body, u_leader, w_leader, t);
-        self.leader = body;
-        let mut body = self.follower;
-        (*follower, follower_saturated) = self.fly(&mut body, u_follower, w_follower, t);
-        self.follower = body;
+        (*leader, leader_saturated) = self.flyer.fly(
+            &mut self.leader,
+            &mut self.leader_attitude,
+            u_leader,
+            w_leader,
+            t,
+            &air,
+        );
+        (*follower, follower_saturated) = self.flyer.fly(
+            &mut self.follower,
+            &mut self.follower_attitude,
+            u_follower,
+            w_follower,
+            t,
+            &air,
+        );
         let saturated = leader_saturated || follower_saturated;
         if let Some(rng) = &mut self.wind_rng {
             self.wind.step(&mut self.gust, rng);
         }
         self.saturated_slots += u64::from(saturated);
-        let follower_tilt = tilt(&self.follower);
-        self.peak_tilt = self.peak_tilt.max(follower_tilt);
+        // Tilts compared by their cosines: the arc cosine only for the reported peak.
+        let follower_upright = upright(&self.follower);
+        self.least_upright = self.least_upright.min(follower_upright);
         self.squared_height += self.follower[at::POSITION + 2].powi(2);
-        self.crashed = follower_tilt > self.crash_tilt || tilt(&self.leader) > self.crash_tilt;
+        self.crashed =
+            follower_upright < self.crash_upright || upright(&self.leader) < self.crash_upright;
     }
 
     fn crashed(&self) -> bool {
@@ -248,7 +284,7 @@ impl PlantStep for RigidBodyPair {
     fn metrics(&self, slots: u64) -> Option<FlightMetrics> {
         Some(FlightMetrics {
             saturated_slots: self.saturated_slots,
-            peak_tilt_deg: self.peak_tilt.to_degrees(),
+            peak_tilt_deg: self.least_upright.acos().to_degrees(),
             altitude_error: (self.squared_height / slots.max(1) as f64).sqrt(),
             propulsion_energy: self.follower[at::ENERGY],
             crashed: self.crashed,

@@ -88,7 +88,8 @@ pub struct PlantParams {
     /// (RotorPy's earlier releases: `c_Dx = c_Dy` = 0.5e-2, taken isotropic here).
     pub drag_coefficient: f64,
     /// RK4 substeps per sample time `T_s`; the inputs are held over the slot (Sec. II-D's
-    /// zero-order hold).
+    /// zero-order hold). Two are converged to 3e-4 of 64 in every metric
+    /// (`tests/airframe.rs::two_substeps_are_converged`).
     pub substeps: u32,
     /// Altitude hold `a_z = −k_z (z − z_ref) − d_z ż`: stiffness `k_z` in s⁻².
     pub altitude_stiffness: f64,
@@ -126,7 +127,7 @@ impl Default for PlantParams {
             motor_time_constant: 0.072,
             motor_efficiency: 0.5,
             drag_coefficient: 0.5e-2,
-            substeps: 4,
+            substeps: 2,
             altitude_stiffness: 4.0,
             altitude_damping: 4.0,
             yaw_stiffness: 4.0,

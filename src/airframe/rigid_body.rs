@@ -64,6 +64,10 @@ pub struct Airframe {
     pub drag: f64,
     /// `g`.
     pub gravity: f64,
+    /// `k_f/m`.
+    pub thrust_per_mass: f64,
+    /// `[1/J_x, 1/J_y, 1/J_z]`.
+    pub inverse_inertia: [f64; 3],
 }
 
 impl Airframe {
@@ -83,12 +87,15 @@ impl Airframe {
             power: params.torque_coefficient / params.motor_efficiency,
             drag: params.drag_coefficient / params.mass,
             gravity,
+            thrust_per_mass: params.thrust_coefficient / params.mass,
+            inverse_inertia: params.inertia.map(|j| 1.0 / j),
         }
     }
 
     /// The time derivative of `x` with rotor commands `command` in air moving at `wind`
     /// (module docs). With instant rotors (`τ_m = 0`) the speeds in `x` are the commands
     /// and stay constant.
+    #[inline(always)]
     pub fn derivative(&self, x: &BodyState, command: &[f64; 4], wind: &Vector3<f64>) -> BodyState {
         let mut dx = BodyState::zeros();
         let v = x.fixed_rows::<3>(at::VELOCITY);
@@ -113,7 +120,7 @@ impl Airframe {
             2.0 * (qj * qk - qw * qi),
             1.0 - 2.0 * (qi * qi + qj * qj),
         );
-        let specific_thrust = self.thrust * (sq[0] + sq[1] + sq[2] + sq[3]) / self.mass;
+        let specific_thrust = self.thrust_per_mass * (sq[0] + sq[1] + sq[2] + sq[3]);
         let air = Vector3::new(v[0] - wind[0], v[1] - wind[1], v[2] - wind[2]);
         let drag = air * (self.drag * air.norm());
         let accel = body_z * specific_thrust - drag - Vector3::new(0.0, 0.0, self.gravity);
@@ -134,9 +141,10 @@ impl Airframe {
             self.torque * (sq[0] + sq[1] - sq[2] - sq[3]),
         ];
         // J Ω̇ = τ − Ω × JΩ (the gyroscopic term), J diagonal.
-        dx[at::RATES] = (tau[0] - (jz - jy) * q * r) / jx;
-        dx[at::RATES + 1] = (tau[1] - (jx - jz) * r * p) / jy;
-        dx[at::RATES + 2] = (tau[2] - (jy - jx) * p * q) / jz;
+        let [ix, iy, iz] = self.inverse_inertia;
+        dx[at::RATES] = (tau[0] - (jz - jy) * q * r) * ix;
+        dx[at::RATES + 1] = (tau[1] - (jx - jz) * r * p) * iy;
+        dx[at::RATES + 2] = (tau[2] - (jy - jx) * p * q) * iz;
         for i in 0..4 {
             dx[at::ROTORS + i] = self.motor_rate * (command[i] - n[i]);
         }
@@ -153,13 +161,25 @@ impl Airframe {
         wind: &Vector3<f64>,
         h: f64,
     ) -> BodyState {
-        let k1 = self.derivative(x, command, wind);
-        let k2 = self.derivative(&(x + k1 * (h / 2.0)), command, wind);
-        let k3 = self.derivative(&(x + k2 * (h / 2.0)), command, wind);
-        let k4 = self.derivative(&(x + k3 * h), command, wind);
-        let mut next = x + (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
-        normalise_quaternion(&mut next);
+        let mut next = *x;
+        self.rk4_in_place(&mut next, command, wind, h);
         next
+    }
+
+    /// [`Airframe::rk4_step`] on `x` in place (the slot loop's form: no state is moved).
+    #[inline]
+    fn rk4_in_place(&self, x: &mut BodyState, command: &[f64; 4], wind: &Vector3<f64>, h: f64) {
+        // The weighted sum k₁ + 2k₂ + 2k₃ + k₄ is accumulated as the stages come.
+        let k = self.derivative(x, command, wind);
+        let mut sum = k;
+        let k = self.derivative(&(*x + k * (h / 2.0)), command, wind);
+        sum += k * 2.0;
+        let k = self.derivative(&(*x + k * (h / 2.0)), command, wind);
+        sum += k * 2.0;
+        let k = self.derivative(&(*x + k * h), command, wind);
+        sum += k;
+        *x += sum * (h / 6.0);
+        normalise_quaternion(x);
     }
 
     /// `substeps` RK4 steps over `duration` with the commands held (the zero-order hold).
@@ -179,7 +199,7 @@ impl Airframe {
         }
         let h = duration / f64::from(substeps);
         for _ in 0..substeps {
-            *x = self.rk4_step(x, command, wind, h);
+            self.rk4_in_place(x, command, wind, h);
         }
     }
 }
@@ -204,11 +224,28 @@ pub fn attitude(x: &BodyState) -> UnitQuaternion<f64> {
 /// Euler angles `(roll φ_r, pitch θ, yaw ψ)` (Z-Y-X, nalgebra's convention) and their
 /// rates from the body rates: `φ̇_r = p + (q sin φ_r + r cos φ_r) tan θ`,
 /// `θ̇ = q cos φ_r − r sin φ_r`, `ψ̇ = (q sin φ_r + r cos φ_r)/cos θ`.
+///
+/// The angles come straight from the quaternion, `φ_r = atan2(2(wi + jk), 1 − 2(i² + j²))`,
+/// `θ = asin(2(wj − ki))`, `ψ = atan2(2(wk + ij), 1 − 2(j² + k²))`, and the sines and
+/// cosines the rates need from the same terms, so that a read-off costs three inverse
+/// trigonometric functions and no forward ones.
 pub fn euler(x: &BodyState) -> ([f64; 3], [f64; 3]) {
-    let (roll, pitch, yaw) = attitude(x).euler_angles();
+    let (w, i, j, k) = (
+        x[at::QUATERNION],
+        x[at::QUATERNION + 1],
+        x[at::QUATERNION + 2],
+        x[at::QUATERNION + 3],
+    );
+    let (roll_sin, roll_cos) = (2.0 * (w * i + j * k), 1.0 - 2.0 * (i * i + j * j));
+    let sp = (2.0 * (w * j - k * i)).clamp(-1.0, 1.0);
+    let roll = roll_sin.atan2(roll_cos);
+    let pitch = sp.asin();
+    let yaw = (2.0 * (w * k + i * j)).atan2(1.0 - 2.0 * (j * j + k * k));
+    let radius = (roll_sin * roll_sin + roll_cos * roll_cos).sqrt();
+    let (sr, cr) = (roll_sin / radius, roll_cos / radius);
+    let cp = (1.0 - sp * sp).sqrt();
+    let tp = sp / cp;
     let (p, q, r) = (x[at::RATES], x[at::RATES + 1], x[at::RATES + 2]);
-    let (sr, cr) = roll.sin_cos();
-    let (tp, cp) = (pitch.tan(), pitch.cos());
     let across = q * sr + r * cr;
     (
         [roll, pitch, yaw],
@@ -221,6 +258,17 @@ pub fn euler(x: &BodyState) -> ([f64; 3], [f64; 3]) {
 /// with `ϑ` the pitch and `φ` minus the roll (module docs).
 pub fn paper_state(x: &BodyState, t: f64, cruise_speed: f64) -> StateVector {
     let (angles, rates) = euler(x);
+    paper_state_with(x, &angles, &rates, t, cruise_speed)
+}
+
+/// [`paper_state`] with the Euler angles and rates of `x` already in hand.
+pub fn paper_state_with(
+    x: &BodyState,
+    angles: &[f64; 3],
+    rates: &[f64; 3],
+    t: f64,
+    cruise_speed: f64,
+) -> StateVector {
     let mut s = StateVector::zeros();
     s[index::S_X] = x[at::POSITION] - cruise_speed * t;
     s[index::V_X] = x[at::VELOCITY] - cruise_speed;
@@ -276,16 +324,30 @@ pub fn embed(
 /// Writes the attitude and body rates of `x` from the paper's angles and rates in `s` and
 /// the yaw and yaw rate in `rest`.
 pub fn set_attitude(x: &mut BodyState, s: &StateVector, rest: &OutOfPlane) {
-    let (roll, pitch) = (-s[index::PHI], s[index::THETA]);
-    let (roll_rate, pitch_rate) = (-s[index::PHI_RATE], s[index::THETA_RATE]);
-    let q = UnitQuaternion::from_euler_angles(roll, pitch, rest.yaw);
-    x[at::QUATERNION] = q.w;
-    x[at::QUATERNION + 1] = q.i;
-    x[at::QUATERNION + 2] = q.j;
-    x[at::QUATERNION + 3] = q.k;
-    let (sr, cr) = roll.sin_cos();
-    let (sp, cp) = pitch.sin_cos();
-    let yaw_rate = rest.yaw_rate;
+    set_euler(
+        x,
+        &[-s[index::PHI], s[index::THETA], rest.yaw],
+        &[-s[index::PHI_RATE], s[index::THETA_RATE], rest.yaw_rate],
+    );
+}
+
+/// Writes the attitude and body rates of `x` from Euler angles `(roll, pitch, yaw)` and
+/// their rates (the inverse of [`euler`]).
+///
+/// The quaternion is `q_z(ψ) q_y(θ) q_x(φ_r)` from the half angles' sines and cosines, and
+/// the whole angles' by the double-angle formulas: three `sin_cos` in all.
+pub fn set_euler(x: &mut BodyState, angles: &[f64; 3], rates: &[f64; 3]) {
+    let [roll, pitch, yaw] = *angles;
+    let [roll_rate, pitch_rate, yaw_rate] = *rates;
+    let (s1, c1) = (roll / 2.0).sin_cos();
+    let (s2, c2) = (pitch / 2.0).sin_cos();
+    let (s3, c3) = (yaw / 2.0).sin_cos();
+    x[at::QUATERNION] = c1 * c2 * c3 + s1 * s2 * s3;
+    x[at::QUATERNION + 1] = s1 * c2 * c3 - c1 * s2 * s3;
+    x[at::QUATERNION + 2] = c1 * s2 * c3 + s1 * c2 * s3;
+    x[at::QUATERNION + 3] = c1 * c2 * s3 - s1 * s2 * c3;
+    let (sr, cr) = (2.0 * s1 * c1, c1 * c1 - s1 * s1);
+    let (sp, cp) = (2.0 * s2 * c2, c2 * c2 - s2 * s2);
     x[at::RATES] = roll_rate - yaw_rate * sp;
     x[at::RATES + 1] = pitch_rate * cr + yaw_rate * sr * cp;
     x[at::RATES + 2] = -pitch_rate * sr + yaw_rate * cr * cp;
@@ -304,6 +366,12 @@ pub fn out_of_plane(x: &BodyState) -> OutOfPlane {
 
 /// The tilt of `x`: the angle between its body z axis and the world's, `acos(cos φ_r cos θ)`.
 pub fn tilt(x: &BodyState) -> f64 {
+    upright(x).acos()
+}
+
+/// The cosine of the tilt of `x`, `cos φ_r cos θ = 1 − 2(i² + j²)`: what the envelope test
+/// compares, without the arc cosine.
+pub fn upright(x: &BodyState) -> f64 {
     let (qi, qj) = (x[at::QUATERNION + 1], x[at::QUATERNION + 2]);
-    (1.0 - 2.0 * (qi * qi + qj * qj)).clamp(-1.0, 1.0).acos()
+    (1.0 - 2.0 * (qi * qi + qj * qj)).clamp(-1.0, 1.0)
 }
