@@ -497,3 +497,61 @@ fn euler_read_off_and_write_agree_with_nalgebra() {
         }
     }
 }
+
+/// A realization of a sweep that varies fields replays (`run_traced`, what `eventmimo
+/// simulate --point-key` runs) in its own point's environment: here the rigid body's 8 m
+/// swerve of `experiments/flight.toml`, traced from its sweep point, gives the sweep's own
+/// metrics bit for bit for every scheme, and differs from the base scenario's.
+#[test]
+fn a_varied_sweeps_realization_replays_in_its_environment() {
+    use eventmimo::experiments::{Experiment, Replay, point_key, run_point, run_traced};
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/experiments/flight.toml"
+    ))
+    .unwrap();
+    let experiment = Experiment::from_toml(&text)
+        .unwrap()
+        .with_values(&[("runs", Some(toml::Value::Integer(2)))])
+        .unwrap();
+    let sweep = experiment
+        .sweeps
+        .iter()
+        .position(|s| s.name == "swerve")
+        .unwrap();
+    let point = 4;
+    let result = run_point(&experiment, sweep, point, &|_: u64| {}).unwrap();
+    let p = &experiment.sweeps[sweep].points[point];
+    for realization in 0..2u64 {
+        let seed = RealizationSeed {
+            seed: experiment.seed,
+            point: point_key(sweep, point),
+            realization,
+        };
+        for (k, scheme) in result.schemes.iter().enumerate() {
+            // A matched baseline replays at the interval the point pooled (the replay
+            // command's --interval).
+            let replay = Replay {
+                only: Some(k),
+                interval: scheme.configured_interval,
+                threshold: None,
+            };
+            let runs = run_traced(&experiment, p, seed, Some(sweep), &replay).unwrap();
+            let run = runs[k].as_ref().unwrap();
+            assert_eq!(
+                run.metrics, scheme.realizations[realization as usize],
+                "scheme {k}, realization {realization}"
+            );
+        }
+    }
+    // The trajectory names the same point: its traced leader swerves 8 m.
+    let traces = eventmimo::experiments::run_trajectory(&experiment)
+        .unwrap()
+        .unwrap();
+    let widest = traces[0]
+        .records
+        .iter()
+        .map(|r| r.leader[4])
+        .fold(0.0, f64::max);
+    assert!((widest - 8.0).abs() < 0.2, "{widest}");
+}

@@ -292,3 +292,34 @@ fn formation_slot_loop_allocates_nothing_for_a_fixed_formation() {
         }
     }
 }
+
+/// The rigid body's loop (issue 27) allocates nothing either: 10⁴ slots of both paper
+/// schemes in moderate turbulence, the wind's filters and RK4 included.
+#[test]
+fn the_rigid_body_allocates_nothing() {
+    use eventmimo::airframe::{PlantKind, PlantParams};
+    let scenario = Scenario {
+        horizon: 1000.0,
+        ..Scenario::default()
+    };
+    let config = SimConfig::new(
+        eventmimo::model::Model::paper(),
+        LinkParams::default(),
+        scenario,
+    )
+    .unwrap()
+    .with_plant(PlantParams {
+        turbulence: 7.7,
+        ..PlantParams::default()
+    })
+    .unwrap();
+    for scheme in [Scheme::proposed(1.0), Scheme::baseline(10.0)] {
+        let scheme = scheme.on(PlantKind::RigidBody);
+        let mut metrics = None;
+        let count =
+            allocations_during(|| metrics = Some(simulate(&config, &scheme, 1).unwrap().metrics));
+        let m = metrics.unwrap();
+        assert!(m.flight.is_some() && m.slots > 1000, "{m:?}");
+        assert_eq!(count, 0, "{scheme:?} allocated");
+    }
+}

@@ -768,3 +768,37 @@ fn a_bad_airframe_is_refused_naming_the_field() {
         rejects(name, &text, &fragments);
     }
 }
+
+/// `[trajectory]` takes `snr_db` and `l_max`, or a sweep's point by name and index: a mix,
+/// an unknown sweep or an index past its points is refused naming the field.
+#[test]
+fn a_trajectory_at_a_sweep_point_must_name_one() {
+    let base = PAPER_EXPERIMENT.replace(
+        "[trajectory]\nsnr_db = 0.0\nl_max = 1.0\nrealization = 0",
+        "[trajectory]\nTRAJECTORY",
+    );
+    assert!(
+        base.contains("TRAJECTORY"),
+        "the paper's trajectory section moved"
+    );
+    for (name, body, expected) in [
+        (
+            "both forms",
+            "snr_db = 0.0\nl_max = 1.0\nsweep = \"snr_sweep\"\npoint = 1",
+            "trajectory",
+        ),
+        (
+            "unknown sweep",
+            "sweep = \"nope\"\npoint = 1",
+            "trajectory.sweep",
+        ),
+        (
+            "point past the end",
+            "sweep = \"snr_sweep\"\npoint = 7",
+            "trajectory.point",
+        ),
+        ("sweep without point", "sweep = \"snr_sweep\"", "trajectory"),
+    ] {
+        rejects(name, &base.replace("TRAJECTORY", body), &[expected]);
+    }
+}

@@ -108,7 +108,9 @@ fn experiment_repr(e: &core::Experiment) -> String {
         })
         .collect();
     let trajectory = match &e.trajectory {
-        Some(TrajectorySpec { point, realization }) => format!(
+        Some(TrajectorySpec {
+            point, realization, ..
+        }) => format!(
             "snr_db={}, l_max={}, realization={realization}",
             point.snr_db, point.l_max
         ),

@@ -89,7 +89,7 @@ pub struct PlantParams {
     pub drag_coefficient: f64,
     /// RK4 substeps per sample time `T_s`; the inputs are held over the slot (Sec. II-D's
     /// zero-order hold). Two are converged to 3e-4 of 64 in every metric
-    /// (`tests/airframe.rs::two_substeps_are_converged`).
+    /// (`two_substeps_are_converged` in `tests/airframe.rs`).
     pub substeps: u32,
     /// Altitude hold `a_z = −k_z (z − z_ref) − d_z ż`: stiffness `k_z` in s⁻².
     pub altitude_stiffness: f64,

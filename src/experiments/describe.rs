@@ -323,13 +323,24 @@ pub fn describe(e: &Experiment) -> String {
     }
 
     if let Some(traj) = &e.trajectory {
-        let _ = writeln!(
-            t,
-            "\n[trajectory]\nsnr_db = {}\nl_max = {}\nrealization = {}",
-            num(traj.point.snr_db),
-            num(traj.point.l_max),
-            traj.realization
-        );
+        match traj.sweep_point {
+            None => {
+                let _ = writeln!(
+                    t,
+                    "\n[trajectory]\nsnr_db = {}\nl_max = {}\nrealization = {}",
+                    num(traj.point.snr_db),
+                    num(traj.point.l_max),
+                    traj.realization
+                );
+            }
+            Some((s, p)) => {
+                let _ = writeln!(
+                    t,
+                    "\n[trajectory]\nsweep = \"{}\"\npoint = {p}\nrealization = {}",
+                    e.sweeps[s].name, traj.realization
+                );
+            }
+        }
     }
     for f in &e.figures {
         let _ = writeln!(

@@ -150,6 +150,16 @@ pub(super) fn config_at(
 }
 
 impl Experiment {
+    /// The leader's path the traced realization flies: its sweep point's when
+    /// `[trajectory]` names one, else the experiment's.
+    pub fn trajectory_scenario(&self) -> crate::scenario::Scenario {
+        self.trajectory
+            .as_ref()
+            .and_then(|t| t.sweep_point)
+            .and_then(|(s, p)| self.sweeps[s].environments.get(p))
+            .map_or(self.scenario, |e| e.scenario)
+    }
+
     /// The configuration of one realization at `point` of the experiment's own model, link,
     /// link models and scenario (a point of a sweep that varies fields has its own; see
     /// [`super::Sweep::environments`]): what [`super::run_traced`] runs.

@@ -195,6 +195,9 @@ pub struct TrajectorySpec {
     pub point: Point,
     /// Which realization.
     pub realization: u64,
+    /// The sweep point `(sweep, point)` whose environment it flies in, when the file names
+    /// one (`[trajectory] sweep`, `point`); `None`: the experiment's own.
+    pub sweep_point: Option<(usize, usize)>,
 }
 
 /// What a figure plots on its horizontal axis.

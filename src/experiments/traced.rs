@@ -10,10 +10,11 @@ use super::failure::{RunError, failed};
 use super::plan::{TRAJECTORY_KEY, config_at};
 use super::reduce::reduce;
 use super::results::{SchemeResult, Trace};
-use super::{Experiment, Matching, Point, SchemeSpec};
+use super::{Environment, Experiment, Matching, Point, SchemeSpec};
 use crate::simulation::{
     Cancel, RealizationSeed, RunMetrics, Scheme, simulate, simulate_with_trace,
 };
+use std::sync::Arc;
 
 /// The results of the schemes that have run at a point.
 #[derive(Clone, Copy)]
@@ -89,6 +90,19 @@ pub(super) fn trajectory(
     ))
 }
 
+/// The environment of the realization keyed `key`: its sweep point's own when that sweep
+/// varies fields ([`super::point_key`] is `sweep·2³² + point`), the named sweep point's for
+/// the trajectory, else `None` (the experiment's). A replay of a failed realization thereby
+/// runs in the environment it failed in.
+fn environment_of(experiment: &Experiment, key: u64) -> Option<&Arc<Environment>> {
+    let (sweep, point) = if key == TRAJECTORY_KEY {
+        experiment.trajectory.as_ref()?.sweep_point?
+    } else {
+        ((key >> 32) as usize, (key & 0xffff_ffff) as usize)
+    };
+    experiment.sweeps.get(sweep)?.environments.get(point)
+}
+
 /// What a replay of one realization fixes instead of deriving it from other schemes.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Replay {
@@ -137,7 +151,7 @@ fn traced(
     replay: &Replay,
     cancel: &Cancel,
 ) -> Result<Vec<Option<TracedRun>>, RunError> {
-    let mut config = config_at(experiment, point, None);
+    let mut config = config_at(experiment, point, environment_of(experiment, seed.point));
     config.cancel = cancel.clone();
     let sweep_name = sweep.map_or("trajectory", |s| experiment.sweeps[s].name.as_str());
     // The schemes to run: all, or the one asked for and the reference it needs.
@@ -214,7 +228,7 @@ pub fn resolve_scheme(
     replay: &Replay,
     index: usize,
 ) -> Result<Scheme, RunError> {
-    let config = config_at(experiment, point, None);
+    let config = config_at(experiment, point, environment_of(experiment, seed.point));
     let sweep_name = sweep.map_or("trajectory", |s| experiment.sweeps[s].name.as_str());
     let spec = &experiment.schemes[index];
     let reference = |r: usize| -> Result<Option<f64>, RunError> {

@@ -197,7 +197,7 @@ pub fn write_all(
             figures.push(figures::plane_trajectory_figure(
                 PLANE_TRAJECTORY_FIGURE,
                 traces,
-                experiment.scenario.cruise_speed,
+                experiment.trajectory_scenario().cruise_speed,
                 &rigid,
             ));
         }

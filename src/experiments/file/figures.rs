@@ -10,13 +10,21 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct TrajectorySection {
-    /// SNR in dB.
-    pub snr_db: f64,
+    /// SNR in dB (with `l_max`; or `sweep` and `point` instead).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub snr_db: Option<f64>,
     /// `L_max` of event-triggered schemes.
-    pub l_max: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub l_max: Option<f64>,
     /// Which realization to trace.
     #[serde(default)]
     pub realization: u64,
+    /// A sweep whose point (`point`) is traced instead: its SNR, `L_max` and varied fields.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sweep: Option<String>,
+    /// The index, from 0, of that sweep's point.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub point: Option<usize>,
 }
 
 /// A figure as written.

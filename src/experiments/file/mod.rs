@@ -185,16 +185,17 @@ impl ExperimentFile {
             .trajectory
             .as_ref()
             .map(|t| {
-                check_point("trajectory", t.snr_db, t.l_max)?;
                 if t.realization >= self.runs {
                     return Err(field_error(
                         "trajectory.realization",
                         "must be smaller than runs",
                     ));
                 }
+                let (point, sweep_point) = trajectory_point(t, &sweeps)?;
                 Ok(TrajectorySpec {
-                    point: Point::new(t.snr_db, t.l_max),
+                    point,
                     realization: t.realization,
+                    sweep_point,
                 })
             })
             .transpose()?;
@@ -228,6 +229,40 @@ impl ExperimentFile {
         check_formation_precoders(&experiment)?;
         check_spectral_precoders(&experiment)?;
         Ok(experiment)
+    }
+}
+
+/// The traced point: `snr_db` and `l_max` as given, or the named sweep's point with its
+/// varied fields (issue 27: the hardest point of a sweep, traced).
+fn trajectory_point(
+    t: &TrajectorySection,
+    sweeps: &[crate::experiments::Sweep],
+) -> Result<(Point, Option<(usize, usize)>), ExperimentError> {
+    match (t.snr_db, t.l_max, &t.sweep, t.point) {
+        (Some(snr_db), Some(l_max), None, None) => {
+            check_point("trajectory", snr_db, l_max)?;
+            Ok((Point::new(snr_db, l_max), None))
+        }
+        (None, None, Some(name), Some(index)) => {
+            let s = sweeps.iter().position(|s| &s.name == name).ok_or_else(|| {
+                field_error("trajectory.sweep", format!("no sweep is named {name:?}"))
+            })?;
+            let point = sweeps[s].points.get(index).ok_or_else(|| {
+                field_error(
+                    "trajectory.point",
+                    format!(
+                        "sweep {name:?} has {} points (0 to {}), got {index}",
+                        sweeps[s].points.len(),
+                        sweeps[s].points.len() - 1
+                    ),
+                )
+            })?;
+            Ok((point.clone(), Some((s, index))))
+        }
+        _ => Err(field_error(
+            "trajectory",
+            "give snr_db and l_max, or sweep and point (a sweep's point by its index), not both",
+        )),
     }
 }
 
