@@ -87,6 +87,7 @@ class Experiment:
         match: Optional[str] = None,
         interval: Optional[float] = None,
         drift: Optional[str] = None,
+        plant: Optional[str] = None,
     ) -> Experiment: ...
     def with_comparison(
         self,

@@ -251,8 +251,10 @@ impl Experiment {
     /// and `trigger` name built-in parts or registered ones; `match` names the scheme whose
     /// average interval this one takes (a periodic trigger) or is calibrated to (a threshold
     /// one); `interval` is a periodic scheme's fixed interval in slots; `drift` the event
-    /// trigger's form. Validated as the file is: ValueError naming the field.
-    #[pyo3(signature = (name, precoder, trigger, r#match=None, interval=None, drift=None))]
+    /// trigger's form; `plant` the plant it flies, `"linear"` or `"rigid_body"` (issue 27).
+    /// Validated as the file is: ValueError naming the field.
+    #[pyo3(signature = (name, precoder, trigger, r#match=None, interval=None, drift=None, plant=None))]
+    #[allow(clippy::too_many_arguments)]
     fn with_scheme(
         &self,
         name: &str,
@@ -261,6 +263,7 @@ impl Experiment {
         r#match: Option<String>,
         interval: Option<f64>,
         drift: Option<String>,
+        plant: Option<String>,
     ) -> PyResult<Self> {
         let mut file = self.inner.file().clone();
         let mut section = toml::Table::new();
@@ -286,6 +289,9 @@ impl Experiment {
         }
         if let Some(d) = drift {
             section.insert("drift".into(), d.into());
+        }
+        if let Some(p) = plant {
+            section.insert("plant".into(), p.into());
         }
         let scheme: core::SchemeSection = toml::Value::Table(section)
             .try_into()
