@@ -555,3 +555,78 @@ fn a_varied_sweeps_realization_replays_in_its_environment() {
         .fold(0.0, f64::max);
     assert!((widest - 8.0).abs() < 0.2, "{widest}");
 }
+
+/// `eventmimo run experiments/flight.toml` writes the same bytes on 1 and 2 threads (the wind
+/// draws from the realization's keyed stream), with the Flight sections, the rigid body's
+/// columns, the propulsion-energy figures and the x–y trajectory.
+#[test]
+fn the_flight_experiment_runs_from_the_command_line() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b) = (tmp.path().join("one"), tmp.path().join("two"));
+    for (dir, threads) in [(&a, "1"), (&b, "2")] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_eventmimo"))
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args([
+                "run",
+                "experiments/flight.toml",
+                "--runs",
+                "3",
+                "--threads",
+                threads,
+            ])
+            .arg("--out")
+            .arg(dir)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    for name in [
+        "swerve.csv",
+        "speed.csv",
+        "turbulence.csv",
+        "snr_sweep.csv",
+        "report.md",
+    ] {
+        assert_eq!(
+            std::fs::read(a.join(name)).unwrap(),
+            std::fs::read(b.join(name)).unwrap(),
+            "{name}"
+        );
+    }
+    let report = std::fs::read_to_string(a.join("report.md")).unwrap();
+    for heading in [
+        "## Flight: the paper's claims on the rigid body",
+        "## Flight: the rigid body's envelope",
+        "## Flight\n",
+    ] {
+        assert!(report.contains(heading), "{heading}");
+    }
+    let swerve = std::fs::read_to_string(a.join("swerve.csv")).unwrap();
+    let header: Vec<&str> = swerve.lines().next().unwrap().split(',').collect();
+    for column in [
+        "plant",
+        "propulsion_energy_mean",
+        "saturated_fraction_mean",
+        "crashes",
+    ] {
+        assert!(header.contains(&column), "{column}: {header:?}");
+    }
+    for figure in [
+        "swerve_propulsion_energy.png",
+        "trajectory_xy.svg",
+        "trajectory_xy.tex",
+    ] {
+        assert!(a.join(figure).exists(), "{figure}");
+    }
+    // The pgfplots figure draws the linear schemes dashed and the rigid body solid.
+    let tex = std::fs::read_to_string(a.join("swerve_deviation.tex")).unwrap();
+    let dashed = tex
+        .lines()
+        .filter(|l| l.starts_with("\\addplot") && l.contains("dashed"))
+        .count();
+    assert_eq!(dashed, 3, "three linear schemes dashed");
+}
