@@ -630,3 +630,100 @@ fn the_flight_experiment_runs_from_the_command_line() {
         .count();
     assert_eq!(dashed, 3, "three linear schemes dashed");
 }
+
+/// Dryden's scales at known heights: at 1000 ft the low-altitude form's base
+/// `0.177 + 0.000823 h` is 1, so every scale length is 1000 ft and every intensity
+/// `σ_w = 0.1 W₂₀`; at 20 m, `L_u` = 116.0619 m and `σ_u/σ_w` = 1.797021 (evaluated apart, in
+/// Python); below 10 ft the form takes 10 ft.
+#[test]
+fn dryden_scales_at_known_heights() {
+    let (sigma, length) = dryden_scales(304.8, 15.4);
+    for k in 0..3 {
+        assert!((length[k] - 304.8).abs() < 1e-9, "{length:?}");
+        assert!((sigma[k] - 1.54).abs() < 1e-12, "{sigma:?}");
+    }
+    let (sigma, length) = dryden_scales(20.0, 10.0);
+    assert!((length[0] - 116.061_906).abs() < 1e-5 && length[1] == length[0]);
+    assert!((length[2] - 20.0).abs() < 1e-12);
+    assert!((sigma[0] / sigma[2] - 1.797_021_339).abs() < 1e-8 && sigma[1] == sigma[0]);
+    assert!((sigma[2] - 1.0).abs() < 1e-12);
+    assert_eq!(dryden_scales(1.0, 7.7), dryden_scales(3.048, 7.7));
+}
+
+/// Parasitic drag pushes along the wind: a level body at rest with the hover thrust in a
+/// steady wind `w` accelerates at `(c_D/m)‖w‖w`, and moving with the air it feels none.
+#[test]
+fn drag_pushes_along_the_wind() {
+    let params = PlantParams::default();
+    let airframe = Airframe::new(&params, G);
+    let n_h = params.hover_speed(G);
+    let x = embed(
+        &StateVector::zeros(),
+        &OutOfPlane::default(),
+        0.0,
+        0.0,
+        &[n_h; 4],
+        0.0,
+    );
+    let wind = Vector3::new(3.0, -2.0, 0.5);
+    let dx = airframe.derivative(&x, &[n_h; 4], &wind);
+    let accel = Vector3::new(dx[at::VELOCITY], dx[at::VELOCITY + 1], dx[at::VELOCITY + 2]);
+    let expected = wind * (params.drag_coefficient / params.mass * wind.norm());
+    assert!((accel - expected).norm() < 1e-12, "{accel} vs {expected}");
+    let mut moving = x;
+    for i in 0..3 {
+        moving[at::VELOCITY + i] = wind[i];
+    }
+    let dx = airframe.derivative(&moving, &[n_h; 4], &wind);
+    assert!(dx.fixed_rows::<3>(at::VELOCITY).norm() < 1e-12);
+}
+
+/// Turbulence moves the rigid body and nothing else: switched on, it draws from a stream of
+/// its own (the linear schemes' numbers do not move), and the rigid body's height error grows
+/// many times over (vertical gusts the altitude hold fights).
+#[test]
+fn turbulence_moves_the_rigid_body_and_nothing_else() {
+    let run = |turbulence: f64, plant: PlantKind| {
+        let params = PlantParams {
+            turbulence,
+            ..PlantParams::default()
+        };
+        let config = SimConfig::paper(10.0).with_plant(params).unwrap();
+        simulate(&config, &Scheme::proposed(1.0).on(plant), 3)
+            .unwrap()
+            .metrics
+    };
+    assert_eq!(run(0.0, PlantKind::Linear), run(7.7, PlantKind::Linear));
+    let (calm, gusty) = (
+        run(0.0, PlantKind::RigidBody),
+        run(7.7, PlantKind::RigidBody),
+    );
+    let height = |m: &eventmimo::simulation::RunMetrics| m.flight.unwrap().altitude_error;
+    assert!(
+        height(&gusty) > 5.0 * height(&calm),
+        "{} vs {}",
+        height(&gusty),
+        height(&calm)
+    );
+}
+
+/// The tilt is the angle between the body's z axis and the world's, `acos(cos φ_r cos θ)`.
+#[test]
+fn tilt_is_the_angle_from_upright() {
+    let mut s = StateVector::zeros();
+    s[2] = 0.3;
+    s[6] = 0.2;
+    let x = embed(
+        &s,
+        &OutOfPlane {
+            yaw: 1.0,
+            ..OutOfPlane::default()
+        },
+        0.0,
+        0.0,
+        &[0.0; 4],
+        0.0,
+    );
+    let expected = (0.3f64.cos() * 0.2f64.cos()).acos();
+    assert!((eventmimo::airframe::rigid_body::tilt(&x) - expected).abs() < 1e-12);
+}

@@ -144,7 +144,9 @@ impl RigidBodyPair {
         let rest = OutOfPlane::default();
         let cruise = scenario.cruise_speed;
         let wind = Wind::new(params, cruise, ts);
-        let mut wind_rng = (!wind.is_calm()).then(|| streams.sequential(Purpose::Wind));
+        let mut wind_rng = wind
+            .is_turbulent()
+            .then(|| streams.sequential(Purpose::Wind));
         let gust = match &mut wind_rng {
             Some(rng) => wind.start(rng),
             None => Gust::default(),

@@ -144,6 +144,9 @@ impl Default for PlantParams {
 /// The most RK4 substeps per slot: beyond this the integration error is far below rounding.
 pub const MAX_SUBSTEPS: u32 = 1000;
 
+/// The top of Dryden's low-altitude form (1000 ft), the only one [`super::wind`] has.
+pub const DRYDEN_HIGHEST_M: f64 = 304.8;
+
 impl PlantParams {
     /// Checks every field for gravity `g`, naming the offending one; a section that passes
     /// can hover and integrates without a division by zero.
@@ -225,6 +228,15 @@ impl PlantParams {
             return err(
                 "crash_tilt_deg",
                 format!("must lie in (0, 90) degrees, got {}", self.crash_tilt_deg),
+            );
+        }
+        if self.turbulence > 0.0 && self.altitude > DRYDEN_HIGHEST_M {
+            return err(
+                "altitude",
+                format!(
+                    "the low-altitude Dryden form holds up to 1000 ft ({DRYDEN_HIGHEST_M} m), got {} m",
+                    self.altitude
+                ),
             );
         }
         if self.substeps == 0 || self.substeps > MAX_SUBSTEPS {

@@ -24,8 +24,6 @@ const FOOT: f64 = 0.3048;
 /// MIL-F-8785C's low-altitude form holds from 10 ft up to 1000 ft; below 10 ft it takes
 /// 10 ft.
 const LOWEST_FT: f64 = 10.0;
-/// The top of the low-altitude form.
-pub const HIGHEST_M: f64 = 1000.0 * FOOT;
 /// The least airspeed Dryden's frozen-turbulence time scales `L/V` are formed with: a
 /// vehicle slower than this (hovering) sees the gust evolve as at 1 m/s.
 pub const LEAST_AIRSPEED: f64 = 1.0;
@@ -127,9 +125,9 @@ impl Wind {
         Self { steady, turbulence }
     }
 
-    /// Whether the air moves at all.
-    pub fn is_calm(&self) -> bool {
-        self.turbulence.is_none() && self.steady == Vector3::zeros()
+    /// Whether the air is turbulent: only then does the wind draw random numbers.
+    pub fn is_turbulent(&self) -> bool {
+        self.turbulence.is_some()
     }
 
     /// A gust drawn from the filters' stationary law (none in calm air: no draw).
