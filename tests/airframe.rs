@@ -727,3 +727,30 @@ fn tilt_is_the_angle_from_upright() {
     let expected = (0.3f64.cos() * 0.2f64.cos()).acos();
     assert!((eventmimo::airframe::rigid_body::tilt(&x) - expected).abs() < 1e-12);
 }
+
+/// A follower that leaves the envelope ends the realization: at 6 m/s of cruise the
+/// proposed scheme's follower tilts past 60° (its leader, the baseline's too, does not), so
+/// its run is cut short and flagged, while the baseline's flies the whole horizon.
+#[test]
+fn a_follower_leaving_the_envelope_ends_its_run() {
+    let mut config = SimConfig::paper(10.0)
+        .with_plant(PlantParams::default())
+        .unwrap();
+    config.scenario.cruise_speed = 6.0;
+    let proposed = simulate(&config, &Scheme::proposed(1.0).on(PlantKind::RigidBody), 0)
+        .unwrap()
+        .metrics;
+    let baseline = simulate(&config, &Scheme::baseline(2.0).on(PlantKind::RigidBody), 0)
+        .unwrap()
+        .metrics;
+    let (p, b) = (proposed.flight.unwrap(), baseline.flight.unwrap());
+    assert!(
+        p.crashed && proposed.slots < 500 && p.peak_tilt_deg > 60.0,
+        "{p:?}"
+    );
+    assert!(
+        !b.crashed && baseline.slots == 500 && b.peak_tilt_deg < 60.0,
+        "{b:?}"
+    );
+    assert!(proposed.mean_deviation.is_finite() && p.propulsion_energy.is_finite());
+}

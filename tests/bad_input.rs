@@ -742,6 +742,11 @@ fn a_bad_airframe_is_refused_naming_the_field() {
             "rotor_speed_max = 1000.0",
             "hover is infeasible",
         ),
+        (
+            "rotors that cannot slow to hover",
+            "rotor_speed_min = 2000.0",
+            "plant.rotor_speed_min",
+        ),
         ("zero substeps", "substeps = 0", "plant.substeps"),
         (
             "negative turbulence",

@@ -353,17 +353,6 @@ pub fn set_euler(x: &mut BodyState, angles: &[f64; 3], rates: &[f64; 3]) {
     x[at::RATES + 2] = -pitch_rate * sr + yaw_rate * cr * cp;
 }
 
-/// The out-of-plane states of `x` relative to the reference height `z_ref`.
-pub fn out_of_plane(x: &BodyState) -> OutOfPlane {
-    let (angles, rates) = euler(x);
-    OutOfPlane {
-        height: x[at::POSITION + 2],
-        climb: x[at::VELOCITY + 2],
-        yaw: angles[2],
-        yaw_rate: rates[2],
-    }
-}
-
 /// The tilt of `x`: the angle between its body z axis and the world's, `acos(cos φ_r cos θ)`.
 pub fn tilt(x: &BodyState) -> f64 {
     upright(x).acos()
