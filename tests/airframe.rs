@@ -754,3 +754,15 @@ fn a_follower_leaving_the_envelope_ends_its_run() {
     );
     assert!(proposed.mean_deviation.is_finite() && p.propulsion_energy.is_finite());
 }
+
+/// A scheme's plant is written where the scheme is (unit files, failure records) only when
+/// it is the rigid body, so that the paper's records keep their bytes.
+#[test]
+fn a_schemes_plant_is_written_only_off_the_paper() {
+    let linear = serde_json::to_string(&Scheme::proposed(1.0)).unwrap();
+    assert!(!linear.contains("plant"), "{linear}");
+    let rigid = serde_json::to_string(&Scheme::proposed(1.0).on(PlantKind::RigidBody)).unwrap();
+    assert!(rigid.contains("\"plant\":\"rigid_body\""), "{rigid}");
+    let back: Scheme = serde_json::from_str(&rigid).unwrap();
+    assert_eq!(back.plant, PlantKind::RigidBody);
+}
