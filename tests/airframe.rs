@@ -766,3 +766,50 @@ fn a_schemes_plant_is_written_only_off_the_paper() {
     let back: Scheme = serde_json::from_str(&rigid).unwrap();
     assert_eq!(back.plant, PlantKind::RigidBody);
 }
+
+/// A leader that leaves the envelope ends the realization too: a 30 m swerve in 3 s tilts the
+/// leader past 60° while the follower, which sees it late, stays far inside.
+#[test]
+fn a_leader_leaving_the_envelope_ends_the_run() {
+    let mut config = SimConfig::paper(10.0)
+        .with_plant(PlantParams::default())
+        .unwrap();
+    config.scenario.swerve_offset = 30.0;
+    config.scenario.swerve_end = 13.0;
+    let run = simulate(&config, &Scheme::proposed(1.0).on(PlantKind::RigidBody), 2)
+        .unwrap()
+        .metrics;
+    let flight = run.flight.unwrap();
+    assert!(flight.crashed && run.slots < 150, "{run:?}");
+    assert!(
+        flight.peak_tilt_deg < 45.0,
+        "the follower's own tilt: {flight:?}"
+    );
+}
+
+/// The reported height error is the root mean square of the follower's height over the slots
+/// flown, as the full state shows it slot by slot.
+#[test]
+fn the_height_error_is_the_rms_of_the_followers_height() {
+    let params = PlantParams {
+        turbulence: 7.7,
+        ..PlantParams::default()
+    };
+    let scenario = Scenario::default();
+    let streams = Streams::new(RealizationSeed::from(9));
+    let start = scenario.leader_initial();
+    let mut pair = RigidBodyPair::new(&params, G, &scenario, 0.1, &start, &start, &streams);
+    let (mut leader, mut follower) = (start, start);
+    let zero = StateVector::zeros();
+    let mut squares = 0.0;
+    let slots = 300u64;
+    for slot in 0..slots {
+        let u = InputVector::new(0.01, -0.01);
+        pair.step(slot, &mut leader, &u, &zero, &mut follower, &u, &zero);
+        squares += pair.follower()[at::POSITION + 2].powi(2);
+    }
+    let rms = (squares / slots as f64).sqrt();
+    let reported = pair.metrics(slots).unwrap().altitude_error;
+    assert!(rms > 1e-3, "the gusts move the height: {rms}");
+    assert!((reported / rms - 1.0).abs() < 1e-12, "{reported} vs {rms}");
+}
