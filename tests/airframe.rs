@@ -813,3 +813,51 @@ fn the_height_error_is_the_rms_of_the_followers_height() {
     assert!(rms > 1e-3, "the gusts move the height: {rms}");
     assert!((reported / rms - 1.0).abs() < 1e-12, "{reported} vs {rms}");
 }
+
+/// The validator admits what can hover and refuses what cannot: a rotor floor of 500 rad/s
+/// (below the hover speed) is valid and one of 1900 rad/s is not, an efficiency of 1 is valid
+/// and 0 is not, and a crash envelope of 0° is refused.
+#[test]
+fn the_validator_admits_real_rotor_floors_and_refuses_zero_efficiency_and_envelope() {
+    let field = |p: PlantParams| p.validate(G).err().map(|e| e.field);
+    let cases = [
+        (
+            PlantParams {
+                rotor_speed_min: 500.0,
+                ..PlantParams::default()
+            },
+            None,
+        ),
+        (
+            PlantParams {
+                rotor_speed_min: 1900.0,
+                ..PlantParams::default()
+            },
+            Some("rotor_speed_min"),
+        ),
+        (
+            PlantParams {
+                motor_efficiency: 1.0,
+                ..PlantParams::default()
+            },
+            None,
+        ),
+        (
+            PlantParams {
+                motor_efficiency: 0.0,
+                ..PlantParams::default()
+            },
+            Some("motor_efficiency"),
+        ),
+        (
+            PlantParams {
+                crash_tilt_deg: 0.0,
+                ..PlantParams::default()
+            },
+            Some("crash_tilt_deg"),
+        ),
+    ];
+    for (params, expected) in cases {
+        assert_eq!(field(params), expected, "{params:?}");
+    }
+}
