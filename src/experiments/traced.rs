@@ -90,17 +90,26 @@ pub(super) fn trajectory(
     ))
 }
 
-/// The environment of the realization keyed `key`: its sweep point's own when that sweep
-/// varies fields ([`super::point_key`] is `sweep·2³² + point`), the named sweep point's for
-/// the trajectory, else `None` (the experiment's). A replay of a failed realization thereby
-/// runs in the environment it failed in.
-fn environment_of(experiment: &Experiment, key: u64) -> Option<&Arc<Environment>> {
-    let (sweep, point) = if key == TRAJECTORY_KEY {
+/// The environment of the realization keyed `key` of sweep `sweep`: its point's own when
+/// that sweep varies fields ([`super::point_key`] is `sweep·2³² + point`), the named sweep
+/// point's for the trajectory, else `None` (the experiment's). A replay of a failed
+/// realization (which names its sweep) thereby runs in the environment it failed in; a key
+/// given without a sweep keeps the experiment's own.
+fn environment_of(
+    experiment: &Experiment,
+    key: u64,
+    sweep: Option<usize>,
+) -> Option<&Arc<Environment>> {
+    let (s, point) = if key == TRAJECTORY_KEY {
         experiment.trajectory.as_ref()?.sweep_point?
     } else {
-        ((key >> 32) as usize, (key & 0xffff_ffff) as usize)
+        let s = sweep?;
+        if (key >> 32) as usize != s {
+            return None;
+        }
+        (s, (key & 0xffff_ffff) as usize)
     };
-    experiment.sweeps.get(sweep)?.environments.get(point)
+    experiment.sweeps.get(s)?.environments.get(point)
 }
 
 /// What a replay of one realization fixes instead of deriving it from other schemes.
@@ -151,7 +160,11 @@ fn traced(
     replay: &Replay,
     cancel: &Cancel,
 ) -> Result<Vec<Option<TracedRun>>, RunError> {
-    let mut config = config_at(experiment, point, environment_of(experiment, seed.point));
+    let mut config = config_at(
+        experiment,
+        point,
+        environment_of(experiment, seed.point, sweep),
+    );
     config.cancel = cancel.clone();
     let sweep_name = sweep.map_or("trajectory", |s| experiment.sweeps[s].name.as_str());
     // The schemes to run: all, or the one asked for and the reference it needs.
@@ -228,7 +241,11 @@ pub fn resolve_scheme(
     replay: &Replay,
     index: usize,
 ) -> Result<Scheme, RunError> {
-    let config = config_at(experiment, point, environment_of(experiment, seed.point));
+    let config = config_at(
+        experiment,
+        point,
+        environment_of(experiment, seed.point, sweep),
+    );
     let sweep_name = sweep.map_or("trajectory", |s| experiment.sweeps[s].name.as_str());
     let spec = &experiment.schemes[index];
     let reference = |r: usize| -> Result<Option<f64>, RunError> {
